@@ -1,0 +1,38 @@
+# dpm: make install | make run | make test | make test-slurm | make bench | make lint
+SHELL := /bin/bash
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+export MUJOCO_GL ?= egl
+
+.PHONY: install run test test-slurm bench lint clean
+
+install: $(STAMP)
+
+# Re-install only when the pins or the package metadata change (idempotent).
+$(STAMP): envs/requirements.txt pyproject.toml
+	test -x $(PY) || python3 -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -r envs/requirements.txt
+	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
+	touch $(STAMP)
+
+run: install
+	. $(VENV)/bin/activate && snakemake -j2 results/tables/test.csv
+
+# pytest exits 5 when it collected no test: that must fail, not pass silently.
+test: install
+	. $(VENV)/bin/activate && { python -m pytest -q; rc=$$?; \
+	  if [ $$rc -eq 5 ]; then echo "pytest collected no tests" >&2; exit 1; fi; exit $$rc; }
+
+test-slurm: install
+	. $(VENV)/bin/activate && python -m pytest -q -m slurm tests/test_slurm.py
+
+bench: install
+	. $(VENV)/bin/activate && python -m bench.run
+
+lint: install
+	. $(VENV)/bin/activate && ruff check dpm tests bench && snakefmt --check Snakefile workflow/rules && snakemake --lint
+
+clean:
+	rm -rf results .snakemake

@@ -1,0 +1,21 @@
+# dpm: Deep Predictive Models of physical perturbations. This file is only an index: the
+# default config, the stage rule files, and the target rule. See docs/architecture.md.
+
+
+configfile: "config.yaml"
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/babble.smk"
+include: "workflow/rules/simulate.smk"
+include: "workflow/rules/ddm.smk"
+include: "workflow/rules/label.smk"
+include: "workflow/rules/pam.smk"
+include: "workflow/rules/evaluate.smk"
+include: "workflow/rules/render.smk"
+
+
+rule all:
+    input:
+        all_targets(),
+    default_target: True

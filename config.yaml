@@ -1,0 +1,46 @@
+# dpm default ("quick") profile: the whole thesis pipeline on a 2-core laptop in minutes.
+# configs/tiny.yaml (tests) and configs/paper.yaml (thesis scale) overlay this file.
+seed: 0
+threads: 1
+
+babble:
+  steps: 20000
+  mu: 0.1          # thesis §4
+  sigma: 0.05      # thesis §4
+  sampler: bimodal_momentum   # Eq. 3.1
+  val_fraction: 0.2
+
+simulate:
+  resolution: 32   # thesis: 64 (configs/paper.yaml)
+  steps: 200       # 40 s at 5 Hz
+  episodes: {train: 8, val: 2, test: 3}
+
+ddm:
+  hidden: 256
+  depth: 3
+  dropout: 0.1
+  epochs: 30
+  lr: 0.001
+  batch_size: 256
+  grid: {hidden: [128, 256], depth: [2, 3], dropout: [0.05, 0.1]}
+
+label:
+  mc_passes: 50
+  score: bound
+  quantile: 0.995
+
+pam:
+  grid:
+    cells: [ConvLSTM, ConvGRU]
+    conditioning: [SA, none]
+    modalities: [D, F]
+  window: 9        # j
+  horizons: 10     # k
+  pos_weight: 3    # w, Eq. 3.8
+  channels: [16, 32, 32]   # thesis: [32, 64, 64, 128] at 64x64 (configs/paper.yaml)
+  epochs: 6
+  batch_size: 32
+  lr: 0.001
+
+evaluate:
+  saliency_config: ConvLSTM-SA-D

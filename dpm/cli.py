@@ -1,0 +1,166 @@
+"""`dpm <stage>`: parse the command line and dispatch to the stage's module. Nothing else.
+
+Every stage takes its own config section as JSON (`--params`), the global `--seed`, and explicit
+input and output paths. Bad input raises dpm.errors.InputError: one line on stderr, exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from dpm.errors import InputError
+
+# subcommand -> (module whose main(args) runs it, help, [(flags, argparse kwargs), ...])
+_PARAMS = (("--params",), {"required": True, "help": "the stage's config section, as JSON"})
+_SEED = (("--seed",), {"type": int, "required": True, "help": "the config's global seed"})
+
+
+def _req(flag: str, help_: str, nargs: str | None = None) -> tuple[tuple[str], dict]:
+    kw: dict = {"required": True, "help": help_}
+    if nargs:
+        kw["nargs"] = nargs
+    return (flag,), kw
+
+
+COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
+    "babble": (
+        "dpm.babble",
+        "motor babbling of the obstacle-free arm (Eq. 3.1, Fig. 3.1-3.2)",
+        [
+            _PARAMS,
+            _SEED,
+            _req("--out", "babbling triplets .npz"),
+            _req("--fig-coverage", "Fig. 3.1 analogue .png"),
+            _req("--fig-end-effector", "Fig. 3.2 analogue .png"),
+        ],
+    ),
+    "simulate": (
+        "dpm.simulate",
+        "episodes of the arm's periodic policy while bars rotate and hit it (§4.1)",
+        [
+            _PARAMS,
+            _SEED,
+            _req("--scenario", "scenario slug, e.g. bar1_cw"),
+            _req("--split", "train, val or test"),
+            _req("--out", "episodes .npz"),
+        ],
+    ),
+    "train-ddm": (
+        "dpm.ddm",
+        "grid-search and train the Deep Dynamics Model on babbling (§3.1)",
+        [
+            _PARAMS,
+            _SEED,
+            _req("--babble", "babbling .npz"),
+            _req("--out", "model .safetensors"),
+            _req("--grid-table", "grid scores .csv"),
+        ],
+    ),
+    "label": (
+        "dpm.label",
+        "MC-dropout perturbation scores and self-supervised labels (Eq. 3.2-3.4)",
+        [
+            _PARAMS,
+            _SEED,
+            _req("--ddm", "DDM .safetensors"),
+            _req("--babble", "babbling .npz (nominal data for the threshold)"),
+            _req("--data", "episodes .npz"),
+            _req("--out", "labels .npz"),
+        ],
+    ),
+    "label-report": (
+        "dpm.label",
+        "labels against the simulator's contact truth: table and Fig. 3.4 analogue",
+        [
+            _PARAMS,
+            _req("--data", "episodes .npz files", nargs="+"),
+            _req("--labels", "labels .npz files, in the same order", nargs="+"),
+            _req("--table", "labels.csv"),
+            _req("--figure", "perturbation_score.png"),
+        ],
+    ),
+    "train-pam": (
+        "dpm.pam",
+        "train one Perceptual Anticipation Model configuration (§3.2, Eq. 3.5-3.8)",
+        [
+            _PARAMS,
+            _SEED,
+            _req("--name", "configuration, e.g. ConvLSTM-SA-D"),
+            _req("--train-data", "bar1_cw train episodes .npz"),
+            _req("--train-labels", "bar1_cw train labels .npz"),
+            _req("--val-data", "bar1_cw val episodes .npz"),
+            _req("--val-labels", "bar1_cw val labels .npz"),
+            _req("--out", "model .safetensors"),
+            (("--threads",), {"type": int, "default": 1, "help": "torch threads"}),
+        ],
+    ),
+    "evaluate": (
+        "dpm.evaluate",
+        "run a trained PAM over one scenario split and store its predictions",
+        [
+            _PARAMS,
+            _req("--model", "PAM .safetensors"),
+            _req("--data", "episodes .npz"),
+            _req("--labels", "labels .npz"),
+            _req("--out", "predictions .npz"),
+            (("--threads",), {"type": int, "default": 1, "help": "torch threads"}),
+        ],
+    ),
+    "tables": (
+        "dpm.render.tables",
+        "the thesis' tables (4.1-4.6) from stored predictions",
+        [
+            _PARAMS,
+            _req("--predictions", "predictions .npz files", nargs="+"),
+            _req("--out-dir", "folder for the CSV tables"),
+        ],
+    ),
+    "figures": (
+        "dpm.render.figures",
+        "the thesis' figures (4.2, 4.3, 4.5, 4.8, 4.11) from predictions and models",
+        [
+            _PARAMS,
+            _req("--predictions", "predictions .npz files", nargs="+"),
+            _req("--models", "PAM .safetensors files", nargs="+"),
+            _req("--data", "bar1_cw test episodes .npz"),
+            _req("--out-dir", "folder for the PNG figures"),
+        ],
+    ),
+    "audit": (
+        "dpm.audit",
+        "walk an artifact's provenance back to the simulator and re-hash every file",
+        [
+            (("path",), {"help": "an artifact under results/"}),
+            (("--json",), {"action": "store_true", "help": "machine-readable output"}),
+            (("--configfile",), {"nargs": "*", "default": [], "help": "config overlays in use"}),
+            (("--reproduce",), {"action": "store_true", "help": "rerun and compare bytes"}),
+        ],
+    ),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="dpm", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, metavar="STAGE")
+    for name, (_module, help_, arguments) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_, description=help_)
+        for flags, kwargs in arguments:
+            p.add_argument(*flags, **kwargs)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    module = importlib.import_module(COMMANDS[args.command][0])
+    try:
+        rc = module.main(args)
+    except InputError as exc:
+        print(f"dpm {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    return int(rc or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

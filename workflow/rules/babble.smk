@@ -1,0 +1,1 @@
+# rules of stage babble (to be written)

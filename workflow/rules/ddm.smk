@@ -1,0 +1,1 @@
+# rules of stage ddm (to be written)

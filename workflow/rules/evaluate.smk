@@ -1,0 +1,1 @@
+# rules of stage evaluate (to be written)

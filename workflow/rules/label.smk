@@ -1,0 +1,1 @@
+# rules of stage label (to be written)

@@ -1,0 +1,1 @@
+# rules of stage pam (to be written)

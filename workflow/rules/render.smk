@@ -1,0 +1,3 @@
+# rules of stage render (to be written)
+def render_targets():
+    return []

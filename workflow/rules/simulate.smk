@@ -1,0 +1,1 @@
+# rules of stage simulate (to be written)

@@ -1,0 +1,111 @@
+$schema: "http://json-schema.org/draft-07/schema#"
+description: >
+  dpm configuration. One top-level section per stage; every key is checked (type, range, enum)
+  and unknown keys are refused. Each stage section is passed whole to its `dpm` subcommand.
+type: object
+additionalProperties: false
+required: [seed, babble, simulate, ddm, label, pam, evaluate]
+properties:
+  seed:
+    type: integer
+    minimum: 0
+    description: the only source of randomness; every stage derives its seeds from it
+  threads:
+    type: integer
+    minimum: 1
+    description: torch threads per training / inference job (Snakemake `threads:`)
+
+  babble:
+    type: object
+    additionalProperties: false
+    required: [steps, mu, sigma, sampler, val_fraction]
+    properties:
+      steps: {type: integer, minimum: 100, description: babbling triplets to record}
+      mu: {type: number, exclusiveMinimum: 0, description: bimodal mean (Eq. 3.1), rad}
+      sigma: {type: number, exclusiveMinimum: 0, description: std of each mode (Eq. 3.1), rad}
+      sampler:
+        enum: [gaussian, bimodal, bimodal_momentum]
+        description: Eq. 3.1 is bimodal_momentum; the other two are Fig. 3.1's comparisons
+      val_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
+
+  simulate:
+    type: object
+    additionalProperties: false
+    required: [resolution, episodes, steps]
+    properties:
+      resolution: {type: integer, minimum: 16, maximum: 256, description: camera R = C, pixels}
+      steps: {type: integer, minimum: 10, description: control steps (5 Hz) per episode}
+      episodes:
+        type: object
+        additionalProperties: false
+        required: [train, val, test]
+        properties:
+          train: {type: integer, minimum: 1}
+          val: {type: integer, minimum: 1}
+          test: {type: integer, minimum: 1, description: episodes of every test scenario}
+
+  ddm:
+    type: object
+    additionalProperties: false
+    required: [hidden, depth, dropout, epochs, lr, batch_size, grid]
+    properties:
+      hidden: {type: integer, minimum: 1}
+      depth: {type: integer, minimum: 1}
+      dropout: {type: number, minimum: 0, exclusiveMaximum: 1}
+      epochs: {type: integer, minimum: 1}
+      lr: {type: number, exclusiveMinimum: 0}
+      batch_size: {type: integer, minimum: 1}
+      grid:
+        type: object
+        additionalProperties: false
+        properties:
+          hidden: {type: array, minItems: 1, items: {type: integer, minimum: 1}}
+          depth: {type: array, minItems: 1, items: {type: integer, minimum: 1}}
+          dropout:
+            type: array
+            minItems: 1
+            items: {type: number, minimum: 0, exclusiveMaximum: 1}
+
+  label:
+    type: object
+    additionalProperties: false
+    required: [mc_passes, score, quantile]
+    properties:
+      mc_passes: {type: integer, minimum: 1, description: T stochastic forward passes (Eq. 3.2)}
+      score: {enum: [thesis, bound], description: perturbation score used downstream}
+      quantile:
+        type: number
+        exclusiveMinimum: 0
+        exclusiveMaximum: 1
+        description: threshold = this quantile of the score on held-out babbling
+
+  pam:
+    type: object
+    additionalProperties: false
+    required: [grid, window, horizons, pos_weight, channels, epochs, batch_size, lr]
+    properties:
+      grid:
+        type: object
+        additionalProperties: false
+        required: [cells, conditioning, modalities]
+        properties:
+          cells: {type: array, minItems: 1, items: {enum: [ConvLSTM, ConvGRU]}}
+          conditioning: {type: array, minItems: 1, items: {enum: [SA, none]}}
+          modalities: {type: array, minItems: 1, items: {enum: [D, F, DF]}}
+      window: {type: integer, minimum: 0, description: j, the model sees frames t-j..t}
+      horizons: {type: integer, minimum: 1, description: k, predictions p_t+1..p_t+k}
+      pos_weight: {type: number, exclusiveMinimum: 0, description: w of Eq. 3.8}
+      channels:
+        type: array
+        minItems: 1
+        items: {type: integer, minimum: 1}
+        description: ConvLSTM/ConvGRU widths, one stride-2 layer each (Fig. 3.5)
+      epochs: {type: integer, minimum: 1}
+      batch_size: {type: integer, minimum: 1}
+      lr: {type: number, exclusiveMinimum: 0}
+
+  evaluate:
+    type: object
+    additionalProperties: false
+    properties:
+      saliency_config: {type: string, description: configuration whose saliency maps to draw}
