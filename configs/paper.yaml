@@ -1,0 +1,19 @@
+# Thesis scale (overlay on config.yaml): 64x64 frames, Fig. 3.5 widths, the full grid plus DF.
+# Hours on a CPU; meant for a GPU or a cluster (profiles/slurm).
+babble:
+  steps: 100000
+simulate:
+  resolution: 64
+  steps: 300
+  episodes: {train: 90, val: 10, test: 20}   # Table 4.1: 27000 train points; 4.2: 6000 test
+ddm:
+  epochs: 100
+label:
+  mc_passes: 100
+pam:
+  grid:
+    cells: [ConvLSTM, ConvGRU]
+    conditioning: [SA, none]
+    modalities: [D, F, DF]
+  channels: [32, 64, 64, 128]   # Fig. 3.5: 64x64x1 -> 32x32x32 -> 16x16x64 -> 8x8x64 -> 4x4x128
+  epochs: 30

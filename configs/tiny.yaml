@@ -1,0 +1,20 @@
+# Tiny profile: the whole DAG in well under 3 minutes, for the test suite (overlay on config.yaml).
+babble:
+  steps: 2000
+simulate:
+  resolution: 16
+  steps: 60
+  episodes: {train: 2, val: 1, test: 1}
+ddm:
+  epochs: 5
+  grid: {hidden: [64], depth: [2], dropout: [0.1]}
+label:
+  mc_passes: 10
+pam:
+  grid:
+    cells: [ConvLSTM, ConvGRU]
+    conditioning: [SA]
+    modalities: [D]
+  channels: [4, 8]
+  epochs: 1
+  batch_size: 16
