@@ -32,7 +32,7 @@ def _first_error(instance: Any, sub_schema: dict[str, Any], prefix: str) -> str 
     if not errors:
         return None
     err = errors[0]
-    key = ".".join([prefix, *map(str, err.absolute_path)] if prefix else map(str, err.absolute_path))
+    key = ".".join(filter(None, [prefix, *map(str, err.absolute_path)]))
     if err.validator == "additionalProperties":
         # jsonschema phrases this as "Additional properties are not allowed ('x' was unexpected)"
         extra = sorted(set(err.instance) - set(err.schema.get("properties", {})))
