@@ -1,0 +1,87 @@
+"""Bad config values stop the workflow at parse time with one line naming the key, exit 2."""
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+import yaml
+
+from dpm.config import derive_seed, parse_params, validate_config
+from dpm.errors import InputError
+
+ROOT = Path(__file__).resolve().parents[1]
+
+BAD_OVERLAYS = [
+    ({"pam": {"epochs": -1}}, "pam.epochs"),
+    ({"pam": {"grid": {"cells": ["ConvRNN"]}}}, "pam.grid.cells.0"),
+    ({"pam": {"grid": {"modalities": ["RGB"]}}}, "pam.grid.modalities.0"),
+    ({"simulate": {"resolution": "big"}}, "simulate.resolution"),
+    ({"pam": {"horizons": 0}}, "pam.horizons"),
+    ({"ddm": {"dropout": 1.0}}, "ddm.dropout"),
+    ({"label": {"mc_passes": 0}}, "label.mc_passes"),
+    ({"babble": {"sigma": -0.05}}, "babble.sigma"),
+    ({"pam": {"epoch": 3}}, "pam.epoch"),
+    ({"label": {"score": "median"}}, "label.score"),
+    ({"seed": -3}, "seed"),
+]
+
+
+def _snakemake_dry_run(cwd: Path, *extra: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        ["snakemake", "-n", "-q", "-j1", *extra], cwd=cwd, capture_output=True, text=True
+    )
+
+
+def _assert_one_line_error(res: subprocess.CompletedProcess, key: str) -> None:
+    assert res.returncode == 2, res.stderr[-2000:]
+    errors = [line for line in res.stderr.splitlines() if line.startswith("dpm: error:")]
+    assert len(errors) == 1 and f"'{key}'" in errors[0], res.stderr[-2000:]
+    assert "Traceback" not in res.stderr
+
+
+@pytest.mark.parametrize(("overlay", "key"), BAD_OVERLAYS, ids=[k for _, k in BAD_OVERLAYS])
+def test_bad_value_stops_the_workflow(tmp_path, overlay, key):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(overlay))
+    _assert_one_line_error(_snakemake_dry_run(ROOT, "--configfile", str(bad)), key)
+
+
+def test_missing_section_stops_the_workflow(tmp_path):
+    for name in ("Snakefile", "workflow", "profiles"):
+        src = ROOT / name
+        (shutil.copytree if src.is_dir() else shutil.copy)(src, tmp_path / name)
+    config = yaml.safe_load((ROOT / "config.yaml").read_text())
+    del config["evaluate"]
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(config))
+    _assert_one_line_error(_snakemake_dry_run(tmp_path), "evaluate")
+
+
+def test_default_profiles_are_valid():
+    base = yaml.safe_load((ROOT / "config.yaml").read_text())
+    validate_config(base)
+    for overlay in sorted((ROOT / "configs").glob("*.yaml")):
+        merged = yaml.safe_load((ROOT / "config.yaml").read_text())
+        for section, values in (yaml.safe_load(overlay.read_text()) or {}).items():
+            if isinstance(values, dict):
+                merged[section].update(values)
+            else:
+                merged[section] = values
+        validate_config(merged)
+
+
+def test_stage_params_are_checked_by_the_stage_itself():
+    with pytest.raises(InputError, match="'label.mc_passes': missing"):
+        parse_params('{"score": "bound", "quantile": 0.9}', "label")
+    with pytest.raises(InputError, match="not valid JSON"):
+        parse_params("{nope", "label")
+
+
+def test_derive_seed_is_stable_and_separates_uses():
+    assert derive_seed(0, "simulate", "bar1_cw", "train") == derive_seed(
+        0, "simulate", "bar1_cw", "train"
+    )
+    assert derive_seed(0, "simulate", "bar1_cw", "test") != derive_seed(
+        0, "simulate", "bar1_cw", "train"
+    )
+    assert 0 <= derive_seed(123, "x") < 2**31
