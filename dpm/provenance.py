@@ -121,6 +121,10 @@ class Stage:
         self.seeds = dict(seeds or {})
 
     def __enter__(self) -> Stage:
+        # A SIGKILLed earlier run can leave its atomic-write temporaries behind: sweep them.
+        for out in self.outputs:
+            for stale in Path(out).parent.glob(f".{Path(out).name}.*.tmp"):
+                stale.unlink(missing_ok=True)
         self._t0 = time.time()
         self._cpu0 = time.process_time()
         return self

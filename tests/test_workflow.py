@@ -1,0 +1,215 @@
+"""The whole DAG on configs/tiny.yaml, in a throwaway copy of the project (issues 4 and 5).
+
+One full run is shared by the tests below: table shapes, audit, reruns of only what a change
+touches, refusal of truncated inputs, recovery after SIGKILL; a second fresh run checks that the
+same config gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import yaml
+from workflow_helpers import TINY, artifacts, copy_project, env_for, planned_jobs, snakemake
+
+pytestmark = pytest.mark.slow
+
+UPSTREAM = {"babble", "simulate", "train_ddm", "label"}
+
+
+@pytest.fixture(scope="module")
+def project(tmp_path_factory) -> Path:
+    proj = copy_project(tmp_path_factory.mktemp("tiny"))
+    t0 = time.time()
+    snakemake(proj)
+    (proj / "wall_s.txt").write_text(f"{time.time() - t0:.1f}\n")
+    return proj
+
+
+def tiny_config(proj: Path) -> dict:
+    merged = yaml.safe_load((proj / "config.yaml").read_text())
+    for key, value in yaml.safe_load((proj / TINY).read_text()).items():
+        if isinstance(value, dict):
+            merged[key].update(value)
+        else:
+            merged[key] = value
+    return merged
+
+
+def test_tables_have_the_thesis_shapes(project):
+    cfg = tiny_config(project)
+    n_cfg = (
+        len(cfg["pam"]["grid"]["cells"])
+        * len(cfg["pam"]["grid"]["conditioning"])
+        * len(cfg["pam"]["grid"]["modalities"])
+    )
+    tables = project / "results" / "tables"
+    cols = ["config", "true+", "pred+", "precision", "recall", "MCC", "threshold", "AUC"]
+    for name in ("test.csv", "train.csv"):
+        df = pd.read_csv(tables / name)
+        assert list(df.columns) == cols and len(df) == n_cfg
+        assert df["MCC"].is_monotonic_decreasing
+    protocols = pd.read_csv(tables / "test_protocols.csv")
+    assert len(protocols) == n_cfg * 4
+    horizons = pd.read_csv(tables / "horizons.csv")
+    assert len(horizons) == cfg["pam"]["horizons"] + 1
+    assert horizons["horizon"].iloc[-1] == "Overall"
+    gen = pd.read_csv(tables / "generalization.csv")
+    assert gen["scenario"].nunique() == 6 and {"precision", "recall", "MCC"} <= set(gen.columns)
+    labels = pd.read_csv(tables / "labels.csv")
+    assert set(labels["score"]) == {"thesis", "bound"}
+    assert list(pd.read_csv(tables / "ddm_grid.csv").columns)
+
+
+def test_wall_time_is_within_the_tiny_budget(project):
+    assert float((project / "wall_s.txt").read_text()) < 180
+
+
+def test_a_full_run_leaves_nothing_to_do(project):
+    assert planned_jobs(project) == {}
+
+
+def _with_overlay(project: Path, overlay: dict) -> dict[str, int]:
+    path = project / "overlay.yaml"
+    path.write_text(yaml.safe_dump(overlay))
+    return planned_jobs(project, "--configfile", TINY, str(path))
+
+
+def test_pam_epochs_reruns_training_onward_only(project):
+    epochs = tiny_config(project)["pam"]["epochs"]
+    jobs = _with_overlay(project, {"pam": {"epochs": epochs + 1}})
+    assert "train_pam" in jobs and "evaluate" in jobs
+    assert not UPSTREAM & set(jobs)
+
+
+def test_editing_pam_code_reruns_training_onward_only(project):
+    target = project / "dpm" / "pam" / "__init__.py"
+    original = target.read_text()
+    try:
+        target.write_text(original + "# a comment\n")
+        jobs = planned_jobs(project)
+    finally:
+        target.write_text(original)
+    assert "train_pam" in jobs and not UPSTREAM & set(jobs)
+
+
+def test_simulate_section_reruns_simulation_onward(project):
+    steps = tiny_config(project)["simulate"]["steps"]
+    jobs = _with_overlay(project, {"simulate": {"steps": steps + 5}})
+    assert {"simulate", "label", "train_pam", "evaluate"} <= set(jobs)
+    assert "babble" not in jobs and "train_ddm" not in jobs
+
+
+def test_ddm_section_reruns_ddm_onward_not_simulation(project):
+    epochs = tiny_config(project)["ddm"]["epochs"]
+    jobs = _with_overlay(project, {"ddm": {"epochs": epochs + 1}})
+    assert {"train_ddm", "label", "train_pam"} <= set(jobs)
+    assert "simulate" not in jobs and "babble" not in jobs
+
+
+def _audit(project: Path, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        ["dpm", "audit", *args, "--configfile", TINY],
+        cwd=project,
+        env=env_for(project),
+        capture_output=True,
+        text=True,
+    )
+
+
+def test_audit_walks_back_to_the_simulator(project):
+    res = _audit(project, "results/tables/test.csv")
+    assert res.returncode == 0, res.stdout[-3000:]
+    assert "results/data/bar1_cw/test.npz" in res.stdout and "[simulate" in res.stdout
+    report = json.loads(_audit(project, "results/tables/test.csv", "--json").stdout)
+    assert report["ok"] and "results/data/babble.npz" in report["artifacts"]
+
+
+def test_audit_names_a_file_whose_bytes_changed(project):
+    victim = project / "results" / "labels" / "bar1_cw" / "test.npz"
+    original = victim.read_bytes()
+    try:
+        victim.write_bytes(original + b"\0")
+        res = _audit(project, "results/tables/test.csv")
+    finally:
+        victim.write_bytes(original)
+    assert res.returncode == 1
+    assert "results/labels/bar1_cw/test.npz" in res.stdout
+
+
+def _stage_commands(project: Path) -> dict[str, dict]:
+    """One recorded command per stage, from the sidecars of the tiny run."""
+    found: dict[str, dict] = {}
+    for side in sorted((project / "results").rglob("*.prov.json")):
+        rec = json.loads(side.read_text())
+        found.setdefault(rec["argv"][1], rec)
+    return found
+
+
+def test_truncated_inputs_are_refused_with_one_line(project, tmp_path):
+    commands = _stage_commands(project)
+    assert {"train-ddm", "label", "train-pam", "evaluate", "tables"} <= set(commands)
+    for command, rec in commands.items():
+        for inp in rec["inputs"]:
+            bad = tmp_path / command / inp
+            bad.parent.mkdir(parents=True, exist_ok=True)
+            data = (project / inp).read_bytes()
+            bad.write_bytes(data[: len(data) // 2])
+            out_dir = tmp_path / command / "out"
+            argv = [str(bad) if a == inp else a for a in rec["argv"][1:]]
+            outs = set(rec["outputs"]) | {str(Path(o).parent) for o in rec["outputs"]}
+            argv = [str(out_dir / Path(a).name) if a in outs else a for a in argv]
+            res = subprocess.run(
+                ["dpm", *argv], cwd=project, env=env_for(project), capture_output=True, text=True
+            )
+            lines = res.stderr.strip().splitlines()
+            assert res.returncode == 2, f"{command} with truncated {inp}: {res.stderr[-2000:]}"
+            assert len(lines) == 1 and Path(inp).name in lines[0], res.stderr[-2000:]
+            assert not out_dir.exists() or not any(out_dir.iterdir())
+
+
+def test_sigkill_during_training_then_rerun_recovers(project):
+    name = sorted((project / "results" / "models" / "pam").glob("*.safetensors"))[0].name
+    model = project / "results" / "models" / "pam" / name
+    before = model.read_bytes()
+    model.unlink()
+    proc = subprocess.Popen(
+        ["snakemake", "-j1", "--configfile", TINY, str(model.relative_to(project))],
+        cwd=project,
+        env=env_for(project),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    deadline = time.time() + 60
+    while time.time() < deadline and not _training_running(proc.pid):
+        time.sleep(0.05)
+    assert _training_running(proc.pid), "train-pam never started"
+    time.sleep(0.5)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not model.exists(), "the job was not killed halfway (model already written)"
+    snakemake(project, "--rerun-incomplete", str(model.relative_to(project)))
+    assert model.read_bytes() == before
+    assert not list(model.parent.glob(f".{name}.*")), "atomic-write temporaries left behind"
+
+
+def _training_running(pgid: int) -> bool:
+    res = subprocess.run(["pgrep", "-g", str(pgid), "-f", "dpm train-pam"], capture_output=True)
+    return res.returncode == 0
+
+
+def test_two_fresh_runs_give_identical_artifacts(project, tmp_path_factory):
+    again = copy_project(tmp_path_factory.mktemp("tiny_again"))
+    snakemake(again)
+    first, second = artifacts(project), artifacts(again)
+    assert first.keys() == second.keys()
+    differ = [k for k in first if first[k] != second[k]]
+    assert differ == []

@@ -1,0 +1,76 @@
+"""Running the real workflow in a throwaway copy of the project, for the end-to-end tests."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = "configs/tiny.yaml"
+
+
+def copy_project(dest: Path) -> Path:
+    """Copy the tracked (and not-ignored untracked) files: what a fresh clone would hold."""
+    files = subprocess.run(
+        ["git", "ls-files", "-co", "--exclude-standard"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split()
+    for rel in files:
+        src = ROOT / rel
+        if src.is_file():
+            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / rel)
+    return dest
+
+
+def env_for(project: Path) -> dict[str, str]:
+    """Make `import dpm` (snakemake's and the shell commands') resolve to the copy's sources."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(project)
+    env["MUJOCO_GL"] = "egl"
+    return env
+
+
+def snakemake(project: Path, *args: str, check: bool = True) -> subprocess.CompletedProcess:
+    res = subprocess.run(
+        ["snakemake", "-j2", "--configfile", TINY, *args],
+        cwd=project,
+        env=env_for(project),
+        capture_output=True,
+        text=True,
+    )
+    if check and res.returncode != 0:
+        raise AssertionError(
+            f"snakemake {' '.join(args)} failed:\n{res.stdout[-3000:]}\n{res.stderr[-5000:]}"
+        )
+    return res
+
+
+def planned_jobs(project: Path, *args: str) -> dict[str, int]:
+    """Job counts per rule that a dry run would execute (empty: nothing to do)."""
+    res = snakemake(project, "-n", *args)
+    counts: dict[str, int] = {}
+    lines = res.stdout.splitlines()
+    if "Job stats:" not in lines:
+        return counts
+    for line in lines[lines.index("Job stats:") + 3 :]:
+        parts = line.split()
+        if len(parts) != 2 or not parts[1].isdigit():
+            break
+        if parts[0] not in ("total", "all"):
+            counts[parts[0]] = int(parts[1])
+    return counts
+
+
+def artifacts(project: Path) -> dict[str, bytes]:
+    """Every file under results/ except provenance sidecars (their timestamps differ by design)."""
+    out = {}
+    for p in sorted((project / "results").rglob("*")):
+        if p.is_file() and not p.name.endswith(".prov.json"):
+            out[str(p.relative_to(project))] = p.read_bytes()
+    return out
