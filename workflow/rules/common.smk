@@ -33,7 +33,9 @@ def pam_configs():
     for cell in grid["cells"]:
         for cond in grid["conditioning"]:
             for mod in grid["modalities"]:
-                names.append("-".join([cell] + ([cond] if cond != "none" else []) + [mod]))
+                names.append(
+                    "-".join([cell] + ([cond] if cond != "none" else []) + [mod])
+                )
     return names
 
 
