@@ -28,6 +28,7 @@ label:
   mc_passes: 50
   score: bound
   quantile: 0.995
+  tolerance: 1      # label-report: a label within +-1 step of a contact counts
 
 pam:
   grid:

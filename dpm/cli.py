@@ -56,6 +56,7 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             _req("--babble", "babbling .npz"),
             _req("--out", "model .safetensors"),
             _req("--grid-table", "grid scores .csv"),
+            (("--threads",), {"type": int, "default": 1, "help": "torch threads"}),
         ],
     ),
     "label": (
@@ -68,6 +69,7 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             _req("--babble", "babbling .npz (nominal data for the threshold)"),
             _req("--data", "episodes .npz"),
             _req("--out", "labels .npz"),
+            (("--threads",), {"type": int, "default": 1, "help": "torch threads"}),
         ],
     ),
     "label-report": (

@@ -1,1 +1,30 @@
-# rules of stage ddm (to be written)
+# Stage train_ddm (thesis §3.1): grid search of the Deep Dynamics Model on motor babbling.
+
+
+rule train_ddm:
+    input:
+        babble="results/data/babble.npz",
+    output:
+        model="results/models/ddm.safetensors",
+        model_prov="results/models/ddm.safetensors.prov.json",
+        grid=report(
+            "results/tables/ddm_grid.csv",
+            caption="../report/ddm_grid.rst",
+            category="Deep Dynamics Model",
+        ),
+        grid_prov="results/tables/ddm_grid.csv.prov.json",
+    log:
+        "logs/train_ddm.log",
+    benchmark:
+        "benchmarks/train_ddm.tsv"
+    threads: THREADS
+    resources:
+        mem_mb=2000,
+        runtime=60,
+    params:
+        cfg=section("ddm"),
+        seed=config["seed"],
+        code=code_hash("train_ddm"),
+    shell:
+        "dpm train-ddm --params '{params.cfg}' --seed {params.seed} --babble {input.babble}"
+        " --out {output.model} --grid-table {output.grid} --threads {threads} > {log} 2>&1"

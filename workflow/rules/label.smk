@@ -1,1 +1,61 @@
-# rules of stage label (to be written)
+# Stage label (thesis Eq. 3.2-3.4): MC-dropout perturbation scores and self-supervised labels
+# per scenario and split, and the report of those labels against the simulator's contact truth.
+
+
+rule label:
+    input:
+        ddm="results/models/ddm.safetensors",
+        babble="results/data/babble.npz",
+        data="results/data/{scenario}/{split}.npz",
+    output:
+        labels="results/labels/{scenario}/{split}.npz",
+        labels_prov="results/labels/{scenario}/{split}.npz.prov.json",
+    log:
+        "logs/label/{scenario}/{split}.log",
+    benchmark:
+        "benchmarks/label/{scenario}/{split}.tsv"
+    threads: THREADS
+    resources:
+        mem_mb=2000,
+        runtime=20,
+    params:
+        cfg=section("label"),
+        seed=config["seed"],
+        code=code_hash("label"),
+    shell:
+        "dpm label --params '{params.cfg}' --seed {params.seed} --ddm {input.ddm}"
+        " --babble {input.babble} --data {input.data} --out {output.labels}"
+        " --threads {threads} > {log} 2>&1"
+
+
+rule label_report:
+    input:
+        data=[f"results/data/{sc}/{sp}.npz" for sc, sp in scenario_splits()],
+        labels=[f"results/labels/{sc}/{sp}.npz" for sc, sp in scenario_splits()],
+    output:
+        table=report(
+            "results/tables/labels.csv",
+            caption="../report/labels.rst",
+            category="Deep Dynamics Model",
+        ),
+        table_prov="results/tables/labels.csv.prov.json",
+        figure=report(
+            "results/figures/perturbation_score.png",
+            caption="../report/perturbation_score.rst",
+            category="Deep Dynamics Model",
+        ),
+        figure_prov="results/figures/perturbation_score.png.prov.json",
+    log:
+        "logs/label_report.log",
+    benchmark:
+        "benchmarks/label_report.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    params:
+        cfg=section("label"),
+        code=code_hash("label"),
+    shell:
+        "dpm label-report --params '{params.cfg}' --data {input.data}"
+        " --labels {input.labels} --table {output.table} --figure {output.figure} > {log} 2>&1"

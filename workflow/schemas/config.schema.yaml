@@ -78,6 +78,10 @@ properties:
         exclusiveMinimum: 0
         exclusiveMaximum: 1
         description: threshold = this quantile of the score on held-out babbling
+      tolerance:
+        type: integer
+        minimum: 0
+        description: label-report counts a label and a contact within this many steps as matched
 
   pam:
     type: object

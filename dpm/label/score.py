@@ -1,0 +1,89 @@
+"""MC-dropout moments, prediction error and the perturbation scores (thesis Eq. 3.2-3.4).
+
+Everything here works in the DDM's standardised output units (the change of state divided by the
+babbling change's std), so one unit means "one typical babbling step" in every dimension.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from dpm.ddm.model import DDM, Normalisation
+
+VARIANTS = ("thesis", "bound")
+# Rows per forward pass (T copies x steps): keeps a paper-scale split to a few large passes
+# without holding gigabytes of activations.
+MAX_ROWS = 1 << 18
+
+
+@torch.no_grad()
+def mc_moments(
+    model: DDM, x: torch.Tensor, passes: int, seed: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """T stochastic forward passes with dropout on; mean and per-dimension variance (Eq. 3.2).
+
+    Batched: the rows are repeated T times and pushed through in a few large passes (not a loop
+    over steps). Moment matching: E = 1/T sum s^_t, Var = 1/T sum s^_t^2 - E^2 (population form).
+    """
+    torch.manual_seed(seed)
+    model.train()  # dropout on: the Bayesian approximation of [12]
+    n = len(x)
+    chunk = max(1, MAX_ROWS // passes)
+    means, variances = [], []
+    for i in range(0, n, chunk):
+        xb = x[i : i + chunk]
+        out = model(xb.repeat(passes, 1)).double().reshape(passes, len(xb), -1)
+        mean = out.mean(0)
+        means.append(mean)
+        variances.append((out.square().mean(0) - mean.square()).clamp_min(0.0))
+    model.eval()
+    if not means:
+        dim = model.cfg.state_dim
+        return np.zeros((0, dim)), np.zeros((0, dim))
+    return torch.cat(means).numpy(), torch.cat(variances).numpy()
+
+
+def prediction_error(
+    model: DDM,
+    norm: Normalisation,
+    states: np.ndarray,
+    actions: np.ndarray,
+    next_states: np.ndarray,
+    passes: int,
+    seed: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """delta = E[s^_t+1] - s_t+1 (Eq. 3.3) and Var, standardised; rows of (s_t, a_t, s_t+1).
+
+    Returns (delta, var, mean) with mean the predicted standardised change."""
+    mean, var = mc_moments(model, norm.inputs(states, actions), passes, seed)
+    target = norm.targets(states, next_states).double().numpy()
+    return mean - target, var, mean
+
+
+def score_thesis(delta: np.ndarray, var: np.ndarray) -> np.ndarray:
+    """Eq. 3.4 as printed: r_i = exp(delta_i - 2 Var_i), A = ||r||.
+
+    Note the signed delta: a large error below the prediction gives r_i ~ 0, and a perfect
+    prediction gives r_i ~ 1, so nominal A sits near sqrt(P)."""
+    with np.errstate(over="ignore"):
+        r = np.exp(delta - 2.0 * var)
+    return np.linalg.norm(r, axis=-1)
+
+
+def score_bound(delta: np.ndarray, var: np.ndarray) -> np.ndarray:
+    """The error beyond the 2-sigma confidence bound: r_i = exp(max(|delta_i| - 2 sigma_i, 0)) - 1,
+    A = ||r||; zero while every dimension stays inside its bound."""
+    excess = np.maximum(np.abs(delta) - 2.0 * np.sqrt(var), 0.0)
+    with np.errstate(over="ignore"):
+        r = np.expm1(excess)
+    return np.linalg.norm(r, axis=-1)
+
+
+def scores(delta: np.ndarray, var: np.ndarray) -> dict[str, np.ndarray]:
+    return {"thesis": score_thesis(delta, var), "bound": score_bound(delta, var)}
+
+
+def nominal_threshold(score: np.ndarray, quantile: float) -> float:
+    """The label threshold from nominal (perturbation-free) scores: their `quantile`."""
+    return float(np.quantile(score, quantile, method="higher"))
