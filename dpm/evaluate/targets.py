@@ -1,0 +1,30 @@
+"""Targets of each PAM sample: the DDM labels and the simulator's contact truth at t+1..t+k.
+
+A sample (episode e, step t) predicts p_t+1..p_t+k (Eq. 3.5); its h-th target is step t+h of the
+episode, for the DDM labels (labels/{scenario}/{split}.npz `label` [E,T]: step t's label is the
+perturbation during t -> t+1) and for the contact truth (`contact` [E,T], same convention).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dpm.errors import InputError
+
+
+def window_targets(
+    series: np.ndarray, episode: np.ndarray, t: np.ndarray, k: int, where: str
+) -> np.ndarray:
+    """series[e, t+1..t+k] for every sample, as uint8 [N, k]."""
+    series = np.asarray(series)
+    if series.ndim != 2:
+        raise InputError(f"{where}: expected an [E, T] array, got shape {series.shape}")
+    n_ep, steps = series.shape
+    episode = np.asarray(episode, np.int64)
+    t = np.asarray(t, np.int64)
+    if episode.size and (episode.min() < 0 or episode.max() >= n_ep):
+        raise InputError(f"{where}: sample episodes outside 0..{n_ep - 1}")
+    if t.size and (t.min() < 0 or t.max() + k > steps - 1):
+        raise InputError(f"{where}: sample steps need t+{k} <= {steps - 1} (T = {steps})")
+    cols = t[:, None] + 1 + np.arange(k)[None, :]  # [N, k]: steps t+1..t+k
+    return series[episode[:, None], cols].astype(np.uint8)
