@@ -9,9 +9,10 @@ from typing import Any
 
 import numpy as np
 import torch
+import yaml
 
-BABBLE = {"steps": 3000, "mu": 0.1, "sigma": 0.05, "sampler": "bimodal_momentum",
-          "val_fraction": 0.2}
+ROOT = Path(__file__).resolve().parent.parent
+BABBLE_STEPS = 3000
 DDM_PARAMS = {"hidden": 128, "depth": 2, "dropout": 0.05, "epochs": 25, "lr": 0.002,
               "batch_size": 128, "grid": {}}
 
@@ -20,7 +21,10 @@ DDM_PARAMS = {"hidden": 128, "depth": 2, "dropout": 0.05, "epochs": 25, "lr": 0.
 def babble_arrays() -> dict[str, np.ndarray]:
     from dpm.babble import generate
 
-    out = generate(BABBLE, seed=7)
+    # the quick profile's babbling, only shorter
+    params = {**yaml.safe_load((ROOT / "config.yaml").read_text())["babble"],
+              "steps": BABBLE_STEPS}
+    out = generate(params, seed=7)
     return {k: np.asarray(out[k]) for k in ("states", "actions", "next_states", "val")}
 
 

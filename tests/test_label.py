@@ -26,7 +26,7 @@ def test_score_thesis_hand_computed() -> None:
     delta, var = np.array([[1.0, -0.5]]), np.array([[0.25, 0.04]])
     r = np.array([1.6487212707, 0.5598983665])
     assert score_thesis(delta, var)[0] == pytest.approx(np.sqrt((r**2).sum()), rel=1e-9)
-    assert score_thesis(delta, var)[0] == pytest.approx(1.741215, rel=1e-6)
+    assert score_thesis(delta, var)[0] == pytest.approx(1.741197, rel=1e-6)
     # a perfect, certain prediction: r_i = 1 in every dimension, A = sqrt(P)
     assert score_thesis(np.zeros((1, 28)), np.zeros((1, 28)))[0] == pytest.approx(math.sqrt(28))
     # (3, 0) with Var (1, 0): r = (e, 1)

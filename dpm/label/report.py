@@ -27,6 +27,7 @@ from dpm.provenance import Stage
 from dpm.scenarios import SCENARIOS, TRAIN_SCENARIO
 
 SPLIT_ORDER = {"train": 0, "val": 1, "test": 2}
+FLOOR = 1e-3  # where the figure draws a score of 0 (log axis)
 
 
 def dilate(x: np.ndarray, tol: int) -> np.ndarray:
@@ -94,6 +95,7 @@ def figure(pairs: list[dict[str, Any]], params: dict[str, Any]) -> Any:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import LogLocator
 
     item, ep = pick_episode(pairs)
     n_t = item["contact"].shape[1]
@@ -103,20 +105,23 @@ def figure(pairs: list[dict[str, Any]], params: dict[str, Any]) -> Any:
              "bound": r"bound: $A=\|\exp(\max(|\delta| - 2\sigma, 0)) - 1\|$"}
     contact = item["contact"][ep, :-1].astype(bool)
     for ax, variant in zip(axes, VARIANTS, strict=True):
-        score = np.clip(item["labels"][f"score_{variant}"][ep, :-1], 1e-6, 1e30)
+        # the bound score is exactly 0 inside the 2-sigma bound: drawn at the floor FLOOR
+        score = np.clip(item["labels"][f"score_{variant}"][ep, :-1], FLOOR, 1e300)
         thr = float(item["labels"][f"threshold_{variant}"])
         for k in np.flatnonzero(contact):
             ax.axvspan(k - 0.5, k + 0.5, color="0.8", lw=0)
         ax.plot(t, score, color="C0" if variant == "thesis" else "C3", lw=1.2)
-        ax.axhline(max(thr, 1e-6), color="k", ls="--", lw=0.8, label="threshold (babbling)")
+        ax.axhline(thr, color="k", ls="--", lw=0.8, label="threshold (babbling)")
         lab = item["labels"][f"label_{variant}"][ep, :-1].astype(bool)
         ax.plot(t[lab], score[lab], "v", ms=4, color="k", label="label")
         ax.set_yscale("log")
+        ax.yaxis.set_major_locator(LogLocator(numticks=6))
         default = " (default)" if variant == params["score"] else ""
         ax.set_ylabel("A")
         ax.set_title(names[variant] + default, fontsize=9, loc="left")
         ax.legend(loc="upper right", fontsize=7)
-    axes[-1].set_xlabel("step t (5 Hz); grey: simulator contact during t -> t+1")
+    axes[-1].set_xlabel(f"step t (5 Hz); grey: simulator contact during t -> t+1; "
+                        f"A = 0 drawn at {FLOOR:g}")
     fig.suptitle(f"Perturbation score, {SCENARIOS.get(item['scenario'], item['scenario'])} "
                  f"{item['split']}, episode {ep}", fontsize=10)
     fig.tight_layout()
