@@ -1,0 +1,160 @@
+"""The tiny profile through a real one-node Slurm cluster on localhost (issue 7).
+
+Starts munged, slurmctld and slurmd (tests/slurm_cluster.py), checks a plain sbatch job, then
+runs the whole tiny DAG with `--workflow-profile profiles/slurm` in a throwaway copy of the
+project and checks that every job went through sbatch (the controller's log records each job id
+submitted and completed), then runs the same DAG locally in the same folder and compares:
+every artifact byte for byte, every provenance sidecar except its timings. The daemons are
+stopped by their PIDs. Needs root and Debian's slurm-wlm + munge (installed when missing);
+skips with the reason otherwise. Run with `make test-slurm` (see docs/cluster.md).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+import time
+from collections import Counter
+from pathlib import Path
+
+import pytest
+import yaml
+from slurm_cluster import Cluster, ensure_slurm
+from workflow_helpers import TINY, artifacts, copy_project, env_for, planned_jobs
+
+pytestmark = pytest.mark.slurm
+
+PROFILE = "profiles/slurm"
+# Sidecar fields that differ between two runs of the same job by design (DESIGN.md §3).
+VOLATILE = {"started", "ended", "wall_s", "cpu_s", "max_rss_mb", "host", "argv"}
+SUBMITTED = re.compile(
+    r"has been submitted with SLURM jobid (\d+) \(log: \S*/slurm_logs/rule_(\w+)/"
+)
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    reason = ensure_slurm()
+    if reason:
+        pytest.skip(reason)
+    # Not under pytest's tmp_path: that is mode 700 and munged (user munge) must traverse it.
+    state = Path(tempfile.mkdtemp(prefix="dpm-slurm-"))
+    cluster = Cluster(state).start()
+    pids = {name: p.pid for name, p in cluster.procs.items()}
+    try:
+        yield cluster
+    finally:
+        cluster.stop()
+    alive = [f"{n}={pid}" for n, pid in pids.items() if Path(f"/proc/{pid}").exists()]
+    assert not alive, f"daemons still running after stop: {alive}"
+    shutil.rmtree(state, ignore_errors=True)
+
+
+def test_sbatch_runs_a_job(cluster, tmp_path):
+    out = tmp_path / "job.out"
+    res = subprocess.run(
+        [
+            "sbatch",
+            "--parsable",
+            "--wait",
+            "-o",
+            str(out),
+            "--wrap",
+            "echo job=$SLURM_JOB_ID node=$SLURMD_NODENAME; srun echo step=ok",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 0, res.stderr + cluster.logs()
+    jobid = res.stdout.strip().split(";")[0]
+    assert out.read_text().split() == [f"job={jobid}", f"node={cluster.host}", "step=ok"]
+    assert f"_job_complete: JobId={jobid} WEXITSTATUS 0" in cluster.ctld_log()
+
+
+def fit_profile(project: Path, mem_mb: int) -> None:
+    """Clamp the copied profile's mem_mb to the node: a cluster node is bigger than a test box."""
+    path = project / PROFILE / "config.yaml"
+    prof = yaml.safe_load(path.read_text())
+    budget = mem_mb // 2  # two jobs side by side, like the local -j2 run
+    for res in [prof["default-resources"], *prof.get("set-resources", {}).values()]:
+        if "mem_mb" in res:
+            res["mem_mb"] = min(int(res["mem_mb"]), budget)
+    path.write_text(yaml.safe_dump(prof, sort_keys=False))
+
+
+def run(project: Path, *args: str, timeout: float) -> subprocess.CompletedProcess:
+    res = subprocess.run(
+        ["snakemake", "--configfile", TINY, *args],
+        cwd=project,
+        env=env_for(project),
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+    assert res.returncode == 0, (
+        f"snakemake {' '.join(args)} failed:\n{res.stdout[-3000:]}\n{res.stderr[-6000:]}"
+    )
+    return res
+
+
+def sidecar_diff(a: Path, b: Path) -> list[str]:
+    ja, jb = json.loads(a.read_text()), json.loads(b.read_text())
+    keys = (set(ja) | set(jb)) - VOLATILE
+    return sorted(k for k in keys if ja.get(k) != jb.get(k))
+
+
+def test_tiny_profile_through_slurm_matches_local(cluster, tmp_path):
+    project = copy_project(tmp_path / "project")
+    fit_profile(project, cluster.mem_mb)
+    plan = planned_jobs(project)
+    assert plan, "the tiny DAG plans no jobs"
+    # Same thread counts in both runs (the profile's set-threads, if any): DESIGN.md promises
+    # byte-identical artifacts for the same config and thread count, not across thread counts.
+    prof = yaml.safe_load((project / PROFILE / "config.yaml").read_text())
+    threads = [f"{r}={n}" for r, n in prof.get("set-threads", {}).items()]
+
+    t0 = time.monotonic()
+    res = run(project, "--workflow-profile", PROFILE, timeout=1200)
+    slurm_s = time.monotonic() - t0
+    out = res.stdout + res.stderr
+    jobs = SUBMITTED.findall(out)
+    per_rule = Counter(rule for _, rule in jobs)
+    assert dict(per_rule) == plan, f"sbatch submissions {dict(per_rule)} != planned {plan}"
+    ctld = cluster.ctld_log()
+    for jobid, rule in jobs:
+        assert f"_slurm_rpc_submit_batch_job: JobId={jobid} " in ctld, (rule, jobid)
+        assert f"_job_complete: JobId={jobid} WEXITSTATUS 0" in ctld, (rule, jobid)
+    assert "localrule all" in out  # the only job snakemake ran itself
+    on_slurm = artifacts(project)
+    shutil.move(project / "results", project / "results.slurm")
+
+    t0 = time.monotonic()
+    run(project, "-j2", *(["--set-threads", *threads] if threads else []), timeout=1200)
+    local_s = time.monotonic() - t0
+    local = artifacts(project)
+
+    assert sorted(on_slurm) == sorted(local)
+    differ = [name for name in local if local[name] != on_slurm[name]]
+    assert not differ, f"artifacts differ between the slurm and the local run: {differ}"
+    drift = {}
+    for side in sorted((project / "results").rglob("*.prov.json")):
+        rel = side.relative_to(project / "results")
+        keys = sidecar_diff(side, project / "results.slurm" / rel)
+        if keys:
+            drift[str(rel)] = keys
+    assert not drift, f"provenance differs beyond timings: {drift}"
+    report = {
+        "jobs": len(jobs),
+        "slurm_s": round(slurm_s, 1),
+        "local_s": round(local_s, 1),
+        "artifacts": len(local),
+        "per_rule": dict(per_rule),
+    }
+    print(f"slurm test: {json.dumps(report)}")
+    os.makedirs(project / "logs", exist_ok=True)
+    (project / "logs" / "slurm_test.json").write_text(json.dumps(report))
