@@ -44,4 +44,6 @@ pam:
   lr: 0.001
 
 evaluate:
-  saliency_config: ConvLSTM-SA-D
+  saliency_config: ConvLSTM-SA-D   # Fig. 4.8
+  saliency_horizon: 5             # p_t+5, as Fig. 4.8
+  batch_size: 256

@@ -128,6 +128,7 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             _req("--models", "PAM .safetensors files", nargs="+"),
             _req("--data", "bar1_cw test episodes .npz"),
             _req("--out-dir", "folder for the PNG figures"),
+            (("--threads",), {"type": int, "default": 1, "help": "torch threads (saliency)"}),
         ],
     ),
     "audit": (

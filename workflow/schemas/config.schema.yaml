@@ -112,4 +112,14 @@ properties:
     type: object
     additionalProperties: false
     properties:
-      saliency_config: {type: string, description: configuration whose saliency maps to draw}
+      saliency_config:
+        type: string
+        description: configuration whose gradient saliency maps Fig. 4.8 draws (best one if absent)
+      saliency_horizon:
+        type: integer
+        minimum: 1
+        description: the predictor p_t+h whose saliency Fig. 4.8 shows (thesis p_t+5)
+      batch_size:
+        type: integer
+        minimum: 1
+        description: samples per inference batch in dpm evaluate (memory only, not results)
