@@ -78,7 +78,12 @@ def horizons_table(preds: Predictions, config: str) -> pd.DataFrame:
         }
     )
     cols = ["horizon", "true+", "pred+", "precision", "recall", "MCC", "AUC", "threshold"]
-    return pd.DataFrame(rows)[[*cols, "MCC_own"]]
+    frame = pd.DataFrame(rows)[[*cols, "MCC_own"]]
+    for col in ("true+", "pred+"):  # whole counts stay integers; only Overall is a mean
+        frame[col] = pd.Series(
+            [int(v) if float(v).is_integer() else v for v in frame[col]], dtype=object
+        )
+    return frame
 
 
 def generalization_table(preds: Predictions) -> pd.DataFrame:
