@@ -9,11 +9,13 @@ babble:
   sigma: 0.05      # thesis §4
   sampler: bimodal_momentum   # Eq. 3.1
   val_fraction: 0.2
+  range: 0.7       # rad: targets stay within HOME +- range (the policy's region; dpm/babble.py)
 
 simulate:
   resolution: 32   # thesis: 64 (configs/paper.yaml)
   steps: 200       # 40 s at 5 Hz
   episodes: {train: 8, val: 2, test: 3}
+  bar_speed: {mean: 1.2, std: 0.35, corr: 0.9}   # rad/s; AR(1) around the mean (§4.1)
 
 ddm:
   hidden: 256

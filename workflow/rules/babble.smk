@@ -1,1 +1,34 @@
-# rules of stage babble (to be written)
+# Stage babble (thesis §3.1, Eq. 3.1, Fig. 3.1-3.2): motor babbling of the obstacle-free arm.
+
+
+rule babble:
+    output:
+        data="results/data/babble.npz",
+        data_prov="results/data/babble.npz.prov.json",
+        coverage=report(
+            "results/figures/babble_coverage.png",
+            caption="../report/babble_coverage.rst",
+            category="Motor babbling",
+        ),
+        coverage_prov="results/figures/babble_coverage.png.prov.json",
+        end_effector=report(
+            "results/figures/babble_end_effector.png",
+            caption="../report/babble_end_effector.rst",
+            category="Motor babbling",
+        ),
+        end_effector_prov="results/figures/babble_end_effector.png.prov.json",
+    log:
+        "logs/babble.log",
+    benchmark:
+        "benchmarks/babble.tsv"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=30,
+    params:
+        cfg=section("babble"),
+        seed=config["seed"],
+        code=code_hash("babble"),
+    shell:
+        "dpm babble --params '{params.cfg}' --seed {params.seed} --out {output.data}"
+        " --fig-coverage {output.coverage} --fig-end-effector {output.end_effector} > {log} 2>&1"

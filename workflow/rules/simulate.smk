@@ -1,1 +1,26 @@
-# rules of stage simulate (to be written)
+# Stage simulate (thesis §4.1, Fig. 4.1 / 4.4): episodes of the periodic policy while the
+# scenario's bars rotate and hit the arm; depth and grayscale frames, contact truth.
+
+
+rule simulate:
+    output:
+        data="results/data/{scenario}/{split}.npz",
+        data_prov="results/data/{scenario}/{split}.npz.prov.json",
+    log:
+        "logs/simulate/{scenario}_{split}.log",
+    benchmark:
+        "benchmarks/simulate/{scenario}_{split}.tsv"
+    wildcard_constraints:
+        scenario="|".join(SCENARIOS),
+        split="train|val|test",
+    threads: 1
+    resources:
+        mem_mb=1500,
+        runtime=60,
+    params:
+        cfg=section("simulate"),
+        seed=config["seed"],
+        code=code_hash("simulate"),
+    shell:
+        "dpm simulate --params '{params.cfg}' --seed {params.seed} --scenario {wildcards.scenario}"
+        " --split {wildcards.split} --out {output.data} > {log} 2>&1"

@@ -18,7 +18,7 @@ properties:
   babble:
     type: object
     additionalProperties: false
-    required: [steps, mu, sigma, sampler, val_fraction]
+    required: [steps, mu, sigma, sampler, val_fraction, range]
     properties:
       steps: {type: integer, minimum: 100, description: babbling triplets to record}
       mu: {type: number, exclusiveMinimum: 0, description: bimodal mean (Eq. 3.1), rad}
@@ -27,11 +27,16 @@ properties:
         enum: [gaussian, bimodal, bimodal_momentum]
         description: Eq. 3.1 is bimodal_momentum; the other two are Fig. 3.1's comparisons
       val_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
+      range:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 3.2
+        description: rad; joint targets stay within HOME +- range (and inside the joint limits)
 
   simulate:
     type: object
     additionalProperties: false
-    required: [resolution, episodes, steps]
+    required: [resolution, episodes, steps, bar_speed]
     properties:
       resolution: {type: integer, minimum: 16, maximum: 256, description: camera R = C, pixels}
       steps: {type: integer, minimum: 10, description: control steps (5 Hz) per episode}
@@ -43,6 +48,15 @@ properties:
           train: {type: integer, minimum: 1}
           val: {type: integer, minimum: 1}
           test: {type: integer, minimum: 1, description: episodes of every test scenario}
+      bar_speed:
+        type: object
+        additionalProperties: false
+        required: [mean, std, corr]
+        description: bar angular speed = mean * clip(1 + x_t, 0.3, 2), x_t an AR(1) process
+        properties:
+          mean: {type: number, exclusiveMinimum: 0, maximum: 10, description: rad/s}
+          std: {type: number, minimum: 0, maximum: 2, description: stationary std of x_t}
+          corr: {type: number, minimum: 0, exclusiveMaximum: 1, description: lag-1 corr of x_t}
 
   ddm:
     type: object

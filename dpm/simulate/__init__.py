@@ -1,0 +1,35 @@
+"""Stage simulate (§4.1, Fig. 4.1 / 4.4): episodes of the periodic policy while bars hit the arm.
+
+`dpm simulate --scenario S --split X --out results/data/S/X.npz`: states, actions, depth and
+grayscale frames of the fixed camera, and the simulator's contact truth (docs/architecture.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from dpm.config import parse_params
+from dpm.errors import InputError
+from dpm.io import save_npz
+from dpm.provenance import Stage
+from dpm.scenarios import SCENARIOS, splits
+from dpm.simulate.episode import simulate
+from dpm.simulate.policy import nominal_rollout, policy_actions
+
+__all__ = ["main", "nominal_rollout", "policy_actions", "simulate"]
+
+
+def main(args: argparse.Namespace) -> int:
+    params = parse_params(args.params, "simulate")
+    if args.scenario not in SCENARIOS:
+        raise InputError(
+            f"--scenario: unknown scenario '{args.scenario}' (one of {sorted(SCENARIOS)})"
+        )
+    if args.split not in splits(args.scenario):
+        raise InputError(
+            f"--split: '{args.split}' is not a split of '{args.scenario}'"
+            f" (one of {splits(args.scenario)})"
+        )
+    with Stage("simulate", params, inputs=[], outputs=[args.out], seeds={"seed": args.seed}):
+        save_npz(args.out, simulate(params, args.scenario, args.split, args.seed))
+    return 0
