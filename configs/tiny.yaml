@@ -6,7 +6,9 @@ simulate:
   steps: 60
   episodes: {train: 2, val: 1, test: 1}
 ddm:
-  epochs: 5
+  epochs: 10
+  batch_size: 64   # 25 steps an epoch on tiny's 1600 triplets: a usable model in ~1 s
+  lr: 0.003
   grid: {hidden: [64], depth: [2], dropout: [0.1]}
 label:
   mc_passes: 10

@@ -68,7 +68,7 @@ def score_thesis(delta: np.ndarray, var: np.ndarray) -> np.ndarray:
     prediction gives r_i ~ 1, so nominal A sits near sqrt(P)."""
     with np.errstate(over="ignore"):
         r = np.exp(delta - 2.0 * var)
-    return np.linalg.norm(r, axis=-1)
+    return _norm(r)
 
 
 def score_bound(delta: np.ndarray, var: np.ndarray) -> np.ndarray:
@@ -77,7 +77,17 @@ def score_bound(delta: np.ndarray, var: np.ndarray) -> np.ndarray:
     excess = np.maximum(np.abs(delta) - 2.0 * np.sqrt(var), 0.0)
     with np.errstate(over="ignore"):
         r = np.expm1(excess)
-    return np.linalg.norm(r, axis=-1)
+    return _norm(r)
+
+
+def _norm(r: np.ndarray) -> np.ndarray:
+    """||r|| over the last axis without overflowing in the squares (r >= 0; a hard contact
+    gives r_i ~ e^300): scale by the largest entry first. An infinite r_i gives inf."""
+    m = r.max(axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scaled = r / np.where((m > 0) & np.isfinite(m), m, 1.0)[..., None]
+        out = m * np.sqrt(np.square(scaled).sum(-1))
+    return np.where(np.isfinite(m), np.where(m > 0, out, 0.0), np.inf)
 
 
 def scores(delta: np.ndarray, var: np.ndarray) -> dict[str, np.ndarray]:
