@@ -31,7 +31,7 @@ from dpm.provenance import Stage
 from dpm.robot import HOME, JOINT_NAMES, TARGET_HIGH, TARGET_LOW, Arm
 
 SAMPLERS = ("gaussian", "bimodal", "bimodal_momentum")
-FIGURE_STEPS = 1500  # per sampler, for Fig. 3.1 / 3.2
+FIGURE_STEPS = 1000  # per sampler, for Fig. 3.1 / 3.2
 
 
 def sample_proposal(rng: np.random.Generator, sampler: str, mu: float, sigma: float) -> np.ndarray:
@@ -108,12 +108,19 @@ def generate(params: dict, seed: int) -> dict[str, np.ndarray]:
     }
 
 
-def _figure_runs(params: dict, seed: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """(actions, states) of a short run of each sampler, for the comparison figures."""
+def _figure_runs(
+    params: dict, seed: int, main_run: dict[str, np.ndarray]
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """(actions, states) of a short run of each sampler, for the comparison figures; the
+    configured sampler's run is the start of the recorded babbling itself."""
     n = min(params["steps"], FIGURE_STEPS)
     runs = {}
     arm = Arm()
     for name in SAMPLERS:
+        if name == params["sampler"]:
+            states = np.concatenate([main_run["states"][:n], main_run["next_states"][n - 1 : n]])
+            runs[name] = (main_run["actions"][:n], states)
+            continue
         rng = np.random.default_rng(derive_seed(seed, "babble", "figure", name))
         acts, _, _ = babble_actions(rng, n, name, params["mu"], params["sigma"], params["range"])
         states, _ = rollout(acts, arm)
@@ -183,8 +190,9 @@ def main(args: argparse.Namespace) -> int:
     params = parse_params(args.params, "babble")
     outputs = [args.out, args.fig_coverage, args.fig_end_effector]
     with Stage("babble", params, inputs=[], outputs=outputs, seeds={"seed": args.seed}):
-        save_npz(args.out, generate(params, args.seed))
-        runs = _figure_runs(params, args.seed)
+        data = generate(params, args.seed)
+        save_npz(args.out, data)
+        runs = _figure_runs(params, args.seed, data)
         save_figure(args.fig_coverage, figure_coverage(runs))
         save_figure(args.fig_end_effector, figure_end_effector(runs))
     return 0
