@@ -45,6 +45,7 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             _req("--scenario", "scenario slug, e.g. bar1_cw"),
             _req("--split", "train, val or test"),
             _req("--out", "episodes .npz"),
+            (("--figure",), {"default": None, "help": "scene strip .png around one contact"}),
         ],
     ),
     "train-ddm": (

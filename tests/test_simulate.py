@@ -112,6 +112,24 @@ def test_same_seed_same_bytes_other_seed_other_episodes(tmp_path) -> None:
 
     a, b, c = run(0, "a.npz"), run(0, "b.npz"), run(1, "c.npz")
     assert a == b and a != c
+    fig = tmp_path / "scene.png"
+    argv = [
+        "simulate",
+        "--params",
+        json.dumps(params(steps=15)),
+        "--seed",
+        "0",
+        "--scenario",
+        "bar1_cw",
+        "--split",
+        "test",
+        "--out",
+        str(tmp_path / "t.npz"),
+        "--figure",
+        str(fig),
+    ]
+    assert cli.main(argv) == 0
+    assert fig.stat().st_size > 1000 and (tmp_path / "scene.png.prov.json").is_file()
     data = load_npz(
         tmp_path / "a.npz",
         {

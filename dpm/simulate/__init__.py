@@ -10,7 +10,7 @@ import argparse
 
 from dpm.config import parse_params
 from dpm.errors import InputError
-from dpm.io import save_npz
+from dpm.io import save_figure, save_npz
 from dpm.provenance import Stage
 from dpm.scenarios import SCENARIOS, splits
 from dpm.simulate.episode import simulate
@@ -30,6 +30,12 @@ def main(args: argparse.Namespace) -> int:
             f"--split: '{args.split}' is not a split of '{args.scenario}'"
             f" (one of {splits(args.scenario)})"
         )
-    with Stage("simulate", params, inputs=[], outputs=[args.out], seeds={"seed": args.seed}):
-        save_npz(args.out, simulate(params, args.scenario, args.split, args.seed))
+    outputs = [args.out] + ([args.figure] if getattr(args, "figure", None) else [])
+    with Stage("simulate", params, inputs=[], outputs=outputs, seeds={"seed": args.seed}):
+        arrays = simulate(params, args.scenario, args.split, args.seed)
+        save_npz(args.out, arrays)
+        if len(outputs) > 1:
+            from dpm.simulate.figure import scene_figure
+
+            save_figure(args.figure, scene_figure(arrays))
     return 0

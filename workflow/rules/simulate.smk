@@ -1,5 +1,6 @@
 # Stage simulate (thesis §4.1, Fig. 4.1 / 4.4): episodes of the periodic policy while the
-# scenario's bars rotate and hit the arm; depth and grayscale frames, contact truth.
+# scenario's bars rotate and hit the arm; depth and grayscale frames, contact truth. The test
+# split of each scenario also draws results/figures/scene_{scenario}.png (frames around a hit).
 
 
 rule simulate:
@@ -12,7 +13,7 @@ rule simulate:
         "benchmarks/simulate/{scenario}_{split}.tsv"
     wildcard_constraints:
         scenario="|".join(SCENARIOS),
-        split="train|val|test",
+        split="train|val",
     threads: 1
     resources:
         mem_mb=1500,
@@ -24,3 +25,33 @@ rule simulate:
     shell:
         "dpm simulate --params '{params.cfg}' --seed {params.seed} --scenario {wildcards.scenario}"
         " --split {wildcards.split} --out {output.data} > {log} 2>&1"
+
+
+rule simulate_test:
+    output:
+        data="results/data/{scenario}/test.npz",
+        data_prov="results/data/{scenario}/test.npz.prov.json",
+        figure=report(
+            "results/figures/scene_{scenario}.png",
+            caption="../report/scene.rst",
+            category="Simulation",
+            subcategory="{scenario}",
+        ),
+        figure_prov="results/figures/scene_{scenario}.png.prov.json",
+    log:
+        "logs/simulate/{scenario}_test.log",
+    benchmark:
+        "benchmarks/simulate/{scenario}_test.tsv"
+    wildcard_constraints:
+        scenario="|".join(SCENARIOS),
+    threads: 1
+    resources:
+        mem_mb=1500,
+        runtime=60,
+    params:
+        cfg=section("simulate"),
+        seed=config["seed"],
+        code=code_hash("simulate"),
+    shell:
+        "dpm simulate --params '{params.cfg}' --seed {params.seed} --scenario {wildcards.scenario}"
+        " --split test --out {output.data} --figure {output.figure} > {log} 2>&1"
