@@ -48,5 +48,6 @@ def all_targets():
     targets = ["results/tables/test.csv"]
     for name in ("babble_coverage", "babble_end_effector", "perturbation_score"):
         targets.append(f"results/figures/{name}.png")
+    targets += [f"results/figures/scene_{s}.png" for s in SCENARIOS]
     targets += ["results/tables/ddm_grid.csv", "results/tables/labels.csv"]
     return targets + render_targets()
