@@ -66,3 +66,87 @@ def write_predictions(
                 )
                 paths.append(path)
     return paths
+
+
+def write_episodes(path: Path, n_ep: int = 2, steps: int = 20, res: int = 16, seed: int = 0):
+    """An episodes file in the simulator's format: a bright blob sweeping across the frame,
+    with contact whenever it reaches the middle. Returns the arrays."""
+    rng = np.random.default_rng(seed)
+    yy, xx = np.mgrid[0:res, 0:res]
+    pos = (np.arange(steps)[None, :] * 1.7 + rng.integers(0, res, (n_ep, 1))) % res  # [E, T]
+    blob = np.exp(-((xx[None, None] - pos[..., None, None]) ** 2 + (yy - res / 2) ** 2) / 6.0)
+    data = {
+        "states": rng.normal(size=(n_ep, steps, 28)).astype(np.float32),
+        "actions": rng.normal(size=(n_ep, steps, 7)).astype(np.float32),
+        "depth": (2.0 - blob).astype(np.float16),
+        "frame": (255 * blob).astype(np.uint8),
+        "contact": np.abs(pos - res / 2) < 2,
+        "contact_force": np.zeros((n_ep, steps), np.float32),
+        "scenario": np.array("bar1_cw"),
+        "seed": np.array(seed),
+        "rate_hz": np.array(5.0),
+        "camera_near": np.array(0.5),
+        "camera_far": np.array(3.0),
+    }
+    save_npz(path, data)
+    return data
+
+
+def write_model(path: Path, name: str, data: dict, window: int = 3, horizons: int = 4) -> None:
+    """A real, untrained (seeded) PAM of the given grid name, saved as train-pam saves it."""
+    import torch
+
+    from dpm.io import save_safetensors
+    from dpm.pam import header_for
+    from dpm.pam.data import normalisation
+    from dpm.pam.model import PAM, PAMConfig, parse_name
+
+    cell, cond, modality = parse_name(name)
+    cfg = PAMConfig(
+        cell=cell,
+        conditioning=cond,
+        modality=modality,
+        resolution=data["depth"].shape[-1],
+        window=window,
+        horizons=horizons,
+        channels=[4],
+        dense=[8],
+        sa_hidden=8,
+    )
+    torch.manual_seed(0)
+    model = PAM(cfg)
+    p = {"mode": "window", "precision": "fp32", "implementation": "fast", "pos_weight": 3.0}
+    save_safetensors(path, model.state_dict(), header_for(name, cfg, p, normalisation(data), {}))
+
+
+def evaluated_workspace(root: Path, configs: tuple[str, ...] = ("ConvLSTM-SA-D", "ConvGRU-F")):
+    """Episodes + labels for every scenario split, untrained models, and `dpm evaluate` run on
+    every config x split, in the workflow's layout under root. Returns (predictions, models)."""
+    import argparse
+
+    from dpm.evaluate import main as evaluate_main
+
+    splits_ = [(s, sp) for s in SCENARIOS for sp in splits(s)]
+    for i, (scenario, split) in enumerate(splits_):
+        data = write_episodes(root / "data" / scenario / f"{split}.npz", seed=i)
+        label = np.roll(data["contact"], 1, axis=1)  # the DDM sees a contact one step late
+        save_npz(root / "labels" / scenario / f"{split}.npz", {"label": label})
+    train = dict(np.load(root / "data" / "bar1_cw" / "train.npz"))
+    models = []
+    for config in configs:
+        models.append(root / "models" / f"{config}.safetensors")
+        write_model(models[-1], config, train)
+    preds = []
+    for config, model in zip(configs, models, strict=True):
+        for scenario, split in splits_:
+            preds.append(root / "predictions" / config / scenario / f"{split}.npz")
+            args = argparse.Namespace(
+                params='{"batch_size": 7}',
+                model=str(model),
+                data=str(root / "data" / scenario / f"{split}.npz"),
+                labels=str(root / "labels" / scenario / f"{split}.npz"),
+                out=str(preds[-1]),
+                threads=1,
+            )
+            assert evaluate_main(args) == 0
+    return preds, models

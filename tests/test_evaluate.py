@@ -2,12 +2,19 @@
 
 from __future__ import annotations
 
+import argparse
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
+from render_synth import evaluated_workspace
 
 from dpm.errors import InputError
 from dpm.evaluate import build_predictions
+from dpm.evaluate import main as evaluate_main
 from dpm.evaluate.targets import window_targets
+from dpm.io import load_npz, save_npz, sha256
 
 
 def test_window_targets_are_the_next_k_steps() -> None:
@@ -47,3 +54,62 @@ def test_build_predictions_keeps_labels_and_contact_apart() -> None:
     bad = dict(pred, prob=np.full((ep.size, k), np.nan))
     with pytest.raises(InputError, match="NaN"):
         build_predictions(bad, {"contact": contact}, {"label": label}, "x")
+
+
+@pytest.fixture(scope="module")
+def workspace(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("eval")
+    evaluated_workspace(root)
+    return root
+
+
+def test_evaluate_main_stores_the_models_predictions_with_both_targets(workspace: Path) -> None:
+    from dpm.pam.inference import load_model, predict
+
+    out = workspace / "predictions" / "ConvLSTM-SA-D" / "bar1_cw" / "test.npz"
+    got = load_npz(out)
+    data = load_npz(workspace / "data" / "bar1_cw" / "test.npz")
+    label = load_npz(workspace / "labels" / "bar1_cw" / "test.npz")["label"]
+    n_ep, steps = data["contact"].shape
+    j, k = 3, 4
+    assert got["prob"].shape == (n_ep * (steps - j - k), k) and got["prob"].dtype == np.float32
+    assert got["label"].dtype == np.uint8 and got["contact"].dtype == np.uint8
+    assert str(got["config"]) == "ConvLSTM-SA-D" and str(got["scenario"]) == "bar1_cw"
+    assert got["t"].min() == j and got["t"].max() == steps - 1 - k
+    for n in (0, 5, len(got["t"]) - 1):
+        e, t = int(got["episode"][n]), int(got["t"][n])
+        assert got["contact"][n].tolist() == data["contact"][e, t + 1 : t + 1 + k].tolist()
+        assert got["label"][n].tolist() == label[e, t + 1 : t + 1 + k].tolist()
+    # the same probabilities as the inference API itself (batching does not change them)
+    model, header = load_model(workspace / "models" / "ConvLSTM-SA-D.safetensors")
+    ref = predict(model, header, data, batch_size=256)["prob"]
+    np.testing.assert_allclose(got["prob"], ref, rtol=0, atol=1e-6)
+    prov = json.loads(Path(f"{out}.prov.json").read_text())
+    assert prov["stage"] == "evaluate" and len(prov["inputs"]) == 3
+
+
+def _args(workspace: Path, out: Path, labels: str = "bar1_cw/test") -> argparse.Namespace:
+    return argparse.Namespace(
+        params="{}",
+        model=str(workspace / "models" / "ConvGRU-F.safetensors"),
+        data=str(workspace / "data" / "bar1_cw" / "test.npz"),
+        labels=str(workspace / "labels" / f"{labels}.npz"),
+        out=str(out),
+        threads=1,
+    )
+
+
+def test_evaluate_is_byte_identical_on_rerun(workspace: Path, tmp_path: Path) -> None:
+    a, b = tmp_path / "a.npz", tmp_path / "b.npz"
+    evaluate_main(_args(workspace, a))
+    evaluate_main(_args(workspace, b))
+    assert sha256(a) == sha256(b)
+
+
+def test_evaluate_refuses_labels_of_other_episodes(workspace: Path, tmp_path: Path) -> None:
+    save_npz(tmp_path / "short.npz", {"label": np.zeros((1, 5), bool)})
+    args = _args(workspace, tmp_path / "x.npz")
+    args.labels = str(tmp_path / "short.npz")
+    with pytest.raises(InputError, match="does not match"):
+        evaluate_main(args)
+    assert not (tmp_path / "x.npz").exists()

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from render_synth import write_predictions
+from render_synth import evaluated_workspace, write_episodes, write_model, write_predictions
 
 from dpm import metrics
 from dpm.errors import InputError
@@ -184,3 +184,49 @@ def test_figure_helpers_on_synthetic_predictions(synth: list[Path]) -> None:
     thr = preds.val_threshold("ConvLSTM-SA-D", "ddm")
     val = preds.get("ConvLSTM-SA-D", "bar1_cw", "val")
     assert thr == metrics.best_threshold(val["label"], val["prob"])[0]
+
+
+def test_figures_main_draws_every_figure_from_real_models(tmp_path: Path) -> None:
+    preds, models = evaluated_workspace(tmp_path)
+    out = tmp_path / "figures"
+    args = argparse.Namespace(
+        params=json.dumps({"saliency_config": "ConvLSTM-SA-D", "saliency_horizon": 2}),
+        predictions=[str(p) for p in preds],
+        models=[str(m) for m in models],
+        data=str(tmp_path / "data" / "bar1_cw" / "test.npz"),
+        out_dir=str(out),
+        threads=1,
+    )
+    assert figures.main(args) == 0
+    for name in figures.FIGURES:
+        png = out / f"{name}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert (out / f"{name}.png.prov.json").is_file()
+
+
+def test_saliency_is_the_gradient_of_the_chosen_predictor(tmp_path: Path) -> None:
+    import torch
+
+    from dpm.pam.inference import load_model, saliency
+
+    data = write_episodes(tmp_path / "e.npz")
+    write_model(tmp_path / "m.safetensors", "ConvGRU-SA-D", data)
+    model, header = load_model(tmp_path / "m.safetensors")
+    s1 = figures.gradient_saliency(model, header, data, 1, 5, 1)
+    assert s1.shape == (4, 16, 16) and (s1 >= 0).all() and s1.max() > 0
+    np.testing.assert_allclose(s1, saliency(model, header, data, 1, 5), rtol=1e-5, atol=1e-9)
+    s3 = figures.gradient_saliency(model, header, data, 1, 5, 3)
+    assert not np.allclose(s1, s3)  # another predictor, another gradient
+    # a float32 finite difference on one pixel of the last frame matches the gradient
+    from dpm.pam.data import Samples
+
+    smp = Samples(data, None, "D", 3, 4, header["normalisation"])
+    frames, sa, _ = smp.batch(np.flatnonzero((smp.episode == 1) & (smp.t == 5)))
+    x, sat = torch.from_numpy(frames), torch.from_numpy(sa)
+    eps, (r, c) = 3e-3, np.unravel_index(np.argmax(s3[-1]), s3[-1].shape)
+    hi, lo = x.clone(), x.clone()
+    hi[0, -1, 0, r, c] += eps
+    lo[0, -1, 0, r, c] -= eps
+    with torch.no_grad():
+        fd = (torch.sigmoid(model(hi, sat)[0, 2]) - torch.sigmoid(model(lo, sat)[0, 2])) / (2 * eps)
+    assert abs(float(fd)) == pytest.approx(float(s3[-1, r, c]), rel=2e-2)

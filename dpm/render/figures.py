@@ -13,7 +13,6 @@ figures (4.5, 4.11) are the `val` protocol's: chosen on bar1_cw val (DDM labels)
 from __future__ import annotations
 
 import argparse
-import inspect
 import sys
 from pathlib import Path
 from typing import Any
@@ -141,14 +140,48 @@ def spike_panels(preds: Predictions, config: str) -> list[dict[str, Any]]:
     return panels
 
 
+def gradient_saliency(
+    model: Any, header: dict[str, Any], data: dict[str, np.ndarray], episode: int, t: int, h: int
+) -> np.ndarray:
+    """|d p_t+h / d frames t-j..t| -> [j+1, R, R] (Fig. 4.8; the thesis' reference [26]).
+
+    As dpm.pam.inference.saliency (fp32, the window of j+1 frames, DF channels combined by
+    their Euclidean norm), but for any predictor p_t+h: that one is fixed to p_t+1, while the
+    thesis shows p_t+5.
+    """
+    import torch
+
+    from dpm.pam.data import Samples
+
+    samples = Samples(
+        data,
+        None,
+        header["modality"],
+        header["window"],
+        header["horizons"],
+        header["normalisation"],
+    )
+    hit = np.flatnonzero((samples.episode == episode) & (samples.t == t))
+    if len(hit) == 0:
+        raise InputError(f"saliency: no sample (episode {episode}, t {t})")
+    frames, sa, _ = samples.batch(hit)
+    x = torch.from_numpy(frames).requires_grad_(True)
+    sa_t = torch.from_numpy(sa) if header["conditioning"] == "SA" else None
+    with torch.enable_grad():
+        p = torch.sigmoid(model(x, sa_t)[0, h - 1])
+        (grad,) = torch.autograd.grad(p, x)
+    return grad[0].norm(dim=1).numpy().astype(np.float32)  # [j+1, c, R, R] -> [j+1, R, R]
+
+
 def saliency_inputs(
     preds: Predictions, params: dict[str, Any], models: list[str], data_path: str
 ) -> dict[str, Any]:
     """Load the saliency model and the bar1_cw test episodes; compute maps at moments around
     a contact onset (Fig. 4.8: attention before, at and after the contact)."""
-    from dpm.pam.inference import load_model, saliency
+    from dpm.pam.data import episode_shapes
+    from dpm.pam.inference import load_model
 
-    by_name = {Path(m).stem.removesuffix(".safetensors"): m for m in models}
+    by_name = {Path(m).name.removesuffix(".safetensors"): m for m in models}
     config = params.get("saliency_config")
     if config not in by_name:
         fallback = ranking(preds)[0][0]
@@ -160,27 +193,25 @@ def saliency_inputs(
     if config not in by_name:
         raise InputError(f"--models: no model file for {config}")
     model, header = load_model(by_name[config])
-    data = load_npz(data_path, {"contact": ("E", "T")})
-    j, k = int(header.get("window", 9)), int(header.get("horizons", 10))
+    data = load_npz(data_path, {"contact": ("E", "T"), **episode_shapes(header["modality"])})
+    j, k = int(header["window"]), int(header["horizons"])
     h = min(int(params.get("saliency_horizon", 5)), k)
     steps = data["contact"].shape[1]
-    contact = data["contact"].astype(np.int8)
-    e, c = pick_onset(contact, j, steps - k, 2 * k, 2)
+    e, c = pick_onset(data["contact"].astype(np.int8), j, steps - k, 2 * h, 1)
     moments = sorted({int(t) for t in np.linspace(c - 2 * h, c + 1, 5).round()})
     moments = [t for t in moments if j <= t <= steps - 1 - k] or [j]
-    kwargs = {"horizon": h} if "horizon" in inspect.signature(saliency).parameters else {}
-    image_key = "frame" if header.get("modality") == "F" else "depth"
+    image_key = "frame" if header["modality"] == "F" else "depth"
     frames, maps, titles = [], [], []
     for t in moments:
-        sal = np.abs(np.asarray(saliency(model, header, data, e, t, **kwargs), np.float64))
-        maps.append(sal.reshape(-1, *sal.shape[-2:]).max(axis=0))  # strongest over the window
+        sal = gradient_saliency(model, header, data, e, t, h)
+        maps.append(sal.max(axis=0))  # the strongest influence over the window's frames
         frames.append(np.asarray(data[image_key][e, t], np.float32))
         titles.append(f"t = c{t - c:+d}")
     return {
         "frames": frames,
         "maps": maps,
         "titles": titles,
-        "suptitle": f"{config}: |d p_t+{h} / d input|, 1-Bar Clockwise test episode {e}, "
+        "suptitle": f"{config}: |d p_t+{h} / d input frames|, 1-Bar Clockwise test episode {e}, "
         f"contact onset c = step {c}",
     }
 

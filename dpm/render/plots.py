@@ -141,8 +141,9 @@ def anticipation_figure(
             )
         n = [max(shares[rule].get(f"{c}|{s}", (np.nan, 0))[1] for c in configs) for s in scenarios]
         ax.set_xticks(x)
+        names = [s.replace(", ", ",\n") for s in scenarios]  # two-bar names on two lines
         ax.set_xticklabels(
-            [f"{s}\n({m} onsets)" for s, m in zip(scenarios, n, strict=True)], fontsize=7
+            [f"{s}\n({m} onsets)" for s, m in zip(names, n, strict=True)], fontsize=7
         )
         ax.set_ylim(0, 100)
         ax.set(ylabel="% of contact onsets", title=rule)
@@ -163,7 +164,10 @@ def saliency_figure(
         axes[0, i].imshow(frames[i], cmap="gray")
         axes[0, i].set_title(titles[i], fontsize=8)
         axes[1, i].imshow(frames[i], cmap="gray")
-        axes[1, i].imshow(maps[i], cmap="hot", alpha=0.65, vmin=0, vmax=vmax)
+        level = np.clip(maps[i] / vmax, 0.0, 1.0)
+        overlay = plt.get_cmap("autumn")(level)  # red (weak) to yellow (strong), as Fig. 4.8
+        overlay[..., 3] = 0.9 * level**0.7  # transparent where the gradient is small
+        axes[1, i].imshow(overlay)
         for ax in axes[:, i]:
             ax.set_xticks([])
             ax.set_yticks([])
