@@ -44,6 +44,13 @@ pam:
   epochs: 6
   batch_size: 32
   lr: 0.001
+  dense: [128]     # dense head after the fused features
+  sa_encoder: gru  # the window's standardised states/actions through their own GRU
+  sa_hidden: 32
+  patience: 3      # early stopping on bar1_cw val loss
+  mode: window     # the thesis' protocol; `sequence` trains faster (docs/architecture.md)
+  sequence_length: 40
+  precision: bf16  # CPU autocast (avx512_bf16/AMX); fp32 for the plain path
 
 evaluate:
   saliency_config: ConvLSTM-SA-D   # Fig. 4.8

@@ -1,1 +1,34 @@
-# rules of stage pam (to be written)
+# Stage train_pam (thesis §3.2, Eq. 3.5-3.8, Fig. 3.5): one Perceptual Anticipation Model per
+# grid configuration (ConvLSTM-SA-D, ConvGRU-F, ...), trained on bar1_cw train with model
+# selection / early stopping on bar1_cw val.
+import re
+
+
+rule train_pam:
+    input:
+        train_data="results/data/bar1_cw/train.npz",
+        train_labels="results/labels/bar1_cw/train.npz",
+        val_data="results/data/bar1_cw/val.npz",
+        val_labels="results/labels/bar1_cw/val.npz",
+    output:
+        model="results/models/pam/{config}.safetensors",
+        model_prov="results/models/pam/{config}.safetensors.prov.json",
+    log:
+        "logs/train_pam/{config}.log",
+    benchmark:
+        "benchmarks/train_pam/{config}.tsv"
+    wildcard_constraints:
+        config="|".join(re.escape(c) for c in pam_configs()),
+    threads: THREADS
+    resources:
+        mem_mb=4000,
+        runtime=120,
+    params:
+        cfg=section("pam"),
+        seed=config["seed"],
+        code=code_hash("train_pam"),
+    shell:
+        "dpm train-pam --params '{params.cfg}' --seed {params.seed} --name {wildcards.config}"
+        " --train-data {input.train_data} --train-labels {input.train_labels}"
+        " --val-data {input.val_data} --val-labels {input.val_labels}"
+        " --out {output.model} --threads {threads} > {log} 2>&1"

@@ -121,6 +121,30 @@ properties:
       epochs: {type: integer, minimum: 1}
       batch_size: {type: integer, minimum: 1}
       lr: {type: number, exclusiveMinimum: 0}
+      strides:
+        type: array
+        minItems: 1
+        items: {type: integer, minimum: 1, maximum: 2}
+        description: input-path stride per layer (default 2 each, Fig. 3.5); as long as channels
+      dense:
+        type: array
+        items: {type: integer, minimum: 1}
+        description: widths of the dense layers between the fused features and the k logits
+      sa_encoder: {enum: [gru, lstm, dense], description: encoder of the window's states/actions}
+      sa_hidden: {type: integer, minimum: 1, description: width of the SA encoder's features}
+      patience:
+        type: integer
+        minimum: 1
+        description: early stopping after this many epochs without a lower bar1_cw val loss
+      mode:
+        enum: [window, sequence]
+        description: window = the thesis' protocol (j+1 frames per sample); sequence = one pass
+          over chunks scores every step (state sees the whole chunk; issue 6)
+      sequence_length: {type: integer, minimum: 2, description: chunk length in sequence mode}
+      precision: {enum: [bf16, fp32], description: bf16 = CPU autocast for convs and linears}
+      implementation:
+        enum: [fast, reference]
+        description: reference = the plain fp32 one-step-at-a-time forward (benchmarks only)
 
   evaluate:
     type: object

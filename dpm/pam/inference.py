@@ -1,0 +1,178 @@
+"""Using a trained PAM: load, predict every sample, saliency maps, streaming updates.
+
+The API the evaluation stage uses (names fixed):
+- `load_model(path) -> (model, header)`
+- `predict(model, header, data, batch_size=256) -> {prob [N,k] f32, episode [N] i32, t [N] i32}`
+  over every valid sample (j <= t <= T-1-k), ordered by (episode, t).
+- `saliency(model, header, data, episode, t) -> [j+1, R, R]`: |d p_t+1 / d input frames|.
+- `StreamingPAM(model, header)`: one new frame + state + action -> p_t+1..p_t+k, carrying the
+  recurrent state instead of re-running the window.
+
+Window-mode models (the default) are evaluated on windows of j+1 frames, exactly as trained.
+Sequence-mode models are evaluated as they were trained: one pass over each whole episode,
+state carried from its first frame (i.e. as `StreamingPAM` runs them).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from dpm.errors import InputError
+from dpm.io import load_safetensors
+from dpm.pam.data import Samples, scale_frames, scale_sa
+from dpm.pam.model import PAM, PAMConfig, precision
+
+HEADER_KEYS = ("name", "cell", "conditioning", "modality", "window", "horizons", "channels")
+
+
+def load_model(path: str | Path) -> tuple[PAM, dict[str, Any]]:
+    tensors, header = load_safetensors(path)
+    missing = [k for k in (*HEADER_KEYS, "config", "normalisation") if k not in header]
+    if missing or header.get("kind") != "pam":
+        raise InputError(f"{path}: not a PAM model file (header lacks {missing or ['kind=pam']})")
+    model = PAM(PAMConfig.from_dict(header["config"]))
+    try:
+        model.load_state_dict(tensors, strict=True)
+    except RuntimeError as exc:
+        first = str(exc).splitlines()[1].strip() if "\n" in str(exc) else str(exc)
+        raise InputError(
+            f"{path}: weights do not match the header's architecture ({first})"
+        ) from None
+    model.eval()
+    return model, header
+
+
+def _samples(header: dict[str, Any], data: dict[str, np.ndarray], labels=None) -> Samples:
+    return Samples(
+        data,
+        labels,
+        header["modality"],
+        header["window"],
+        header["horizons"],
+        header["normalisation"],
+    )
+
+
+def _window_logits(model: PAM, header: dict, samples: Samples, batch_size: int) -> np.ndarray:
+    out = []
+    use_sa = header["conditioning"] == "SA"
+    with torch.inference_mode(), precision(header.get("precision", "fp32")):
+        for i in range(0, len(samples), batch_size):
+            frames, sa, _ = samples.batch(np.arange(i, min(i + batch_size, len(samples))))
+            sa_t = torch.from_numpy(sa) if use_sa else None
+            out.append(model(torch.from_numpy(frames), sa_t).float().numpy())
+    return np.concatenate(out) if out else np.zeros((0, header["horizons"]), np.float32)
+
+
+def _sequence_logits(model: PAM, header: dict, samples: Samples, batch_size: int) -> np.ndarray:
+    """One pass per episode (batched over episodes); rows in (episode, t) order."""
+    use_sa = header["conditioning"] == "SA"
+    j, k, steps = header["window"], header["horizons"], samples.steps
+    ts = np.arange(steps)
+    per = max(1, batch_size // steps)
+    out = []
+    with torch.inference_mode(), precision(header.get("precision", "fp32")):
+        for e0 in range(0, samples.episodes, per):
+            e = np.arange(e0, min(e0 + per, samples.episodes))[:, None]
+            frames = samples._frames(e, ts[None, :])
+            sa = torch.from_numpy(samples.sa[e, ts[None, :]]) if use_sa else None
+            logits = model(torch.from_numpy(frames), sa, all_steps=True).float().numpy()
+            out.append(logits[:, j : steps - k].reshape(-1, k))
+    return np.concatenate(out)
+
+
+def _logits(model: PAM, header: dict, samples: Samples, batch_size: int) -> np.ndarray:
+    if header.get("mode", "window") == "sequence":
+        return _sequence_logits(model, header, samples, batch_size)
+    return _window_logits(model, header, samples, batch_size)
+
+
+def predict(
+    model: PAM, header: dict[str, Any], data: dict[str, np.ndarray], batch_size: int = 256
+) -> dict[str, np.ndarray]:
+    samples = _samples(header, data)
+    logits = _logits(model, header, samples, batch_size)
+    prob = 1.0 / (1.0 + np.exp(-logits.astype(np.float64)))
+    return {"prob": prob.astype(np.float32), "episode": samples.episode, "t": samples.t}
+
+
+def val_loss(model: PAM, params: dict[str, Any], samples: Samples, batch_size: int = 256) -> float:
+    """Eq. 3.8 on a labelled split, computed through the prediction path (model selection)."""
+    from dpm.pam.train import weighted_bce
+
+    header = {
+        "modality": samples.modality,
+        "window": samples.window,
+        "horizons": samples.horizons,
+        "conditioning": model.cfg.conditioning,
+        "precision": params["precision"],
+        "mode": params["mode"],
+    }
+    logits = torch.from_numpy(_logits(model, header, samples, batch_size))
+    assert samples.labels is not None
+    ty = samples.t[:, None] + np.arange(1, samples.horizons + 1)[None, :]
+    y = torch.from_numpy(samples.labels[samples.episode[:, None], ty].astype(np.float32))
+    return float(weighted_bce(logits, y, params["pos_weight"]))
+
+
+def saliency(
+    model: PAM, header: dict[str, Any], data: dict[str, np.ndarray], episode: int, t: int
+) -> np.ndarray:
+    """Gradient magnitude of p_t+1 w.r.t. the window's frames t-j..t -> [j+1, R, R] float32.
+
+    fp32, the window of j+1 frames (also for sequence-mode models); for DF the two channels'
+    gradients are combined as their Euclidean norm.
+    """
+    samples = _samples(header, data)
+    hit = np.flatnonzero((samples.episode == episode) & (samples.t == t))
+    if len(hit) == 0:
+        raise InputError(f"saliency: no sample (episode {episode}, t {t})")
+    frames, sa, _ = samples.batch(hit)
+    x = torch.from_numpy(frames).requires_grad_(True)
+    sa_t = torch.from_numpy(sa) if header["conditioning"] == "SA" else None
+    with torch.enable_grad():
+        p = torch.sigmoid(model(x, sa_t)[0, 0])
+        (grad,) = torch.autograd.grad(p, x)
+    return grad[0].norm(dim=1).numpy().astype(np.float32)  # [j+1, c, R, R] -> [j+1, R, R]
+
+
+class StreamingPAM:
+    """Online prediction: `step` takes one new frame + s_t + a_t, returns p_t+1..p_t+k [k].
+
+    The recurrent state is carried between calls, so an update costs one step of each layer.
+    Differences from the windowed forward: after `reset()` and exactly j+1 steps, the output
+    equals `predict` at that step (the window starts at the reset); later, the carried state has
+    seen more than j+1 frames, so it differs from a fresh window unless `reset()` is called.
+    """
+
+    def __init__(self, model: PAM, header: dict[str, Any]) -> None:
+        self.model, self.header = model, header
+        self.reset()
+
+    def reset(self) -> None:
+        self.state: dict[str, Any] = {}
+        self.steps = 0
+
+    def step(
+        self,
+        state: np.ndarray,
+        action: np.ndarray,
+        depth: np.ndarray | None = None,
+        frame: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """depth [R, R] metres and/or frame [R, R] uint8 (as the modality needs)."""
+        h = self.header
+        x = scale_frames(depth, frame, h["modality"], h["normalisation"])[None]  # [1, c, R, R]
+        sa = None
+        if h["conditioning"] == "SA":
+            sa = torch.from_numpy(scale_sa(state[None], action[None], h["normalisation"]))
+        with torch.inference_mode(), precision(h.get("precision", "fp32")):
+            logits = self.model.stream_step(torch.from_numpy(x), sa, self.state)
+        self.steps += 1
+        return (1.0 / (1.0 + np.exp(-logits[0].float().numpy().astype(np.float64)))).astype(
+            np.float32
+        )

@@ -1,0 +1,165 @@
+"""Training one PAM configuration (thesis §3.2): weighted BCE (Eq. 3.8), Adam, model selection.
+
+Loss (Eq. 3.8): L = -mean(w * p log(p^) + (1 - p) log(1 - p^)) over samples and the k horizons,
+w = `pam.pos_weight` (the thesis' formula prints log(1 - log p^); the standard weighted BCE is
+meant). Adam with `pam.lr`; after every epoch the loss on the validation split (bar1_cw val) is
+computed exactly as `inference.predict` will later see the model, the best epoch's weights are
+kept, and training stops after `pam.patience` epochs without improvement.
+
+Modes: `window` (default, the thesis' protocol): each sample re-runs its own j+1 frames.
+`sequence` (issue 6): chunks of `pam.sequence_length` consecutive steps, one pass scores every
+step after j warm-up frames; the recurrent state then sees up to the whole chunk, not j+1 frames.
+
+Determinism: torch and numpy seeded from `derive_seed(seed, "train_pam", name)`, deterministic
+algorithms on; same config and thread count -> same weights, byte for byte.
+"""
+
+from __future__ import annotations
+
+import copy
+import sys
+import time
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+from tqdm import tqdm
+
+from dpm.pam.data import Samples
+from dpm.pam.model import PAM, PAMConfig, precision
+from dpm.pam.reference import ReferencePAM
+
+DEFAULTS: dict[str, Any] = {
+    "dense": [256],
+    "sa_encoder": "gru",
+    "sa_hidden": 64,
+    "strides": None,
+    "patience": 5,
+    "mode": "window",
+    "sequence_length": 40,
+    "precision": "bf16",
+    "implementation": "fast",
+}
+
+
+def settings(params: dict[str, Any]) -> dict[str, Any]:
+    """The pam section with defaults for the optional keys."""
+    out = {**DEFAULTS, **params}
+    if out["implementation"] == "reference":
+        out["precision"] = "fp32"  # the plain reference is fp32 by definition (issue 6)
+        out["mode"] = "window"
+    return out
+
+
+def model_config(p: dict[str, Any], cell: str, cond: str, modality: str, res: int) -> PAMConfig:
+    return PAMConfig(
+        cell=cell,
+        conditioning=cond,
+        modality=modality,
+        resolution=res,
+        window=p["window"],
+        horizons=p["horizons"],
+        channels=list(p["channels"]),
+        strides=list(p["strides"]) if p["strides"] else None,
+        dense=list(p["dense"]),
+        sa_encoder=p["sa_encoder"],
+        sa_hidden=p["sa_hidden"],
+    )
+
+
+def weighted_bce(logits: Tensor, target: Tensor, pos_weight: float, mask: Tensor | None = None):
+    """Eq. 3.8 on logits (numerically stable): mean of -(w y log s(z) + (1-y) log(1-s(z)))."""
+    loss = nn.functional.binary_cross_entropy_with_logits(
+        logits.float(), target, pos_weight=torch.tensor(float(pos_weight)), reduction="none"
+    )
+    if mask is None:
+        return loss.mean()
+    m = mask[..., None].to(loss.dtype).expand_as(loss)
+    return (loss * m).sum() / m.sum().clamp_min(1.0)
+
+
+def _tensors(*arrays: np.ndarray | None) -> list[Tensor | None]:
+    return [None if a is None else torch.from_numpy(np.ascontiguousarray(a)) for a in arrays]
+
+
+def train(
+    params: dict[str, Any],
+    cfg: PAMConfig,
+    train_set: Samples,
+    val_set: Samples,
+    seed: int,
+    log: Any = sys.stderr,
+) -> tuple[PAM, dict[str, Any]]:
+    """Train and select on val loss; returns the best model (eval mode) and the training record."""
+    from dpm.pam.inference import val_loss  # the same code path as prediction
+
+    p = settings(params)
+    torch.manual_seed(seed)
+    torch.use_deterministic_algorithms(True)
+    rng = np.random.default_rng(seed)
+    model = PAM(cfg)
+    net: nn.Module = ReferencePAM(model) if p["implementation"] == "reference" else model
+    opt = torch.optim.Adam(model.parameters(), lr=p["lr"])
+    use_sa = cfg.conditioning == "SA"
+    seq = p["mode"] == "sequence"
+    length = p["sequence_length"]
+    units = train_set.chunks(length) if seq else np.arange(len(train_set))
+    # sequence mode: about batch_size scored steps per gradient step, as in window mode
+    per_batch = max(1, round(p["batch_size"] / (length - cfg.window))) if seq else p["batch_size"]
+
+    record: dict[str, Any] = {"train_loss": [], "val_loss": [], "best_epoch": -1}
+    best, best_state, stale = float("inf"), None, 0
+    scored, busy = 0, 0.0
+    for epoch in range(p["epochs"]):
+        model.train()
+        order = rng.permutation(len(units))
+        losses = []
+        t0 = time.perf_counter()
+        bar = tqdm(
+            range(0, len(order), per_batch),
+            desc=f"epoch {epoch + 1}/{p['epochs']}",
+            disable=not sys.stderr.isatty(),
+            leave=False,
+        )
+        for i in bar:
+            sel = units[order[i : i + per_batch]]
+            if seq:
+                frames, sa, y, mask = _tensors(*train_set.chunk_batch(sel, length))
+                with precision(p["precision"]):
+                    logits = net(frames, sa if use_sa else None, all_steps=True)
+                loss = weighted_bce(logits, y, p["pos_weight"], mask)
+                scored += int(mask.sum())
+            else:
+                frames, sa, y = _tensors(*train_set.batch(sel))
+                with precision(p["precision"]):
+                    logits = net(frames, sa if use_sa else None)
+                loss = weighted_bce(logits, y, p["pos_weight"])
+                scored += len(sel)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            losses.append(float(loss.detach()))
+        busy += time.perf_counter() - t0
+        model.eval()
+        v = val_loss(model, p, val_set)
+        record["train_loss"].append(round(float(np.mean(losses)), 6))
+        record["val_loss"].append(round(v, 6))
+        print(
+            f"epoch {epoch + 1}: train {np.mean(losses):.4f} val {v:.4f} "
+            f"({scored / max(busy, 1e-9):.1f} train samples/s)",
+            file=log,
+        )
+        if v < best:
+            best, best_state, stale = v, copy.deepcopy(model.state_dict()), 0
+            record["best_epoch"] = epoch + 1
+        else:
+            stale += 1
+            if stale >= p["patience"]:
+                break
+    assert best_state is not None
+    model.load_state_dict(best_state)
+    model.eval()
+    record.update(epochs_run=len(record["val_loss"]), best_val_loss=round(best, 6))
+    record["samples_per_s"] = scored / max(busy, 1e-9)  # not stored in the model (not stable)
+    return model, record
