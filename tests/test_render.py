@@ -202,6 +202,10 @@ def test_figures_main_draws_every_figure_from_real_models(tmp_path: Path) -> Non
         png = out / f"{name}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert (out / f"{name}.png.prov.json").is_file()
+    args.out_dir = str(tmp_path / "again")
+    assert figures.main(args) == 0
+    for name in figures.FIGURES:  # same inputs, same bytes
+        assert sha256(out / f"{name}.png") == sha256(tmp_path / "again" / f"{name}.png")
 
 
 def test_saliency_is_the_gradient_of_the_chosen_predictor(tmp_path: Path) -> None:
