@@ -49,6 +49,11 @@ def input_conv(conv: nn.Conv2d, x: Tensor) -> Tensor:
     return y.view(n, ho, wo, -1).permute(0, 3, 1, 2)  # NHWC memory = channels_last
 
 
+def _wide(t: Tensor) -> Tensor:
+    """Gate arithmetic in at least fp32 (bf16 convs under autocast; fp64 kept for tests)."""
+    return t.float() if t.dtype in (torch.bfloat16, torch.float16) else t
+
+
 class ConvLSTMCell(nn.Module):
     """Eq. 3.6: I, J, F, O gates; C_t = F ⊙ C_t-1 + I ⊙ J; H_t = O ⊙ tanh(C_t)."""
 
@@ -63,16 +68,11 @@ class ConvLSTMCell(nn.Module):
             # Forget-gate bias 1 (Jozefowicz et al. 2015): keeps memory early in training.
             self.x2h.bias[2 * channels : 3 * channels].fill_(1.0)
 
-    def init_state(self, like: Tensor) -> tuple[Tensor, Tensor]:
-        """(H_0, C_0) = 0, shaped like one step's gate block's first C channels."""
-        z = like.new_zeros(like.shape[0], self.channels, *like.shape[2:], dtype=torch.float32)
-        return z, z.clone()
-
     def cell(self, g: Tensor, c: Tensor) -> tuple[Tensor, Tensor]:
         """Eq. 3.6 nonlinearities from the summed pre-activations g = W_x*X + W_h*H + b."""
         # fp32 gate arithmetic: bf16 elementwise ops on channel slices of a channels_last tensor
         # are not vectorised here (7x slower than fp32); one conversion pass is cheaper.
-        i, j, f, o = g.float().chunk(4, dim=1)
+        i, j, f, o = _wide(g).chunk(4, dim=1)
         c = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(j)
         h = torch.sigmoid(o) * torch.tanh(c)
         return h, c
@@ -80,7 +80,7 @@ class ConvLSTMCell(nn.Module):
     def step(self, gx: Tensor, state: tuple[Tensor, Tensor] | None) -> tuple[Tensor, tuple]:
         """One step from precomputed input-path gates gx = W_x*X_t + b."""
         if state is None:  # H_0 = 0, C_0 = 0: the hidden conv would add exactly 0
-            h, c = self.cell(gx, torch.zeros_like(gx[:, : self.channels], dtype=torch.float32))
+            h, c = self.cell(gx, torch.zeros_like(_wide(gx[:, : self.channels])))
         else:
             h, c = self.cell(gx + self.h2h(state[0].to(gx.dtype)), state[1])
         return h, (h, c)
@@ -111,11 +111,11 @@ class ConvGRUCell(nn.Module):
         """Eq. 3.7 from input-path pre-activations gx = [W_xz*X+b_z, W_xr*X+b_r, W_x*X+b]."""
         c = self.channels
         if h is None:  # H_0 = 0: both hidden convs contribute 0, and H = Z ⊙ H~
-            z = torch.sigmoid(gx[:, :c].float())
-            return z * torch.tanh(gx[:, 2 * c :].float())
-        zr = (gx[:, : 2 * c] + self.h2zr(h.to(gx.dtype))).float()
+            z = torch.sigmoid(_wide(gx[:, :c]))
+            return z * torch.tanh(_wide(gx[:, 2 * c :]))
+        zr = _wide(gx[:, : 2 * c] + self.h2zr(h.to(gx.dtype)))
         z, r = torch.sigmoid(zr[:, :c]), torch.sigmoid(zr[:, c:])
-        n = torch.tanh((gx[:, 2 * c :] + self.h2n((r * h).to(gx.dtype))).float())
+        n = torch.tanh(_wide(gx[:, 2 * c :] + self.h2n((r * h).to(gx.dtype))))
         return (1 - z) * h + z * n
 
     def step(self, gx: Tensor, state: Tensor | None) -> tuple[Tensor, Tensor]:

@@ -1,0 +1,195 @@
+"""The stacked PAM (Fig. 3.5): every grid configuration's shapes, SA vs none inputs, the fast
+path against the plain reference (same weights, same outputs), and the inference API."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+import torch
+
+from dpm import pam
+from dpm.errors import InputError
+from dpm.io import save_safetensors
+from dpm.pam.data import normalisation
+from dpm.pam.inference import StreamingPAM, load_model, predict, saliency
+from dpm.pam.model import PAM, PAMConfig, parse_name, precision
+from dpm.pam.reference import ReferencePAM
+from dpm.pam.synthetic import synthetic_episodes
+from dpm.pam.train import model_config, settings
+
+GRID = list(itertools.product(["ConvLSTM", "ConvGRU"], ["SA", "none"], ["D", "F", "DF"]))
+R, J, K = 16, 4, 3
+
+
+def small(cell: str, cond: str, mod: str, **kw) -> PAM:
+    torch.manual_seed(0)
+    base = dict(window=J, horizons=K, channels=[4, 6], dense=[8], sa_hidden=5)
+    return PAM(
+        PAMConfig(cell=cell, conditioning=cond, modality=mod, resolution=R, **{**base, **kw})
+    )
+
+
+def inputs(mod: str, b: int = 3, steps: int = J + 1) -> tuple[torch.Tensor, torch.Tensor]:
+    g = torch.Generator().manual_seed(1)
+    c = 2 if mod == "DF" else 1
+    return torch.rand(b, steps, c, R, R, generator=g), torch.randn(b, steps, 35, generator=g)
+
+
+@pytest.mark.parametrize("cell,cond,mod", GRID)
+def test_shapes_every_grid_configuration(cell: str, cond: str, mod: str) -> None:
+    model = small(cell, cond, mod)
+    frames, sa = inputs(mod)
+    assert model(frames, sa).shape == (3, K)  # window mode: p_t+1..p_t+k for step t
+    assert model(frames, sa, all_steps=True).shape == (3, J + 1, K)  # sequence mode
+    assert model.cells[-1].channels == 6 and model.cfg.feature_resolution == R // 4
+    with torch.no_grad():
+        assert model.head[0].in_features == 6 * 4 * 4 + (5 if cond == "SA" else 0)
+
+
+@pytest.mark.parametrize("cell,cond", [("ConvLSTM", "SA"), ("ConvGRU", "SA"), ("ConvGRU", "none")])
+def test_fast_path_equals_reference_same_weights(cell: str, cond: str) -> None:
+    model = small(cell, cond, "DF", channels=[4, 6, 8])
+    frames, sa = inputs("DF")
+    with torch.no_grad():
+        fast = model(frames, sa)
+        ref = ReferencePAM(model)(frames, sa)
+        torch.testing.assert_close(fast, ref, rtol=1e-5, atol=1e-6)
+        # the window mode's last step equals the sequence mode's output at that step
+        torch.testing.assert_close(model(frames, sa, all_steps=True)[:, -1], fast)
+        with precision("bf16"):  # the speed lever changes outputs only by rounding
+            bf = model(frames, sa)
+    assert (bf - ref).abs().max() < 0.05
+    assert set(ReferencePAM(model).state_dict()) == {f"model.{k}" for k in model.state_dict()}
+
+
+def test_sa_and_none_differ_in_their_inputs() -> None:
+    frames, sa = inputs("D")
+    sa2 = sa.clone()
+    sa2[:, :, :28] += 1.0  # other states, same frames
+    with torch.no_grad():
+        m_sa = small("ConvLSTM", "SA", "D")
+        assert (m_sa(frames, sa) - m_sa(frames, sa2)).abs().max() > 1e-4
+        m_none = small("ConvLSTM", "none", "D")
+        torch.testing.assert_close(m_none(frames, sa), m_none(frames, sa2), rtol=0, atol=0)
+        torch.testing.assert_close(m_none(frames, sa), m_none(frames, None), rtol=0, atol=0)
+        assert (m_none(frames, None) - m_none(frames * 0.5, None)).abs().max() > 1e-5
+    assert m_none.sa is None and not any(k.startswith("sa.") for k in m_none.state_dict())
+    with pytest.raises(ValueError):
+        m_sa(frames, None)
+
+
+def test_parse_name_follows_the_thesis() -> None:
+    assert parse_name("ConvLSTM-SA-D") == ("ConvLSTM", "SA", "D")
+    assert parse_name("ConvGRU-F") == ("ConvGRU", "none", "F")
+    assert parse_name("ConvLSTM-SA-DF") == ("ConvLSTM", "SA", "DF")
+    for bad in ("ConvGRU-none-F", "LSTM-SA-D", "ConvLSTM-SA-RGB", "ConvLSTM"):
+        with pytest.raises(InputError):
+            parse_name(bad)
+
+
+def _saved(tmp_path, name: str, mode: str = "window", prec: str = "fp32"):
+    data, _ = synthetic_episodes(2, 20, R, seed=3)
+    cell, cond, mod = parse_name(name)
+    params = {
+        "window": J,
+        "horizons": K,
+        "pos_weight": 3,
+        "channels": [4, 6],
+        "epochs": 1,
+        "batch_size": 4,
+        "lr": 1e-3,
+        "dense": [8],
+        "sa_hidden": 5,
+        "mode": mode,
+        "precision": prec,
+    }
+    p = settings(params)
+    norm = normalisation(data)
+    cfg = model_config(p, cell, cond, mod, R)
+    torch.manual_seed(0)
+    model = PAM(cfg).eval()
+    path = tmp_path / f"{name}.safetensors"
+    save_safetensors(path, model.state_dict(), pam.header_for(name, cfg, p, norm, {}))
+    return path, model, data
+
+
+def test_load_predict_saliency(tmp_path) -> None:
+    path, model, data = _saved(tmp_path, "ConvGRU-SA-DF")
+    loaded, header = load_model(path)
+    for key in (
+        "name",
+        "cell",
+        "conditioning",
+        "modality",
+        "window",
+        "horizons",
+        "channels",
+        "normalisation",
+    ):
+        assert key in header
+    out = predict(loaded, header, data, batch_size=7)  # batches that do not divide N
+    n_t = 20 - K - J  # j <= t <= T-1-k
+    assert out["prob"].shape == (2 * n_t, K) and out["prob"].dtype == np.float32
+    assert out["episode"].dtype == np.int32 and out["t"].dtype == np.int32
+    assert list(out["t"][:n_t]) == list(range(J, 20 - K)) and set(out["episode"]) == {0, 1}
+    assert ((out["prob"] > 0) & (out["prob"] < 1)).all()
+    sal = saliency(loaded, header, data, episode=1, t=J + 2)
+    assert sal.shape == (J + 1, R, R) and sal.dtype == np.float32 and sal.max() > 0
+    with pytest.raises(InputError):
+        saliency(loaded, header, data, episode=0, t=0)  # t < j: no sample
+
+
+def test_load_refuses_wrong_file(tmp_path) -> None:
+    path = tmp_path / "x.safetensors"
+    save_safetensors(path, {"w": torch.zeros(2)}, {"kind": "ddm"})
+    with pytest.raises(InputError, match="not a PAM"):
+        load_model(path)
+    good, model, _ = _saved(tmp_path, "ConvLSTM-D")
+    from dpm.io import load_safetensors
+
+    tensors, header = load_safetensors(good)
+    header["config"]["channels"] = [4, 7]
+    save_safetensors(path, tensors, header)
+    with pytest.raises(InputError, match="do not match"):
+        load_model(path)
+
+
+@pytest.mark.parametrize("name", ["ConvLSTM-SA-D", "ConvGRU-SA-F"])
+def test_streaming_equals_window_after_reset(tmp_path, name: str) -> None:
+    path, _, data = _saved(tmp_path, name)
+    model, header = load_model(path)
+    window = predict(model, header, data)
+    stream = StreamingPAM(model, header)
+    e, t = 1, J + 3
+    row = int(np.flatnonzero((window["episode"] == e) & (window["t"] == t))[0])
+    stream.reset()
+    for s in range(t - J, t + 1):  # exactly the window's j+1 steps after a reset
+        prob = stream.step(
+            data["states"][e, s],
+            data["actions"][e, s],
+            depth=data["depth"][e, s],
+            frame=data["frame"][e, s],
+        )
+    np.testing.assert_allclose(prob, window["prob"][row], rtol=1e-4, atol=1e-6)
+    # carrying on: the state has now seen more than j+1 frames -> (in general) not the window
+    prob_next = stream.step(
+        data["states"][e, t + 1],
+        data["actions"][e, t + 1],
+        depth=data["depth"][e, t + 1],
+        frame=data["frame"][e, t + 1],
+    )
+    assert np.abs(prob_next - window["prob"][row + 1]).max() > 1e-6
+
+
+def test_sequence_model_predicts_like_streaming_from_episode_start(tmp_path) -> None:
+    path, _, data = _saved(tmp_path, "ConvLSTM-SA-D", mode="sequence")
+    model, header = load_model(path)
+    out = predict(model, header, data)
+    stream = StreamingPAM(model, header)
+    e = 0
+    for s in range(0, J + 5):
+        prob = stream.step(data["states"][e, s], data["actions"][e, s], depth=data["depth"][e, s])
+    row = int(np.flatnonzero((out["episode"] == e) & (out["t"] == J + 4))[0])
+    np.testing.assert_allclose(prob, out["prob"][row], rtol=1e-4, atol=1e-6)
