@@ -36,7 +36,7 @@ STAGE_SOURCES: dict[str, tuple[str, ...]] = {
     "label": ("label", "ddm"),
     "train_pam": ("pam",),
     "evaluate": ("evaluate", "pam", "metrics.py"),
-    "render": ("render", "metrics.py"),
+    "render": ("render", "pam", "metrics.py"),
 }
 
 

@@ -79,7 +79,7 @@ def test_a_full_run_leaves_nothing_to_do(project):
 def _with_overlay(project: Path, overlay: dict) -> dict[str, int]:
     path = project / "overlay.yaml"
     path.write_text(yaml.safe_dump(overlay))
-    return planned_jobs(project, "--configfile", TINY, str(path))
+    return planned_jobs(project, overlays=(str(path),))
 
 
 def test_pam_epochs_reruns_training_onward_only(project):
@@ -181,7 +181,7 @@ def test_sigkill_during_training_then_rerun_recovers(project):
     before = model.read_bytes()
     model.unlink()
     proc = subprocess.Popen(
-        ["snakemake", "-j1", "--configfile", TINY, str(model.relative_to(project))],
+        ["snakemake", "-j1", str(model.relative_to(project)), "--configfile", TINY],
         cwd=project,
         env=env_for(project),
         stdout=subprocess.DEVNULL,

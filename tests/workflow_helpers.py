@@ -36,9 +36,13 @@ def env_for(project: Path) -> dict[str, str]:
     return env
 
 
-def snakemake(project: Path, *args: str, check: bool = True) -> subprocess.CompletedProcess:
+def snakemake(
+    project: Path, *args: str, overlays: tuple[str, ...] = (), check: bool = True
+) -> subprocess.CompletedProcess:
+    """Run snakemake on the tiny profile (plus `overlays`); --configfile goes last, as it
+    swallows every following word (a target after it would be read as a config file)."""
     res = subprocess.run(
-        ["snakemake", "-j2", "--configfile", TINY, *args],
+        ["snakemake", "-j2", *args, "--configfile", TINY, *overlays],
         cwd=project,
         env=env_for(project),
         capture_output=True,
@@ -51,9 +55,9 @@ def snakemake(project: Path, *args: str, check: bool = True) -> subprocess.Compl
     return res
 
 
-def planned_jobs(project: Path, *args: str) -> dict[str, int]:
+def planned_jobs(project: Path, overlays: tuple[str, ...] = ()) -> dict[str, int]:
     """Job counts per rule that a dry run would execute (empty: nothing to do)."""
-    res = snakemake(project, "-n", *args)
+    res = snakemake(project, "-n", overlays=overlays)
     counts: dict[str, int] = {}
     lines = res.stdout.splitlines()
     if "Job stats:" not in lines:
