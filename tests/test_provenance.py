@@ -78,4 +78,4 @@ def test_code_hash_tracks_only_the_stage_sources(tmp_path, monkeypatch):
         f.write("# a comment\n")
     after = {s: code_hash(s) for s in provenance.STAGE_SOURCES}
     changed = {s for s in before if before[s] != after[s]}
-    assert changed == {"train_pam", "evaluate"}
+    assert changed == {"train_pam", "evaluate", "render"}
