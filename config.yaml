@@ -49,7 +49,7 @@ pam:
   sa_hidden: 32
   patience: 3      # early stopping on bar1_cw val loss
   mode: window     # the thesis' protocol; `sequence` trains faster (docs/architecture.md)
-  sequence_length: 40
+  sequence_length: 20
   precision: bf16  # CPU autocast (avx512_bf16/AMX); fp32 for the plain path
 
 evaluate:

@@ -137,6 +137,7 @@ def test_load_predict_saliency(tmp_path) -> None:
     assert ((out["prob"] > 0) & (out["prob"] < 1)).all()
     sal = saliency(loaded, header, data, episode=1, t=J + 2)
     assert sal.shape == (J + 1, R, R) and sal.dtype == np.float32 and sal.max() > 0
+    assert not np.allclose(sal, saliency(loaded, header, data, episode=1, t=J + 2, horizon=K))
     with pytest.raises(InputError):
         saliency(loaded, header, data, episode=0, t=0)  # t < j: no sample
 

@@ -120,9 +120,15 @@ def val_loss(model: PAM, params: dict[str, Any], samples: Samples, batch_size: i
 
 
 def saliency(
-    model: PAM, header: dict[str, Any], data: dict[str, np.ndarray], episode: int, t: int
+    model: PAM,
+    header: dict[str, Any],
+    data: dict[str, np.ndarray],
+    episode: int,
+    t: int,
+    horizon: int = 1,
 ) -> np.ndarray:
-    """Gradient magnitude of p_t+1 w.r.t. the window's frames t-j..t -> [j+1, R, R] float32.
+    """Gradient magnitude of p_t+h (default h = 1) w.r.t. the window's frames t-j..t
+    -> [j+1, R, R] float32.
 
     fp32, the window of j+1 frames (also for sequence-mode models); for DF the two channels'
     gradients are combined as their Euclidean norm.
@@ -135,7 +141,9 @@ def saliency(
     x = torch.from_numpy(frames).requires_grad_(True)
     sa_t = torch.from_numpy(sa) if header["conditioning"] == "SA" else None
     with torch.enable_grad():
-        p = torch.sigmoid(model(x, sa_t)[0, 0])
+        if not 1 <= horizon <= header["horizons"]:
+            raise InputError(f"saliency: horizon {horizon} outside 1..{header['horizons']}")
+        p = torch.sigmoid(model(x, sa_t)[0, horizon - 1])
         (grad,) = torch.autograd.grad(p, x)
     return grad[0].norm(dim=1).numpy().astype(np.float32)  # [j+1, c, R, R] -> [j+1, R, R]
 

@@ -37,7 +37,7 @@ DEFAULTS: dict[str, Any] = {
     "strides": None,
     "patience": 5,
     "mode": "window",
-    "sequence_length": 40,
+    "sequence_length": 20,
     "precision": "bf16",
     "implementation": "fast",
 }

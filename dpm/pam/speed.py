@@ -1,0 +1,117 @@
+"""Training throughput of the PAM implementations, side by side (issue 6).
+
+    python -m dpm.pam.speed --resolution 64 --channels 32 64 64 128   # thesis architecture
+    python -m dpm.pam.speed --resolution 32 --channels 16 32 32       # quick profile
+
+Times full training steps (batch gathering, forward, Eq. 3.8 loss, backward, Adam) on synthetic
+episodes for: the plain fp32 reference (dpm/pam/reference.py), the fast path in fp32 and in bf16
+(window mode, the thesis' protocol), and sequence mode; prints samples/s and the ratio to the
+reference. The implementations run interleaved, so load from other processes hits them alike.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch
+
+from dpm.pam.data import Samples, normalisation
+from dpm.pam.model import PAM, precision
+from dpm.pam.reference import ReferencePAM
+from dpm.pam.synthetic import synthetic_episodes
+from dpm.pam.train import model_config, settings, weighted_bce
+
+VARIANTS = {
+    "reference fp32": ("reference", "fp32", "window"),
+    "fast fp32": ("fast", "fp32", "window"),
+    "fast bf16": ("fast", "bf16", "window"),
+    "fast bf16 sequence": ("fast", "bf16", "sequence"),
+}
+
+
+def measure(args: argparse.Namespace) -> dict[str, float]:
+    torch.set_num_threads(args.threads)
+    data, labels = synthetic_episodes(4, args.steps, args.resolution, seed=0)
+    samples = Samples(data, labels, "D", 9, 10, normalisation(data))
+    params = settings(
+        {
+            "window": 9,
+            "horizons": 10,
+            "pos_weight": 3,
+            "channels": args.channels,
+            "dense": [args.dense],
+            "sa_hidden": args.sa_hidden,
+        }
+    )
+    cfg = model_config(params, args.cell, "SA", "D", args.resolution)
+    rng = np.random.default_rng(0)
+    nets = {}
+    for name, (impl, prec, mode) in VARIANTS.items():
+        torch.manual_seed(0)
+        model = PAM(cfg)
+        net = ReferencePAM(model) if impl == "reference" else model
+        nets[name] = (net, torch.optim.Adam(model.parameters(), 1e-3), prec, mode)
+    chunks = samples.chunks(args.sequence_length)
+    per_chunk = args.sequence_length - 9
+
+    def one(name: str) -> int:
+        net, opt, prec, mode = nets[name]
+        if mode == "sequence":
+            n = max(1, round(args.batch_size / per_chunk))
+            sel = chunks[rng.choice(len(chunks), n, replace=False)]
+            f, sa, y, m = (
+                torch.from_numpy(a) for a in samples.chunk_batch(sel, args.sequence_length)
+            )
+            with precision(prec):
+                loss = weighted_bce(net(f, sa, all_steps=True), y, 3.0, m)
+            count = int(m.sum())
+        else:
+            idx = rng.choice(len(samples), args.batch_size, replace=False)
+            f, sa, y = (torch.from_numpy(a) for a in samples.batch(idx))
+            with precision(prec):
+                loss = weighted_bce(net(f, sa), y, 3.0)
+            count = args.batch_size
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        return count
+
+    done = {k: 0 for k in nets}
+    busy = {k: 0.0 for k in nets}
+    for name in nets:  # warm-up (oneDNN primitive creation)
+        one(name)
+    for _ in range(args.rounds):
+        for name in nets:
+            t0 = time.perf_counter()
+            done[name] += one(name)
+            busy[name] += time.perf_counter() - t0
+    return {k: done[k] / busy[k] for k in nets}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--resolution", type=int, default=64)
+    ap.add_argument("--channels", type=int, nargs="+", default=[32, 64, 64, 128])
+    ap.add_argument("--cell", default="ConvLSTM", choices=["ConvLSTM", "ConvGRU"])
+    ap.add_argument("--dense", type=int, default=256)
+    ap.add_argument("--sa-hidden", type=int, default=64)
+    ap.add_argument("--batch-size", type=int, default=32)
+    ap.add_argument("--sequence-length", type=int, default=20)
+    ap.add_argument("--steps", type=int, default=100)
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--threads", type=int, default=1)
+    args = ap.parse_args()
+    rates = measure(args)
+    ref = rates["reference fp32"]
+    print(
+        f"{args.cell} {args.resolution}x{args.resolution} channels {args.channels}, "
+        f"batch {args.batch_size}, {args.threads} thread(s)"
+    )
+    for name, rate in rates.items():
+        print(f"  {name:20s} {rate:8.1f} samples/s  {rate / ref:5.2f}x")
+
+
+if __name__ == "__main__":
+    main()
