@@ -67,7 +67,8 @@ def main(args: argparse.Namespace) -> int:
     torch.set_num_threads(args.threads)
     seed = derive_seed(args.seed, "train_pam", args.name)
     inputs = [args.train_data, args.train_labels, args.val_data, args.val_labels]
-    with Stage("train_pam", params, inputs=inputs, outputs=[args.out], seeds={"seed": seed}):
+    seeds = {"seed": args.seed, "train": seed}
+    with Stage("train_pam", params, inputs=inputs, outputs=[args.out], seeds=seeds):
         train_data, train_labels = _load(args.train_data, args.train_labels, modality)
         val_data, val_labels = _load(args.val_data, args.val_labels, modality)
         key = "depth" if "D" in modality else "frame"
