@@ -184,14 +184,15 @@ def saliency_inputs(
     by_name = {Path(m).name.removesuffix(".safetensors"): m for m in models}
     config = params.get("saliency_config")
     if config not in by_name:
-        fallback = ranking(preds)[0][0]
+        # The rule passes the grid's first configuration when saliency_config is not in the grid.
+        if not by_name:
+            raise InputError("--models: no model file given")
+        fallback = next(iter(by_name))
         print(
             f"dpm figures: saliency_config {config!r} not among --models; using {fallback}",
             file=sys.stderr,
         )
         config = fallback
-    if config not in by_name:
-        raise InputError(f"--models: no model file for {config}")
     model, header = load_model(by_name[config])
     data = load_npz(data_path, {"contact": ("E", "T"), **episode_shapes(header["modality"])})
     j, k = int(header["window"]), int(header["horizons"])

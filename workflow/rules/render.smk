@@ -18,6 +18,13 @@ def render_targets():
     ]
 
 
+def saliency_model():
+    """Fig. 4.8's model: evaluate.saliency_config when it is in the grid, else the grid's first."""
+    names = pam_configs()
+    wanted = config["evaluate"].get("saliency_config")
+    return f"results/models/pam/{wanted if wanted in names else names[0]}.safetensors"
+
+
 def _reported(path, name, category):
     return report(path, caption=f"../report/{name}.rst", category=category)
 
@@ -50,7 +57,7 @@ rule tables:
 rule figures:
     input:
         predictions=predictions(),
-        models=expand("results/models/pam/{config}.safetensors", config=pam_configs()),
+        models=saliency_model(),
         data="results/data/bar1_cw/test.npz",
     output:
         **{
