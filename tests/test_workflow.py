@@ -196,6 +196,8 @@ def test_sigkill_during_training_then_rerun_recovers(project):
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     assert not model.exists(), "the job was not killed halfway (model already written)"
+    # What a user does after a hard kill: release snakemake's lock, rerun the incomplete job.
+    snakemake(project, "--unlock")
     snakemake(project, "--rerun-incomplete", str(model.relative_to(project)))
     assert model.read_bytes() == before
     assert not list(model.parent.glob(f".{name}.*")), "atomic-write temporaries left behind"
