@@ -27,7 +27,7 @@ def schema() -> dict[str, Any]:
 def _first_error(instance: Any, sub_schema: dict[str, Any], prefix: str) -> str | None:
     import jsonschema
 
-    validator = jsonschema.Draft7Validator(sub_schema)
+    validator = jsonschema.Draft202012Validator(sub_schema)
     errors = sorted(validator.iter_errors(instance), key=lambda e: list(e.absolute_path))
     if not errors:
         return None

@@ -21,6 +21,8 @@ rule babble:
         "logs/babble.log",
     benchmark:
         "benchmarks/babble.tsv"
+    conda:
+        "../../envs/dpm.yaml"
     threads: 1
     resources:
         mem_mb=1000,
@@ -30,5 +32,5 @@ rule babble:
         seed=config["seed"],
         code=code_hash("babble"),
     shell:
-        "dpm babble --params '{params.cfg}' --seed {params.seed} --out {output.data}"
+        "dpm babble --params {params.cfg:q} --seed {params.seed} --out {output.data}"
         " --fig-coverage {output.coverage} --fig-end-effector {output.end_effector} > {log} 2>&1"

@@ -1,6 +1,7 @@
-# Helpers shared by every rule file: config validation, per-stage params and code hashes,
+# Helpers shared by all stages: config validation, per-stage params and code hashes,
 # the PAM grid, and the list of final targets.
 import json
+import re
 import sys
 
 from snakemake.utils import validate
@@ -51,3 +52,41 @@ def all_targets():
     targets += [f"results/figures/scene_{s}.png" for s in SCENARIOS]
     targets += ["results/tables/ddm_grid.csv", "results/tables/labels.csv"]
     return targets + render_targets()
+
+
+def predictions(configs=None, pairs=None):
+    """Predictions files of the given configs x (scenario, split) pairs (default: all)."""
+    configs = pam_configs() if configs is None else configs
+    pairs = scenario_splits() if pairs is None else pairs
+    return [
+        f"results/predictions/{c}/{sc}/{sp}.npz" for c in configs for sc, sp in pairs
+    ]
+
+
+# The thesis' tables and figures (render.smk); all_targets() lists them.
+TABLES = {
+    "test": "Table 4.2: configurations on the test set",
+    "train": "Table 4.1: configurations on the training set",
+    "test_protocols": "Test set under every label x threshold protocol",
+    "horizons": "Table 4.3: each predictor of the best configuration",
+    "generalization": "Tables 4.4-4.6: generalization scenarios",
+}
+FIGURES = ("collision_example", "roc_horizons", "spikes", "anticipation", "saliency")
+
+
+def render_targets():
+    """Every table and figure the render rules produce (all_targets() includes them)."""
+    return [f"results/tables/{t}.csv" for t in TABLES] + [
+        f"results/figures/{f}.png" for f in FIGURES
+    ]
+
+
+def saliency_model():
+    """Fig. 4.8's model: evaluate.saliency_config when it is in the grid, else the grid's first."""
+    names = pam_configs()
+    wanted = config["evaluate"].get("saliency_config")
+    return f"results/models/pam/{wanted if wanted in names else names[0]}.safetensors"
+
+
+def reported(path, name, category):
+    return report(path, caption=f"../report/{name}.rst", category=category)

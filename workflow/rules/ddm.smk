@@ -17,6 +17,8 @@ rule train_ddm:
         "logs/train_ddm.log",
     benchmark:
         "benchmarks/train_ddm.tsv"
+    conda:
+        "../../envs/dpm.yaml"
     threads: THREADS
     resources:
         mem_mb=2000,
@@ -26,5 +28,5 @@ rule train_ddm:
         seed=config["seed"],
         code=code_hash("train_ddm"),
     shell:
-        "dpm train-ddm --params '{params.cfg}' --seed {params.seed} --babble {input.babble}"
+        "dpm train-ddm --params {params.cfg:q} --seed {params.seed} --babble {input.babble}"
         " --out {output.model} --grid-table {output.grid} --threads {threads} > {log} 2>&1"

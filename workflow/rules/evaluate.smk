@@ -1,17 +1,5 @@
 # Stage evaluate (thesis §4.1.2-4.1.4): every trained PAM configuration over every scenario
 # split, stored as predictions with their DDM-label and contact-truth targets.
-import re
-
-
-def predictions(configs=None, pairs=None):
-    """Predictions files of the given configs x (scenario, split) pairs (default: all)."""
-    configs = pam_configs() if configs is None else configs
-    pairs = scenario_splits() if pairs is None else pairs
-    return [
-        f"results/predictions/{c}/{sc}/{sp}.npz" for c in configs for sc, sp in pairs
-    ]
-
-
 rule evaluate:
     input:
         model="results/models/pam/{config}.safetensors",
@@ -28,6 +16,8 @@ rule evaluate:
         config="|".join(re.escape(c) for c in pam_configs()),
         scenario="|".join(SCENARIOS),
         split="train|val|test",
+    conda:
+        "../../envs/dpm.yaml"
     threads: THREADS
     resources:
         mem_mb=3000,
@@ -36,5 +26,5 @@ rule evaluate:
         cfg=section("evaluate"),
         code=code_hash("evaluate"),
     shell:
-        "dpm evaluate --params '{params.cfg}' --model {input.model} --data {input.data}"
+        "dpm evaluate --params {params.cfg:q} --model {input.model} --data {input.data}"
         " --labels {input.labels} --out {output.pred} --threads {threads} > {log} 2>&1"

@@ -14,6 +14,8 @@ rule label:
         "logs/label/{scenario}/{split}.log",
     benchmark:
         "benchmarks/label/{scenario}/{split}.tsv"
+    conda:
+        "../../envs/dpm.yaml"
     threads: THREADS
     resources:
         mem_mb=2000,
@@ -23,7 +25,7 @@ rule label:
         seed=config["seed"],
         code=code_hash("label"),
     shell:
-        "dpm label --params '{params.cfg}' --seed {params.seed} --ddm {input.ddm}"
+        "dpm label --params {params.cfg:q} --seed {params.seed} --ddm {input.ddm}"
         " --babble {input.babble} --data {input.data} --out {output.labels}"
         " --threads {threads} > {log} 2>&1"
 
@@ -49,6 +51,8 @@ rule label_report:
         "logs/label_report.log",
     benchmark:
         "benchmarks/label_report.tsv"
+    conda:
+        "../../envs/dpm.yaml"
     threads: 1
     resources:
         mem_mb=2000,
@@ -57,5 +61,5 @@ rule label_report:
         cfg=section("label"),
         code=code_hash("label"),
     shell:
-        "dpm label-report --params '{params.cfg}' --data {input.data}"
+        "dpm label-report --params {params.cfg:q} --data {input.data}"
         " --labels {input.labels} --table {output.table} --figure {output.figure} > {log} 2>&1"

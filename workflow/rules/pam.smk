@@ -19,6 +19,8 @@ rule train_pam:
         "benchmarks/train_pam/{config}.tsv"
     wildcard_constraints:
         config="|".join(re.escape(c) for c in pam_configs()),
+    conda:
+        "../../envs/dpm.yaml"
     threads: THREADS
     resources:
         mem_mb=4000,
@@ -28,7 +30,7 @@ rule train_pam:
         seed=config["seed"],
         code=code_hash("train_pam"),
     shell:
-        "dpm train-pam --params '{params.cfg}' --seed {params.seed} --name {wildcards.config}"
+        "dpm train-pam --params {params.cfg:q} --seed {params.seed} --name {wildcards.config}"
         " --train-data {input.train_data} --train-labels {input.train_labels}"
         " --val-data {input.val_data} --val-labels {input.val_labels}"
         " --out {output.model} --threads {threads} > {log} 2>&1"

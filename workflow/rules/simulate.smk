@@ -14,6 +14,8 @@ rule simulate:
     wildcard_constraints:
         scenario="|".join(SCENARIOS),
         split="train|val",
+    conda:
+        "../../envs/dpm.yaml"
     threads: 1
     resources:
         mem_mb=1500,
@@ -23,7 +25,7 @@ rule simulate:
         seed=config["seed"],
         code=code_hash("simulate"),
     shell:
-        "dpm simulate --params '{params.cfg}' --seed {params.seed} --scenario {wildcards.scenario}"
+        "dpm simulate --params {params.cfg:q} --seed {params.seed} --scenario {wildcards.scenario}"
         " --split {wildcards.split} --out {output.data} > {log} 2>&1"
 
 
@@ -44,6 +46,8 @@ rule simulate_test:
         "benchmarks/simulate/{scenario}_test.tsv"
     wildcard_constraints:
         scenario="|".join(SCENARIOS),
+    conda:
+        "../../envs/dpm.yaml"
     threads: 1
     resources:
         mem_mb=1500,
@@ -53,5 +57,5 @@ rule simulate_test:
         seed=config["seed"],
         code=code_hash("simulate"),
     shell:
-        "dpm simulate --params '{params.cfg}' --seed {params.seed} --scenario {wildcards.scenario}"
+        "dpm simulate --params {params.cfg:q} --seed {params.seed} --scenario {wildcards.scenario}"
         " --split test --out {output.data} --figure {output.figure} > {log} 2>&1"

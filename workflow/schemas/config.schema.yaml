@@ -1,4 +1,4 @@
-$schema: "http://json-schema.org/draft-07/schema#"
+$schema: "https://json-schema.org/draft/2020-12/schema"
 description: >
   dpm configuration. One top-level section per stage; every key is checked (type, range, enum)
   and unknown keys are refused. Each stage section is passed whole to its `dpm` subcommand.
