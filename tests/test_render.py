@@ -216,10 +216,9 @@ def test_saliency_is_the_gradient_of_the_chosen_predictor(tmp_path: Path) -> Non
     data = write_episodes(tmp_path / "e.npz")
     write_model(tmp_path / "m.safetensors", "ConvGRU-SA-D", data)
     model, header = load_model(tmp_path / "m.safetensors")
-    s1 = figures.gradient_saliency(model, header, data, 1, 5, 1)
+    s1 = saliency(model, header, data, 1, 5)
     assert s1.shape == (4, 16, 16) and (s1 >= 0).all() and s1.max() > 0
-    np.testing.assert_allclose(s1, saliency(model, header, data, 1, 5), rtol=1e-5, atol=1e-9)
-    s3 = figures.gradient_saliency(model, header, data, 1, 5, 3)
+    s3 = saliency(model, header, data, 1, 5, horizon=3)
     assert not np.allclose(s1, s3)  # another predictor, another gradient
     # a float32 finite difference on one pixel of the last frame matches the gradient
     from dpm.pam.data import Samples

@@ -140,46 +140,13 @@ def spike_panels(preds: Predictions, config: str) -> list[dict[str, Any]]:
     return panels
 
 
-def gradient_saliency(
-    model: Any, header: dict[str, Any], data: dict[str, np.ndarray], episode: int, t: int, h: int
-) -> np.ndarray:
-    """|d p_t+h / d frames t-j..t| -> [j+1, R, R] (Fig. 4.8; the thesis' reference [26]).
-
-    As dpm.pam.inference.saliency (fp32, the window of j+1 frames, DF channels combined by
-    their Euclidean norm), but for any predictor p_t+h: that one is fixed to p_t+1, while the
-    thesis shows p_t+5.
-    """
-    import torch
-
-    from dpm.pam.data import Samples
-
-    samples = Samples(
-        data,
-        None,
-        header["modality"],
-        header["window"],
-        header["horizons"],
-        header["normalisation"],
-    )
-    hit = np.flatnonzero((samples.episode == episode) & (samples.t == t))
-    if len(hit) == 0:
-        raise InputError(f"saliency: no sample (episode {episode}, t {t})")
-    frames, sa, _ = samples.batch(hit)
-    x = torch.from_numpy(frames).requires_grad_(True)
-    sa_t = torch.from_numpy(sa) if header["conditioning"] == "SA" else None
-    with torch.enable_grad():
-        p = torch.sigmoid(model(x, sa_t)[0, h - 1])
-        (grad,) = torch.autograd.grad(p, x)
-    return grad[0].norm(dim=1).numpy().astype(np.float32)  # [j+1, c, R, R] -> [j+1, R, R]
-
-
 def saliency_inputs(
     preds: Predictions, params: dict[str, Any], models: list[str], data_path: str
 ) -> dict[str, Any]:
     """Load the saliency model and the bar1_cw test episodes; compute maps at moments around
     a contact onset (Fig. 4.8: attention before, at and after the contact)."""
     from dpm.pam.data import episode_shapes
-    from dpm.pam.inference import load_model
+    from dpm.pam.inference import load_model, saliency
 
     by_name = {Path(m).name.removesuffix(".safetensors"): m for m in models}
     config = params.get("saliency_config")
@@ -204,7 +171,7 @@ def saliency_inputs(
     image_key = "frame" if header["modality"] == "F" else "depth"
     frames, maps, titles = [], [], []
     for t in moments:
-        sal = gradient_saliency(model, header, data, e, t, h)
+        sal = saliency(model, header, data, e, t, horizon=h)
         maps.append(sal.max(axis=0))  # the strongest influence over the window's frames
         frames.append(np.asarray(data[image_key][e, t], np.float32))
         titles.append(f"t = c{t - c:+d}")
