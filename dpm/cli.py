@@ -15,6 +15,7 @@ from dpm.errors import InputError
 # subcommand -> (module whose main(args) runs it, help, [(flags, argparse kwargs), ...])
 _PARAMS = (("--params",), {"required": True, "help": "the stage's config section, as JSON"})
 _SEED = (("--seed",), {"type": int, "required": True, "help": "the config's global seed"})
+_THREADS = (("--threads",), {"type": int, "default": 1, "help": "torch threads"})
 
 
 def _req(flag: str, help_: str, nargs: str | None = None) -> tuple[tuple[str], dict]:
@@ -57,7 +58,7 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             _req("--babble", "babbling .npz"),
             _req("--out", "model .safetensors"),
             _req("--grid-table", "grid scores .csv"),
-            (("--threads",), {"type": int, "default": 1, "help": "torch threads"}),
+            _THREADS,
         ],
     ),
     "label": (
@@ -70,7 +71,7 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             _req("--babble", "babbling .npz (nominal data for the threshold)"),
             _req("--data", "episodes .npz"),
             _req("--out", "labels .npz"),
-            (("--threads",), {"type": int, "default": 1, "help": "torch threads"}),
+            _THREADS,
         ],
     ),
     "label-report": (
@@ -96,7 +97,7 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             _req("--val-data", "bar1_cw val episodes .npz"),
             _req("--val-labels", "bar1_cw val labels .npz"),
             _req("--out", "model .safetensors"),
-            (("--threads",), {"type": int, "default": 1, "help": "torch threads"}),
+            _THREADS,
         ],
     ),
     "evaluate": (
@@ -108,7 +109,7 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             _req("--data", "episodes .npz"),
             _req("--labels", "labels .npz"),
             _req("--out", "predictions .npz"),
-            (("--threads",), {"type": int, "default": 1, "help": "torch threads"}),
+            _THREADS,
         ],
     ),
     "tables": (
