@@ -24,13 +24,21 @@ from pathlib import Path
 import pytest
 import yaml
 from slurm_cluster import Cluster, ensure_slurm
-from workflow_helpers import TINY, artifacts, copy_project, env_for, planned_jobs
+from workflow_helpers import TINY, artifacts, copy_project, env_for
 
-pytestmark = pytest.mark.slurm
+# The quick checks (cluster up, one sbatch job, two DAG jobs through the profile: about a minute)
+# also run inside `make test` where CI=true and we are root (docs/cluster.md): there they lose
+# the `slurm` marker that `addopts = -m 'not slurm'` deselects. `make test-slurm` runs them all.
+IN_CI = os.environ.get("CI") == "true" and os.geteuid() == 0
+
+
+def smoke(test):
+    return test if IN_CI else pytest.mark.slurm(test)
+
 
 PROFILE = "profiles/slurm"
 # Sidecar fields that differ between two runs of the same job by design (DESIGN.md §3).
-VOLATILE = {"started", "ended", "wall_s", "cpu_s", "max_rss_mb", "host", "argv"}
+VOLATILE = {"started", "ended", "wall_s", "cpu_s", "max_rss_mb", "host"}
 SUBMITTED = re.compile(
     r"has been submitted with SLURM jobid (\d+) \(log: \S*/slurm_logs/rule_(\w+)/"
 )
@@ -54,6 +62,7 @@ def cluster():
     shutil.rmtree(state, ignore_errors=True)
 
 
+@smoke
 def test_sbatch_runs_a_job(cluster, tmp_path):
     out = tmp_path / "job.out"
     res = subprocess.run(
@@ -88,8 +97,9 @@ def fit_profile(project: Path, mem_mb: int) -> None:
 
 
 def run(project: Path, *args: str, timeout: float) -> subprocess.CompletedProcess:
+    # --configfile last: it swallows every following word, targets included.
     res = subprocess.run(
-        ["snakemake", "--configfile", TINY, *args],
+        ["snakemake", *args, "--configfile", TINY],
         cwd=project,
         env=env_for(project),
         capture_output=True,
@@ -102,59 +112,97 @@ def run(project: Path, *args: str, timeout: float) -> subprocess.CompletedProces
     return res
 
 
+def planned_jobs(project: Path, targets: list[str]) -> dict[str, int]:
+    """Jobs per rule of a dry run ('Job stats:' table), without the localrule `all`."""
+    lines = run(project, "-n", "-j2", *targets, timeout=300).stdout.splitlines()
+    counts: dict[str, int] = {}
+    for line in lines[lines.index("Job stats:") + 3 :] if "Job stats:" in lines else []:
+        parts = line.split()
+        if len(parts) != 2 or not parts[1].isdigit():
+            break
+        if parts[0] not in ("total", "all"):
+            counts[parts[0]] = int(parts[1])
+    return counts
+
+
 def sidecar_diff(a: Path, b: Path) -> list[str]:
     ja, jb = json.loads(a.read_text()), json.loads(b.read_text())
     keys = (set(ja) | set(jb)) - VOLATILE
     return sorted(k for k in keys if ja.get(k) != jb.get(k))
 
 
-def test_tiny_profile_through_slurm_matches_local(cluster, tmp_path):
-    project = copy_project(tmp_path / "project")
+def slurm_then_local(cluster, project: Path, targets: list[str]) -> dict:
+    """Run `targets` (default: the whole DAG) through Slurm, then locally; compare the two."""
     fit_profile(project, cluster.mem_mb)
-    plan = planned_jobs(project)
-    assert plan, "the tiny DAG plans no jobs"
+    plan = planned_jobs(project, targets)
+    assert plan, f"the tiny DAG plans no jobs for {targets or 'all'}"
     # Same thread counts in both runs (the profile's set-threads, if any): DESIGN.md promises
     # byte-identical artifacts for the same config and thread count, not across thread counts.
     prof = yaml.safe_load((project / PROFILE / "config.yaml").read_text())
     threads = [f"{r}={n}" for r, n in prof.get("set-threads", {}).items()]
 
     t0 = time.monotonic()
-    res = run(project, "--workflow-profile", PROFILE, timeout=1200)
+    res = run(project, "--workflow-profile", PROFILE, *targets, timeout=1200)
     slurm_s = time.monotonic() - t0
     out = res.stdout + res.stderr
     jobs = SUBMITTED.findall(out)
     per_rule = Counter(rule for _, rule in jobs)
+    # Every planned job went to sbatch (only `all`, a localrule, runs in snakemake itself) ...
     assert dict(per_rule) == plan, f"sbatch submissions {dict(per_rule)} != planned {plan}"
+    # ... and the controller saw each of those job ids submitted and finished with exit 0.
     ctld = cluster.ctld_log()
     for jobid, rule in jobs:
         assert f"_slurm_rpc_submit_batch_job: JobId={jobid} " in ctld, (rule, jobid)
         assert f"_job_complete: JobId={jobid} WEXITSTATUS 0" in ctld, (rule, jobid)
-    assert "localrule all" in out  # the only job snakemake ran itself
     on_slurm = artifacts(project)
-    shutil.move(project / "results", project / "results.slurm")
+    for name in ("results", "benchmarks", "logs"):
+        if (project / name).exists():
+            shutil.move(project / name, project / f"{name}.slurm")
 
     t0 = time.monotonic()
-    run(project, "-j2", *(["--set-threads", *threads] if threads else []), timeout=1200)
+    set_threads = ["--set-threads", *threads] if threads else []
+    run(project, "-j2", *set_threads, *targets, timeout=1200)
     local_s = time.monotonic() - t0
     local = artifacts(project)
 
     assert sorted(on_slurm) == sorted(local)
     differ = [name for name in local if local[name] != on_slurm[name]]
     assert not differ, f"artifacts differ between the slurm and the local run: {differ}"
+    sides = sorted(
+        p.relative_to(project / "results") for p in (project / "results").rglob("*.prov.json")
+    )
+    assert sides == sorted(
+        p.relative_to(project / "results.slurm")
+        for p in (project / "results.slurm").rglob("*.prov.json")
+    )
     drift = {}
-    for side in sorted((project / "results").rglob("*.prov.json")):
-        rel = side.relative_to(project / "results")
-        keys = sidecar_diff(side, project / "results.slurm" / rel)
+    for rel in sides:
+        keys = sidecar_diff(project / "results" / rel, project / "results.slurm" / rel)
         if keys:
             drift[str(rel)] = keys
-    assert not drift, f"provenance differs beyond timings: {drift}"
+    assert not drift, f"provenance differs beyond timings and host: {drift}"
     report = {
-        "jobs": len(jobs),
+        "targets": targets or ["all"],
+        "sbatch_jobs": len(jobs),
         "slurm_s": round(slurm_s, 1),
         "local_s": round(local_s, 1),
         "artifacts": len(local),
+        "sidecars": len(sides),
         "per_rule": dict(per_rule),
     }
     print(f"slurm test: {json.dumps(report)}")
-    os.makedirs(project / "logs", exist_ok=True)
-    (project / "logs" / "slurm_test.json").write_text(json.dumps(report))
+    return report
+
+
+@smoke
+def test_profile_runs_first_jobs_through_slurm(cluster, tmp_path):
+    """A slice of the real DAG (babble and one simulation) via the profile: about a minute."""
+    targets = ["results/data/babble.npz", "results/data/bar1_ccw/test.npz"]
+    slurm_then_local(cluster, copy_project(tmp_path / "project"), targets)
+
+
+@pytest.mark.slurm
+def test_tiny_profile_through_slurm_matches_local(cluster, tmp_path):
+    """The whole tiny DAG: about 6 minutes on 2 cores (make test-slurm only)."""
+    report = slurm_then_local(cluster, copy_project(tmp_path / "project"), [])
+    assert report["sbatch_jobs"] > 30
