@@ -26,7 +26,7 @@ test: install
 	  if [ $$rc -eq 5 ]; then echo "pytest collected no tests" >&2; exit 1; fi; exit $$rc; }
 
 test-slurm: install
-	. $(VENV)/bin/activate && python -m pytest -q -m slurm tests/test_slurm.py
+	. $(VENV)/bin/activate && python -m pytest -q -o addopts= -rP tests/test_slurm.py
 
 bench: install
 	. $(VENV)/bin/activate && python -m bench.run
