@@ -24,7 +24,7 @@ from pathlib import Path
 import pytest
 import yaml
 from slurm_cluster import Cluster, ensure_slurm
-from workflow_helpers import TINY, artifacts, copy_project, env_for
+from workflow_helpers import TINY, artifacts, copy_project, env_for, job_stats
 
 # The quick checks (cluster up, one sbatch job, two DAG jobs through the profile: about a minute)
 # also run inside `make test` where CI=true and we are root (docs/cluster.md): there they lose
@@ -113,16 +113,8 @@ def run(project: Path, *args: str, timeout: float) -> subprocess.CompletedProces
 
 
 def planned_jobs(project: Path, targets: list[str]) -> dict[str, int]:
-    """Jobs per rule of a dry run ('Job stats:' table), without the localrule `all`."""
-    lines = run(project, "-n", "-j2", *targets, timeout=300).stdout.splitlines()
-    counts: dict[str, int] = {}
-    for line in lines[lines.index("Job stats:") + 3 :] if "Job stats:" in lines else []:
-        parts = line.split()
-        if len(parts) != 2 or not parts[1].isdigit():
-            break
-        if parts[0] not in ("total", "all"):
-            counts[parts[0]] = int(parts[1])
-    return counts
+    """Jobs per rule of a dry run of `targets`, without the localrule `all`."""
+    return job_stats(run(project, "-n", "-j2", *targets, timeout=300).stdout)
 
 
 def sidecar_diff(a: Path, b: Path) -> list[str]:

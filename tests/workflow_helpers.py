@@ -57,12 +57,14 @@ def snakemake(
 
 def planned_jobs(project: Path, overlays: tuple[str, ...] = ()) -> dict[str, int]:
     """Job counts per rule that a dry run would execute (empty: nothing to do)."""
-    res = snakemake(project, "-n", overlays=overlays)
+    return job_stats(snakemake(project, "-n", overlays=overlays).stdout)
+
+
+def job_stats(stdout: str) -> dict[str, int]:
+    """Parse snakemake's 'Job stats:' table into {rule: jobs}, without `all` and the total."""
+    lines = stdout.splitlines()
     counts: dict[str, int] = {}
-    lines = res.stdout.splitlines()
-    if "Job stats:" not in lines:
-        return counts
-    for line in lines[lines.index("Job stats:") + 3 :]:
+    for line in lines[lines.index("Job stats:") + 3 :] if "Job stats:" in lines else []:
         parts = line.split()
         if len(parts) != 2 or not parts[1].isdigit():
             break
