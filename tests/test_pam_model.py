@@ -157,9 +157,11 @@ def test_load_refuses_wrong_file(tmp_path) -> None:
         load_model(path)
 
 
-@pytest.mark.parametrize("name", ["ConvLSTM-SA-D", "ConvGRU-SA-F"])
-def test_streaming_equals_window_after_reset(tmp_path, name: str) -> None:
-    path, _, data = _saved(tmp_path, name)
+@pytest.mark.parametrize(
+    "name, prec", [("ConvLSTM-SA-D", "fp32"), ("ConvGRU-SA-F", "fp32"), ("ConvLSTM-SA-D", "bf16")]
+)
+def test_streaming_equals_window_after_reset(tmp_path, name: str, prec: str) -> None:
+    path, _, data = _saved(tmp_path, name, prec=prec)
     model, header = load_model(path)
     window = predict(model, header, data)
     stream = StreamingPAM(model, header)
@@ -173,7 +175,12 @@ def test_streaming_equals_window_after_reset(tmp_path, name: str) -> None:
             depth=data["depth"][e, s],
             frame=data["frame"][e, s],
         )
-    np.testing.assert_allclose(prob, window["prob"][row], rtol=1e-4, atol=1e-6)
+    # bf16: the stream's pre-cast weights are autocast's casts; only accumulation order differs
+    tol = {"fp32": (1e-4, 1e-6), "bf16": (1e-3, 1e-4)}[prec]
+    np.testing.assert_allclose(prob, window["prob"][row], rtol=tol[0], atol=tol[1])
+    assert stream.net is not model and next(stream.net.cells.parameters()).dtype == (
+        torch.bfloat16 if prec == "bf16" else torch.float32
+    )
     # carrying on: the state has now seen more than j+1 frames -> (in general) not the window
     prob_next = stream.step(
         data["states"][e, t + 1],

@@ -15,6 +15,7 @@ state carried from its first frame (i.e. as `StreamingPAM` runs them).
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 from typing import Any
 
@@ -155,10 +156,18 @@ class StreamingPAM:
     Differences from the windowed forward: after `reset()` and exactly j+1 steps, the output
     equals `predict` at that step (the window starts at the reset); later, the carried state has
     seen more than j+1 frames, so it differs from a fresh window unless `reset()` is called.
+
+    Speed (issue 6, thesis scale, one thread): the stream runs on its own copy of the model,
+    prepared once for batch-1 steps: weights channels_last like the activations (otherwise
+    oneDNN copies every weight on every call: ~30 % of an fp32 step) and, for a bf16 model, the
+    conv / dense weights cast to bf16 once (autocast re-casts them on every call, which was half
+    of a bf16 step). The values are those autocast would use, so outputs do not change.
+    The copy is taken at construction: build a new StreamingPAM after changing the weights.
     """
 
     def __init__(self, model: PAM, header: dict[str, Any]) -> None:
         self.model, self.header = model, header
+        self.net = stream_copy(model, header.get("precision", "fp32"))
         self.reset()
 
     def reset(self) -> None:
@@ -179,8 +188,20 @@ class StreamingPAM:
         if h["conditioning"] == "SA":
             sa = torch.from_numpy(scale_sa(state[None], action[None], h["normalisation"]))
         with torch.inference_mode(), precision(h.get("precision", "fp32")):
-            logits = self.model.stream_step(torch.from_numpy(x), sa, self.state)
+            logits = self.net.stream_step(torch.from_numpy(x), sa, self.state)
         self.steps += 1
         return (1.0 / (1.0 + np.exp(-logits[0].float().numpy().astype(np.float64)))).astype(
             np.float32
         )
+
+
+def stream_copy(model: PAM, prec: str) -> PAM:
+    """A copy of `model` laid out for batch-1 streaming (see StreamingPAM); eval mode."""
+    net = copy.deepcopy(model).eval().to(memory_format=torch.channels_last)
+    if prec == "bf16":
+        # exactly autocast's casts, done once; the SA encoder stays fp32 (autocast casts it)
+        net.cells.to(torch.bfloat16)
+        net.head.to(torch.bfloat16)
+    for param in net.parameters():
+        param.requires_grad_(False)
+    return net

@@ -6,7 +6,9 @@
 Times full training steps (batch gathering, forward, Eq. 3.8 loss, backward, Adam) on synthetic
 episodes for: the plain fp32 reference (dpm/pam/reference.py), the fast path in fp32 and in bf16
 (window mode, the thesis' protocol), and sequence mode; prints samples/s and the ratio to the
-reference. The implementations run interleaved, so load from other processes hits them alike.
+reference. The implementations run interleaved, so load from other processes hits them alike;
+both wall time and this process's CPU time are recorded (on a shared machine, CPU time is the
+steadier measure of the work; with one thread it is what a free core would take).
 """
 
 from __future__ import annotations
@@ -31,7 +33,8 @@ VARIANTS = {
 }
 
 
-def measure(args: argparse.Namespace) -> dict[str, float]:
+def measure(args: argparse.Namespace) -> dict[str, dict[str, float]]:
+    """{variant: {"wall": samples/s, "cpu": samples/s}}."""
     torch.set_num_threads(args.threads)
     data, labels = synthetic_episodes(4, args.steps, args.resolution, seed=0)
     samples = Samples(data, labels, "D", 9, 10, normalisation(data))
@@ -79,15 +82,17 @@ def measure(args: argparse.Namespace) -> dict[str, float]:
         return count
 
     done = {k: 0 for k in nets}
-    busy = {k: 0.0 for k in nets}
+    wall = {k: 0.0 for k in nets}
+    cpu = {k: 0.0 for k in nets}
     for name in nets:  # warm-up (oneDNN primitive creation)
         one(name)
     for _ in range(args.rounds):
         for name in nets:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             done[name] += one(name)
-            busy[name] += time.perf_counter() - t0
-    return {k: done[k] / busy[k] for k in nets}
+            wall[name] += time.perf_counter() - t0
+            cpu[name] += time.process_time() - c0
+    return {k: {"wall": done[k] / wall[k], "cpu": done[k] / cpu[k]} for k in nets}
 
 
 def main() -> None:
@@ -107,10 +112,13 @@ def main() -> None:
     ref = rates["reference fp32"]
     print(
         f"{args.cell} {args.resolution}x{args.resolution} channels {args.channels}, "
-        f"batch {args.batch_size}, {args.threads} thread(s)"
+        f"batch {args.batch_size}, {args.threads} thread(s); samples/s by CPU time (wall)"
     )
-    for name, rate in rates.items():
-        print(f"  {name:20s} {rate:8.1f} samples/s  {rate / ref:5.2f}x")
+    for name, r in rates.items():
+        print(
+            f"  {name:20s} {r['cpu']:8.1f} ({r['wall']:7.1f})  {r['cpu'] / ref['cpu']:5.2f}x "
+            f"({r['wall'] / ref['wall']:4.2f}x)"
+        )
 
 
 if __name__ == "__main__":
