@@ -88,5 +88,11 @@ def saliency_model():
     return f"results/models/pam/{wanted if wanted in names else names[0]}.safetensors"
 
 
-def reported(path, name, category):
-    return report(path, caption=f"../report/{name}.rst", category=category)
+def reported(path, name, subcategory):
+    """A Perceptual Anticipation Model table or figure, with its caption, in the report."""
+    return report(
+        path,
+        caption=f"../report/{name}.rst",
+        category="Perceptual Anticipation Model",
+        subcategory=subcategory,
+    )

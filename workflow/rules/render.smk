@@ -6,10 +6,7 @@ rule tables:
     input:
         predictions=predictions(),
     output:
-        **{
-            t: reported(f"results/tables/{t}.csv", t, "Anticipation: tables")
-            for t in TABLES
-        },
+        **{t: reported(f"results/tables/{t}.csv", t, "Tables") for t in TABLES},
         **{f"{t}_prov": f"results/tables/{t}.csv.prov.json" for t in TABLES},
     log:
         "logs/tables.log",
@@ -35,10 +32,7 @@ rule figures:
         models=saliency_model(),
         data="results/data/bar1_cw/test.npz",
     output:
-        **{
-            f: reported(f"results/figures/{f}.png", f, "Anticipation: figures")
-            for f in FIGURES
-        },
+        **{f: reported(f"results/figures/{f}.png", f, "Figures") for f in FIGURES},
         **{f"{f}_prov": f"results/figures/{f}.png.prov.json" for f in FIGURES},
     log:
         "logs/figures.log",
