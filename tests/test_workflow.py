@@ -144,6 +144,11 @@ def test_audit_names_a_file_whose_bytes_changed(project):
     assert "results/labels/bar1_cw/test.npz" in res.stdout
 
 
+def test_audit_reproduce_reruns_the_recorded_command(project):
+    res = _audit(project, "results/tables/test.csv", "--reproduce")
+    assert res.returncode == 0, res.stdout[-3000:]
+
+
 def _stage_commands(project: Path) -> dict[str, dict]:
     """One recorded command per stage, from the sidecars of the tiny run."""
     found: dict[str, dict] = {}
