@@ -102,13 +102,13 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
     ),
     "evaluate": (
         "dpm.evaluate",
-        "run a trained PAM over one scenario split and store its predictions",
+        "run a trained PAM over scenario splits and store its predictions",
         [
             _PARAMS,
             _req("--model", "PAM .safetensors"),
-            _req("--data", "episodes .npz"),
-            _req("--labels", "labels .npz"),
-            _req("--out", "predictions .npz"),
+            _req("--data", "episodes .npz files", nargs="+"),
+            _req("--labels", "labels .npz files, in the same order", nargs="+"),
+            _req("--out", "predictions .npz files, in the same order", nargs="+"),
             _THREADS,
         ],
     ),

@@ -113,7 +113,11 @@ class Stage:
         inputs: Iterable[str | os.PathLike[str]],
         outputs: Iterable[str | os.PathLike[str]],
         seeds: Mapping[str, int] | None = None,
+        argv: list[str] | None = None,
     ) -> None:
+        """`argv`: the command that remakes exactly these outputs, when the running command
+        makes more than this Stage's outputs (e.g. one evaluate job for several splits)."""
+        self.argv = list(argv) if argv is not None else list(sys.argv)
         self.stage = stage
         self.params = dict(params)
         self.inputs = [str(p) for p in inputs]
@@ -148,7 +152,7 @@ class Stage:
         usage = resource.getrusage(resource.RUSAGE_SELF)
         return {
             "stage": self.stage,
-            "argv": sys.argv,
+            "argv": self.argv,
             "params": self.params,
             "params_hash": params_hash(self.params),
             "code_hash": code_hash(self.stage) if self.stage in STAGE_SOURCES else None,

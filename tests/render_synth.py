@@ -138,15 +138,15 @@ def evaluated_workspace(root: Path, configs: tuple[str, ...] = ("ConvLSTM-SA-D",
         write_model(models[-1], config, train)
     preds = []
     for config, model in zip(configs, models, strict=True):
-        for scenario, split in splits_:
-            preds.append(root / "predictions" / config / scenario / f"{split}.npz")
-            args = argparse.Namespace(
-                params='{"batch_size": 7}',
-                model=str(model),
-                data=str(root / "data" / scenario / f"{split}.npz"),
-                labels=str(root / "labels" / scenario / f"{split}.npz"),
-                out=str(preds[-1]),
-                threads=1,
-            )
-            assert evaluate_main(args) == 0
+        outs = [root / "predictions" / config / sc / f"{sp}.npz" for sc, sp in splits_]
+        preds += outs
+        args = argparse.Namespace(
+            params='{"batch_size": 7}',
+            model=str(model),
+            data=[str(root / "data" / sc / f"{sp}.npz") for sc, sp in splits_],
+            labels=[str(root / "labels" / sc / f"{sp}.npz") for sc, sp in splits_],
+            out=[str(o) for o in outs],
+            threads=1,
+        )
+        assert evaluate_main(args) == 0
     return preds, models

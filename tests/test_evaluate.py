@@ -92,9 +92,9 @@ def _args(workspace: Path, out: Path, labels: str = "bar1_cw/test") -> argparse.
     return argparse.Namespace(
         params="{}",
         model=str(workspace / "models" / "ConvGRU-F.safetensors"),
-        data=str(workspace / "data" / "bar1_cw" / "test.npz"),
-        labels=str(workspace / "labels" / f"{labels}.npz"),
-        out=str(out),
+        data=[str(workspace / "data" / "bar1_cw" / "test.npz")],
+        labels=[str(workspace / "labels" / f"{labels}.npz")],
+        out=[str(out)],
         threads=1,
     )
 
@@ -109,7 +109,7 @@ def test_evaluate_is_byte_identical_on_rerun(workspace: Path, tmp_path: Path) ->
 def test_evaluate_refuses_labels_of_other_episodes(workspace: Path, tmp_path: Path) -> None:
     save_npz(tmp_path / "short.npz", {"label": np.zeros((1, 5), bool)})
     args = _args(workspace, tmp_path / "x.npz")
-    args.labels = str(tmp_path / "short.npz")
+    args.labels = [str(tmp_path / "short.npz")]
     with pytest.raises(InputError, match="does not match"):
         evaluate_main(args)
     assert not (tmp_path / "x.npz").exists()

@@ -1,4 +1,4 @@
-"""`dpm evaluate`: run one trained PAM over one scenario split and store its predictions.
+"""`dpm evaluate`: run one trained PAM over scenario splits and store its predictions.
 
 Output (docs/architecture.md): `prob` [N,k] f32, `label` [N,k] u8 (DDM labels at t+1..t+k),
 `contact` [N,k] u8 (simulator truth at t+1..t+k), `episode` [N], `t` [N], plus the scalars
@@ -10,6 +10,7 @@ need another split's predictions, which one evaluate job does not see.
 from __future__ import annotations
 
 import argparse
+import sys
 
 import numpy as np
 
@@ -47,25 +48,53 @@ def build_predictions(
 
 
 def main(args: argparse.Namespace) -> int:
+    """One job per model over all its splits: torch's import and the model load are paid once
+    (64 one-split jobs spent most of their ~4 s each starting up). Each output gets its own
+    sidecar naming exactly its inputs and the one-split command that remakes it."""
     params = parse_params(args.params, "evaluate")
+    if not len(args.data) == len(args.labels) == len(args.out):
+        raise InputError("--data, --labels and --out need the same number of files")
     import torch
 
     from dpm.pam.inference import load_model, predict
 
     torch.set_num_threads(max(1, int(args.threads)))
-    data = load_npz(args.data, {"contact": ("E", "T"), "states": ("E", "T", 28)})
-    labels = load_npz(args.labels, {"label": ("E", "T")})
-    if labels["label"].shape != data["contact"].shape:
-        raise InputError(
-            f"{args.labels}: label shape {labels['label'].shape} does not match the episodes "
-            f"{args.data} (contact {data['contact'].shape})"
-        )
-    with Stage("evaluate", params, inputs=[args.model, args.data, args.labels], outputs=[args.out]):
-        model, header = load_model(args.model)
-        with torch.no_grad():
-            pred = predict(model, header, data, batch_size=params.get("batch_size", DEFAULT_BATCH))
-        arrays = build_predictions(pred, data, labels, f"{args.model} on {args.data}")
-        arrays["config"] = np.array(str(header.get("name", "")))
-        arrays["scenario"] = np.array(str(data.get("scenario", "")))
-        save_npz(args.out, arrays)
+    model, header = load_model(args.model)
+    for data_path, labels_path, out in zip(args.data, args.labels, args.out, strict=True):
+        data = load_npz(data_path, {"contact": ("E", "T"), "states": ("E", "T", 28)})
+        labels = load_npz(labels_path, {"label": ("E", "T")})
+        if labels["label"].shape != data["contact"].shape:
+            raise InputError(
+                f"{labels_path}: label shape {labels['label'].shape} does not match the "
+                f"episodes {data_path} (contact {data['contact'].shape})"
+            )
+        argv = _one_split_argv(args, data_path, labels_path, out)
+        inputs = [args.model, data_path, labels_path]
+        with Stage("evaluate", params, inputs=inputs, outputs=[out], argv=argv):
+            with torch.no_grad():
+                batch = params.get("batch_size", DEFAULT_BATCH)
+                pred = predict(model, header, data, batch_size=batch)
+            arrays = build_predictions(pred, data, labels, f"{args.model} on {data_path}")
+            arrays["config"] = np.array(str(header.get("name", "")))
+            arrays["scenario"] = np.array(str(data.get("scenario", "")))
+            save_npz(out, arrays)
     return 0
+
+
+def _one_split_argv(args: argparse.Namespace, data: str, labels: str, out: str) -> list[str]:
+    return [
+        *sys.argv[:1],
+        "evaluate",
+        "--params",
+        args.params,
+        "--model",
+        args.model,
+        "--data",
+        data,
+        "--labels",
+        labels,
+        "--out",
+        out,
+        "--threads",
+        str(args.threads),
+    ]

@@ -25,7 +25,7 @@ import torch
 from dpm.errors import InputError
 from dpm.io import load_safetensors
 from dpm.pam.data import Samples, scale_frames, scale_sa
-from dpm.pam.model import PAM, PAMConfig, precision
+from dpm.pam.model import PAM, PAMConfig, device, precision
 
 HEADER_KEYS = ("name", "cell", "conditioning", "modality", "window", "horizons", "channels")
 
@@ -43,7 +43,7 @@ def load_model(path: str | Path) -> tuple[PAM, dict[str, Any]]:
         raise InputError(
             f"{path}: weights do not match the header's architecture ({first})"
         ) from None
-    model.eval()
+    model.to(device()).eval()
     return model, header
 
 
@@ -58,14 +58,19 @@ def _samples(header: dict[str, Any], data: dict[str, np.ndarray], labels=None) -
     )
 
 
+def _device_of(model: PAM) -> torch.device:
+    return next(model.parameters()).device
+
+
 def _window_logits(model: PAM, header: dict, samples: Samples, batch_size: int) -> np.ndarray:
     out = []
     use_sa = header["conditioning"] == "SA"
-    with torch.inference_mode(), precision(header.get("precision", "fp32")):
+    dev = _device_of(model)
+    with torch.inference_mode(), precision(header.get("precision", "fp32"), dev.type):
         for i in range(0, len(samples), batch_size):
             frames, sa, _ = samples.batch(np.arange(i, min(i + batch_size, len(samples))))
-            sa_t = torch.from_numpy(sa) if use_sa else None
-            out.append(model(torch.from_numpy(frames), sa_t).float().numpy())
+            sa_t = torch.from_numpy(sa).to(dev) if use_sa else None
+            out.append(model(torch.from_numpy(frames).to(dev), sa_t).float().cpu().numpy())
     return np.concatenate(out) if out else np.zeros((0, header["horizons"]), np.float32)
 
 
@@ -76,12 +81,13 @@ def _sequence_logits(model: PAM, header: dict, samples: Samples, batch_size: int
     ts = np.arange(steps)
     per = max(1, batch_size // steps)
     out = []
-    with torch.inference_mode(), precision(header.get("precision", "fp32")):
+    dev = _device_of(model)
+    with torch.inference_mode(), precision(header.get("precision", "fp32"), dev.type):
         for e0 in range(0, samples.episodes, per):
             e = np.arange(e0, min(e0 + per, samples.episodes))[:, None]
-            frames = samples._frames(e, ts[None, :])
-            sa = torch.from_numpy(samples.sa[e, ts[None, :]]) if use_sa else None
-            logits = model(torch.from_numpy(frames), sa, all_steps=True).float().numpy()
+            frames = torch.from_numpy(samples._frames(e, ts[None, :])).to(dev)
+            sa = torch.from_numpy(samples.sa[e, ts[None, :]]).to(dev) if use_sa else None
+            logits = model(frames, sa, all_steps=True).float().cpu().numpy()
             out.append(logits[:, j : steps - k].reshape(-1, k))
     return np.concatenate(out)
 
@@ -139,14 +145,15 @@ def saliency(
     if len(hit) == 0:
         raise InputError(f"saliency: no sample (episode {episode}, t {t})")
     frames, sa, _ = samples.batch(hit)
-    x = torch.from_numpy(frames).requires_grad_(True)
-    sa_t = torch.from_numpy(sa) if header["conditioning"] == "SA" else None
+    dev = _device_of(model)
+    x = torch.from_numpy(frames).to(dev).requires_grad_(True)
+    sa_t = torch.from_numpy(sa).to(dev) if header["conditioning"] == "SA" else None
     with torch.enable_grad():
         if not 1 <= horizon <= header["horizons"]:
             raise InputError(f"saliency: horizon {horizon} outside 1..{header['horizons']}")
         p = torch.sigmoid(model(x, sa_t)[0, horizon - 1])
         (grad,) = torch.autograd.grad(p, x)
-    return grad[0].norm(dim=1).numpy().astype(np.float32)  # [j+1, c, R, R] -> [j+1, R, R]
+    return grad[0].norm(dim=1).cpu().numpy().astype(np.float32)  # [j+1, c, R, R] -> [j+1, R, R]
 
 
 class StreamingPAM:
@@ -196,8 +203,9 @@ class StreamingPAM:
 
 
 def stream_copy(model: PAM, prec: str) -> PAM:
-    """A copy of `model` laid out for batch-1 streaming (see StreamingPAM); eval mode."""
-    net = copy.deepcopy(model).eval().to(memory_format=torch.channels_last)
+    """A copy of `model` laid out for batch-1 streaming (see StreamingPAM); eval mode, on the
+    CPU (the robot-side loop: one frame at 5 Hz does not pay a GPU transfer)."""
+    net = copy.deepcopy(model).cpu().eval().to(memory_format=torch.channels_last)
     if prec == "bf16":
         # exactly autocast's casts, done once; the SA encoder stays fp32 (autocast casts it)
         net.cells.to(torch.bfloat16)

@@ -17,6 +17,7 @@ is dpm/pam/reference.py.
 from __future__ import annotations
 
 import contextlib
+import os
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -190,11 +191,23 @@ class PAM(nn.Module):
         return self.fuse(visual, sa_feat)
 
 
+def device() -> torch.device:
+    """CUDA when torch sees a GPU (a cluster job with the `gpu` resource), else the CPU.
+
+    DPM_DEVICE=cpu forces the CPU. A GPU run is deterministic from run to run (deterministic
+    algorithms, fixed cuBLAS workspace) but not byte-identical to a CPU run.
+    """
+    if os.environ.get("DPM_DEVICE", "auto") != "cpu" and torch.cuda.is_available():
+        os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
+        return torch.device("cuda")
+    return torch.device("cpu")
+
+
 @contextlib.contextmanager
-def precision(mode: str) -> Iterator[None]:
-    """'bf16': CPU autocast (convs and linears in bfloat16, gate arithmetic in fp32); 'fp32'."""
+def precision(mode: str, device_type: str = "cpu") -> Iterator[None]:
+    """'bf16': autocast (convs and linears in bfloat16, gate arithmetic in fp32); 'fp32'."""
     if mode == "bf16":
-        with torch.autocast("cpu", dtype=torch.bfloat16):
+        with torch.autocast(device_type, dtype=torch.bfloat16):
             yield
     else:
         yield

@@ -27,7 +27,7 @@ from torch import Tensor, nn
 from tqdm import tqdm
 
 from dpm.pam.data import Samples
-from dpm.pam.model import PAM, PAMConfig, precision
+from dpm.pam.model import PAM, PAMConfig, device, precision
 from dpm.pam.reference import ReferencePAM
 
 DEFAULTS: dict[str, Any] = {
@@ -79,8 +79,10 @@ def weighted_bce(logits: Tensor, target: Tensor, pos_weight: float, mask: Tensor
     return (loss * m).sum() / m.sum().clamp_min(1.0)
 
 
-def _tensors(*arrays: np.ndarray | None) -> list[Tensor | None]:
-    return [None if a is None else torch.from_numpy(np.ascontiguousarray(a)) for a in arrays]
+def _tensors(dev: torch.device, *arrays: np.ndarray | None) -> list[Tensor | None]:
+    return [
+        None if a is None else torch.from_numpy(np.ascontiguousarray(a)).to(dev) for a in arrays
+    ]
 
 
 def train(
@@ -98,7 +100,8 @@ def train(
     torch.manual_seed(seed)
     torch.use_deterministic_algorithms(True)
     rng = np.random.default_rng(seed)
-    model = PAM(cfg)
+    dev = device()
+    model = PAM(cfg).to(dev)
     net: nn.Module = ReferencePAM(model) if p["implementation"] == "reference" else model
     opt = torch.optim.Adam(model.parameters(), lr=p["lr"])
     use_sa = cfg.conditioning == "SA"
@@ -125,14 +128,14 @@ def train(
         for i in bar:
             sel = units[order[i : i + per_batch]]
             if seq:
-                frames, sa, y, mask = _tensors(*train_set.chunk_batch(sel, length))
-                with precision(p["precision"]):
+                frames, sa, y, mask = _tensors(dev, *train_set.chunk_batch(sel, length))
+                with precision(p["precision"], dev.type):
                     logits = net(frames, sa if use_sa else None, all_steps=True)
                 loss = weighted_bce(logits, y, p["pos_weight"], mask)
                 scored += int(mask.sum())
             else:
-                frames, sa, y = _tensors(*train_set.batch(sel))
-                with precision(p["precision"]):
+                frames, sa, y = _tensors(dev, *train_set.batch(sel))
+                with precision(p["precision"], dev.type):
                     logits = net(frames, sa if use_sa else None)
                 loss = weighted_bce(logits, y, p["pos_weight"])
                 scored += len(sel)
@@ -159,7 +162,7 @@ def train(
                 break
     assert best_state is not None
     model.load_state_dict(best_state)
-    model.eval()
+    model.to("cpu").eval()
     record.update(epochs_run=len(record["val_loss"]), best_val_loss=round(best, 6))
     record["samples_per_s"] = scored / max(busy, 1e-9)  # not stored in the model (not stable)
     return model, record

@@ -1,27 +1,32 @@
 # Stage evaluate (thesis §4.1.2-4.1.4): every trained PAM configuration over every scenario
-# split, stored as predictions with their DDM-label and contact-truth targets.
+# split, stored as predictions with their DDM-label and contact-truth targets. One job per
+# configuration: a job's start (torch import, model load) costs more than one split's inference.
 rule evaluate:
     input:
         model="results/models/pam/{config}.safetensors",
-        data="results/data/{scenario}/{split}.npz",
-        labels="results/labels/{scenario}/{split}.npz",
+        data=[f"results/data/{sc}/{sp}.npz" for sc, sp in scenario_splits()],
+        labels=[f"results/labels/{sc}/{sp}.npz" for sc, sp in scenario_splits()],
     output:
-        pred="results/predictions/{config}/{scenario}/{split}.npz",
-        pred_prov="results/predictions/{config}/{scenario}/{split}.npz.prov.json",
+        pred=[
+            f"results/predictions/{{config}}/{sc}/{sp}.npz"
+            for sc, sp in scenario_splits()
+        ],
+        pred_prov=[
+            f"results/predictions/{{config}}/{sc}/{sp}.npz.prov.json"
+            for sc, sp in scenario_splits()
+        ],
     log:
-        "logs/evaluate/{config}/{scenario}/{split}.log",
+        "logs/evaluate/{config}.log",
     benchmark:
-        "benchmarks/evaluate/{config}/{scenario}/{split}.tsv"
+        "benchmarks/evaluate/{config}.tsv"
     wildcard_constraints:
         config="|".join(re.escape(c) for c in pam_configs()),
-        scenario="|".join(SCENARIOS),
-        split="train|val|test",
     conda:
         "../../envs/dpm.yaml"
     threads: THREADS
     resources:
         mem_mb=3000,
-        runtime=20,
+        runtime=30,
     params:
         cfg=section("evaluate"),
         code=code_hash("evaluate"),
