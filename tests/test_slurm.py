@@ -197,4 +197,7 @@ def test_profile_runs_first_jobs_through_slurm(cluster, tmp_path):
 def test_tiny_profile_through_slurm_matches_local(cluster, tmp_path):
     """The whole tiny DAG: about 6 minutes on 2 cores (make test-slurm only)."""
     report = slurm_then_local(cluster, copy_project(tmp_path / "project"), [])
-    assert report["sbatch_jobs"] > 30
+    # every rule of the workflow (but the local target `all`) went through sbatch
+    rules = {"babble", "simulate", "simulate_test", "train_ddm", "label", "label_report"}
+    rules |= {"train_pam", "evaluate", "tables", "figures"}
+    assert set(report["per_rule"]) == rules, report["per_rule"]

@@ -14,6 +14,7 @@ import subprocess
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 import yaml
@@ -158,15 +159,37 @@ def _stage_commands(project: Path) -> dict[str, dict]:
     return found
 
 
-def test_truncated_inputs_are_refused_with_one_line(project, tmp_path):
+def _truncate(src: Path, dst: Path) -> None:
+    data = src.read_bytes()
+    dst.write_bytes(data[: len(data) // 2])
+
+
+def _wrong_shape(src: Path, dst: Path) -> None:
+    """Well-formed files whose arrays / weights have the wrong shape."""
+    if src.suffix == ".npz":
+        with np.load(src) as npz:
+            arrays = {k: npz[k].reshape(-1)[: max(1, npz[k].size // 2)] for k in npz.files}
+        np.savez(dst, **arrays)
+    else:
+        import torch
+        from safetensors import safe_open
+        from safetensors.torch import save_file
+
+        with safe_open(str(src), "pt") as f:
+            meta, names = f.metadata(), list(f.keys())
+        save_file({k: torch.zeros(1) for k in names}, str(dst), metadata=meta)
+
+
+@pytest.mark.parametrize("corrupt", [_truncate, _wrong_shape], ids=["truncated", "wrong_shape"])
+def test_bad_inputs_are_refused_with_one_line(project, tmp_path, corrupt):
+    """Every input of every stage, corrupted in turn: exit 2, one line naming it, no output."""
     commands = _stage_commands(project)
-    assert {"train-ddm", "label", "train-pam", "evaluate", "tables"} <= set(commands)
+    assert {"train-ddm", "label", "train-pam", "evaluate", "tables", "figures"} <= set(commands)
     for command, rec in commands.items():
         for inp in rec["inputs"]:
             bad = tmp_path / command / inp
             bad.parent.mkdir(parents=True, exist_ok=True)
-            data = (project / inp).read_bytes()
-            bad.write_bytes(data[: len(data) // 2])
+            corrupt(project / inp, bad)
             out_dir = tmp_path / command / "out"
             argv = [str(bad) if a == inp else a for a in rec["argv"][1:]]
             outs = set(rec["outputs"]) | {str(Path(o).parent) for o in rec["outputs"]}
@@ -175,7 +198,7 @@ def test_truncated_inputs_are_refused_with_one_line(project, tmp_path):
                 ["dpm", *argv], cwd=project, env=env_for(project), capture_output=True, text=True
             )
             lines = res.stderr.strip().splitlines()
-            assert res.returncode == 2, f"{command} with truncated {inp}: {res.stderr[-2000:]}"
+            assert res.returncode == 2, f"{command} with bad {inp}: {res.stderr[-2000:]}"
             assert len(lines) == 1 and Path(inp).name in lines[0], res.stderr[-2000:]
             assert not out_dir.exists() or not any(out_dir.iterdir())
 
