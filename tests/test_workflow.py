@@ -186,7 +186,10 @@ def test_bad_inputs_are_refused_with_one_line(project, tmp_path, corrupt):
     commands = _stage_commands(project)
     assert {"train-ddm", "label", "train-pam", "evaluate", "tables", "figures"} <= set(commands)
     for command, rec in commands.items():
-        for inp in rec["inputs"]:
+        # one input of each kind (results/<kind>/...) per stage: the 32 predictions of `tables`
+        # are read by the same code
+        kinds = {(Path(i).parts[1], len(Path(i).parts)): i for i in reversed(list(rec["inputs"]))}
+        for inp in kinds.values():
             bad = tmp_path / command / inp
             bad.parent.mkdir(parents=True, exist_ok=True)
             corrupt(project / inp, bad)
