@@ -35,8 +35,6 @@ SECTION_OF: dict[str, str] = {
     "label_report": "label",
     "train_pam": "pam",
     "evaluate": "evaluate",
-    "tables": "evaluate",
-    "figures": "evaluate",
     "render": "evaluate",
 }
 

@@ -34,6 +34,7 @@ STAGE_SOURCES: dict[str, tuple[str, ...]] = {
     "simulate": ("simulate", "robot"),
     "train_ddm": ("ddm",),
     "label": ("label", "ddm"),
+    "label_report": ("label", "ddm"),
     "train_pam": ("pam",),
     "evaluate": ("evaluate", "pam", "metrics.py"),
     "render": ("render", "pam", "metrics.py"),
@@ -155,7 +156,7 @@ class Stage:
             "argv": self.argv,
             "params": self.params,
             "params_hash": params_hash(self.params),
-            "code_hash": code_hash(self.stage) if self.stage in STAGE_SOURCES else None,
+            "code_hash": code_hash(self.stage),  # KeyError: a stage missing from STAGE_SOURCES
             "seeds": self.seeds,
             "inputs": {p: sha256(p) for p in self.inputs},
             "outputs": {p: sha256(p) for p in self.outputs},

@@ -79,3 +79,10 @@ def test_code_hash_tracks_only_the_stage_sources(tmp_path, monkeypatch):
     after = {s: code_hash(s) for s in provenance.STAGE_SOURCES}
     changed = {s for s in before if before[s] != after[s]}
     assert changed == {"train_pam", "evaluate", "render"}
+
+
+def test_every_stage_has_sources_and_a_config_section():
+    # audit checks params and code drift per stage: a stage missing from either map goes unchecked
+    assert set(audit.SECTION_OF) == set(provenance.STAGE_SOURCES)
+    with pytest.raises(KeyError), Stage("no_such_stage", {}, inputs=[], outputs=[]):
+        pass

@@ -59,7 +59,7 @@ rule label_report:
         runtime=10,
     params:
         cfg=section("label"),
-        code=code_hash("label"),
+        code=code_hash("label_report"),
     shell:
         "dpm label-report --params {params.cfg:q} --data {input.data}"
         " --labels {input.labels} --table {output.table} --figure {output.figure} > {log} 2>&1"
