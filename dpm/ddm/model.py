@@ -64,8 +64,9 @@ class Normalisation:
 
     @classmethod
     def from_json(cls, obj: dict[str, list[float]]) -> Normalisation:
-        return cls(**{k: np.asarray(obj[k], np.float32) for k in ("x_mean", "x_std", "y_mean",
-                                                                   "y_std")})
+        return cls(
+            **{k: np.asarray(obj[k], np.float32) for k in ("x_mean", "x_std", "y_mean", "y_std")}
+        )
 
     def inputs(self, states: np.ndarray, actions: np.ndarray) -> torch.Tensor:
         """Standardised network input for rows of (s_t, a_t)."""
@@ -120,8 +121,9 @@ def load_ddm(path: str | os.PathLike[str]) -> tuple[DDM, Normalisation, dict[str
     """Rebuild the DDM from its file; InputError naming the file if it is not a DDM."""
     tensors, header = load_safetensors(path)
     if header.get("format") != FORMAT:
-        raise InputError(f"{path}: not a DDM file (header format {header.get('format')!r}, "
-                         f"expected {FORMAT!r})")
+        raise InputError(
+            f"{path}: not a DDM file (header format {header.get('format')!r}, expected {FORMAT!r})"
+        )
     try:
         cfg = DDMConfig(**header["arch"])
         norm = Normalisation.from_json(header["norm"])
@@ -132,8 +134,9 @@ def load_ddm(path: str | os.PathLike[str]) -> tuple[DDM, Normalisation, dict[str
         model.load_state_dict(tensors)
     except RuntimeError as exc:
         first = str(exc).splitlines()[0]
-        raise InputError(f"{path}: weights do not fit the header's architecture ({first})"
-                         ) from None
+        raise InputError(
+            f"{path}: weights do not fit the header's architecture ({first})"
+        ) from None
     dims = cfg.state_dim + cfg.action_dim
     if norm.x_mean.shape != (dims,) or norm.y_mean.shape != (cfg.state_dim,):
         raise InputError(f"{path}: normalisation has the wrong size for the architecture")

@@ -54,8 +54,9 @@ def evaluate(model: DDM, x: torch.Tensor, y: torch.Tensor, batch: int = 8192) ->
     model.eval()
     total = 0.0
     for i in range(0, len(x), batch):
-        total += float(torch.linalg.vector_norm(model(x[i : i + batch]) - y[i : i + batch],
-                                                dim=-1).sum())
+        total += float(
+            torch.linalg.vector_norm(model(x[i : i + batch]) - y[i : i + batch], dim=-1).sum()
+        )
     return total / len(x)
 
 
@@ -78,8 +79,12 @@ def train_one(
     steps_per_epoch = math.ceil(len(x) / batch_size)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=epochs * steps_per_epoch)
     last = float("nan")
-    bar = tqdm(range(epochs), desc=f"ddm h{cfg.hidden} d{cfg.depth} p{cfg.dropout}",
-               disable=not progress, leave=False)
+    bar = tqdm(
+        range(epochs),
+        desc=f"ddm h{cfg.hidden} d{cfg.depth} p{cfg.dropout}",
+        disable=not progress,
+        leave=False,
+    )
     for _ in bar:
         model.train()
         perm = torch.randperm(len(x), generator=gen)
@@ -121,12 +126,28 @@ def grid_search(
     rows, best, best_loss = [], None, math.inf
     for cfg in grid_configs(params):
         cfg_seed = derive_seed(seed, "train_ddm", cfg.hidden, cfg.depth, cfg.dropout)
-        model, train_loss = train_one(cfg, x_tr, y_tr, params["epochs"], params["lr"],
-                                      params["batch_size"], cfg_seed, progress)
+        model, train_loss = train_one(
+            cfg,
+            x_tr,
+            y_tr,
+            params["epochs"],
+            params["lr"],
+            params["batch_size"],
+            cfg_seed,
+            progress,
+        )
         val_loss = evaluate(model, x_va, y_va)
-        rows.append({"hidden": cfg.hidden, "depth": cfg.depth, "dropout": cfg.dropout,
-                     "train_loss": train_loss, "val_loss": val_loss,
-                     "baseline_val_loss": base, "val_loss_ratio": val_loss / base})
+        rows.append(
+            {
+                "hidden": cfg.hidden,
+                "depth": cfg.depth,
+                "dropout": cfg.dropout,
+                "train_loss": train_loss,
+                "val_loss": val_loss,
+                "baseline_val_loss": base,
+                "val_loss_ratio": val_loss / base,
+            }
+        )
         if val_loss < best_loss:  # ties keep the first (smaller) configuration
             best, best_loss = model, val_loss
     assert best is not None
@@ -155,12 +176,19 @@ def main(args: argparse.Namespace) -> int:
     # Cheap on CPU, and what makes reruns byte-identical.
     torch.use_deterministic_algorithms(True)
     babble = load_npz(args.babble, BABBLE_SHAPES)
-    with Stage("train_ddm", params, inputs=[args.babble], outputs=[args.out, args.grid_table],
-               seeds={"seed": args.seed}):
+    with Stage(
+        "train_ddm",
+        params,
+        inputs=[args.babble],
+        outputs=[args.out, args.grid_table],
+        seeds={"seed": args.seed},
+    ):
         model, norm, table, record = grid_search(params, babble, args.seed, str(args.babble))
         save_ddm(args.out, model, norm, record)
         save_csv(args.grid_table, table)
     win = table[table.winner].iloc[0]
-    print(f"train-ddm: winner hidden={win.hidden} depth={win.depth} dropout={win.dropout} "
-          f"val_loss={win.val_loss:.4f} (next=current: {win.baseline_val_loss:.4f})")
+    print(
+        f"train-ddm: winner hidden={win.hidden} depth={win.depth} dropout={win.dropout} "
+        f"val_loss={win.val_loss:.4f} (next=current: {win.baseline_val_loss:.4f})"
+    )
     return 0

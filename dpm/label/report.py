@@ -67,11 +67,20 @@ def table(pairs: list[dict[str, Any]], params: dict[str, Any]) -> pd.DataFrame:
     rows = []
     for item in pairs:
         for variant in VARIANTS:
-            c = match_counts(item["labels"][f"label_{variant}"], item["contact"],
-                             params.get("tolerance", 1))
-            rows.append({"score": variant, "scenario": item["scenario"], "split": item["split"],
-                         **prf(c), "default": variant == params["score"], **c,
-                         "threshold": float(item["labels"][f"threshold_{variant}"])})
+            c = match_counts(
+                item["labels"][f"label_{variant}"], item["contact"], params.get("tolerance", 1)
+            )
+            rows.append(
+                {
+                    "score": variant,
+                    "scenario": item["scenario"],
+                    "split": item["split"],
+                    **prf(c),
+                    "default": variant == params["score"],
+                    **c,
+                    "threshold": float(item["labels"][f"threshold_{variant}"]),
+                }
+            )
     order = list(SCENARIOS)
     frame = pd.DataFrame(rows)
     frame["_s"] = frame.scenario.map(lambda s: order.index(s) if s in order else len(order))
@@ -83,8 +92,9 @@ def table(pairs: list[dict[str, Any]], params: dict[str, Any]) -> pd.DataFrame:
 
 def pick_episode(pairs: list[dict[str, Any]]) -> tuple[dict[str, Any], int]:
     """bar1_cw test if present (else the first split); its episode with the most contact."""
-    chosen = next((p for p in pairs if (p["scenario"], p["split"]) == (TRAIN_SCENARIO, "test")),
-                  pairs[0])
+    chosen = next(
+        (p for p in pairs if (p["scenario"], p["split"]) == (TRAIN_SCENARIO, "test")), pairs[0]
+    )
     ep = int(np.argmax(chosen["contact"].sum(axis=1)))
     return chosen, ep
 
@@ -101,8 +111,10 @@ def figure(pairs: list[dict[str, Any]], params: dict[str, Any]) -> Any:
     n_t = item["contact"].shape[1]
     t = np.arange(n_t - 1)  # the last step has no score
     fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
-    names = {"thesis": r"thesis: $A=\|\exp(\delta - 2\,\mathrm{Var})\|$",
-             "bound": r"bound: $A=\|\exp(\max(|\delta| - 2\sigma, 0)) - 1\|$"}
+    names = {
+        "thesis": r"thesis: $A=\|\exp(\delta - 2\,\mathrm{Var})\|$",
+        "bound": r"bound: $A=\|\exp(\max(|\delta| - 2\sigma, 0)) - 1\|$",
+    }
     contact = item["contact"][ep, :-1].astype(bool)
     for ax, variant in zip(axes, VARIANTS, strict=True):
         # the bound score is exactly 0 inside the 2-sigma bound: drawn at the floor FLOOR
@@ -120,10 +132,14 @@ def figure(pairs: list[dict[str, Any]], params: dict[str, Any]) -> Any:
         ax.set_ylabel("A")
         ax.set_title(names[variant] + default, fontsize=9, loc="left")
         ax.legend(loc="upper right", fontsize=7)
-    axes[-1].set_xlabel(f"step t (5 Hz); grey: simulator contact during t -> t+1; "
-                        f"A = 0 drawn at {FLOOR:g}")
-    fig.suptitle(f"Perturbation score, {SCENARIOS.get(item['scenario'], item['scenario'])} "
-                 f"{item['split']}, episode {ep}", fontsize=10)
+    axes[-1].set_xlabel(
+        f"step t (5 Hz); grey: simulator contact during t -> t+1; A = 0 drawn at {FLOOR:g}"
+    )
+    fig.suptitle(
+        f"Perturbation score, {SCENARIOS.get(item['scenario'], item['scenario'])} "
+        f"{item['split']}, episode {ep}",
+        fontsize=10,
+    )
     fig.tight_layout()
     return fig
 
@@ -135,19 +151,34 @@ def main(args: argparse.Namespace) -> int:
     pairs = []
     for data_path, label_path in zip(args.data, args.labels, strict=True):
         data = load_npz(data_path, {"contact": ("E", "T")})
-        labels = load_npz(label_path, {f"label_{v}": ("E", "T") for v in VARIANTS}
-                          | {f"score_{v}": ("E", "T") for v in VARIANTS})
+        labels = load_npz(
+            label_path,
+            {f"label_{v}": ("E", "T") for v in VARIANTS}
+            | {f"score_{v}": ("E", "T") for v in VARIANTS},
+        )
         if labels["label_thesis"].shape != data["contact"].shape:
-            raise InputError(f"{label_path}: labels {labels['label_thesis'].shape} do not match "
-                             f"{data_path}'s contact {data['contact'].shape}")
+            raise InputError(
+                f"{label_path}: labels {labels['label_thesis'].shape} do not match "
+                f"{data_path}'s contact {data['contact'].shape}"
+            )
         scenario, split = scenario_split(labels, label_path)
-        pairs.append({"scenario": scenario, "split": split, "labels": labels,
-                      "contact": data["contact"].astype(bool)})
-    with Stage("label_report", params, inputs=[*args.data, *args.labels],
-               outputs=[args.table, args.figure]):
+        pairs.append(
+            {
+                "scenario": scenario,
+                "split": split,
+                "labels": labels,
+                "contact": data["contact"].astype(bool),
+            }
+        )
+    with Stage(
+        "label_report", params, inputs=[*args.data, *args.labels], outputs=[args.table, args.figure]
+    ):
         frame = table(pairs, params)
         save_csv(args.table, frame)
         save_figure(args.figure, figure(pairs, params))
-    print(frame[["score", "scenario", "split", "precision", "recall", "F1", "default"]]
-          .to_string(index=False))
+    print(
+        frame[["score", "scenario", "split", "precision", "recall", "F1", "default"]].to_string(
+            index=False
+        )
+    )
     return 0

@@ -27,21 +27,34 @@ DATA_SHAPES: dict[str, tuple[int | str, ...]] = {"states": ("E", "T", 28), "acti
 
 
 def babble_thresholds(
-    model: DDM, norm: Normalisation, babble: dict[str, np.ndarray], params: dict[str, Any],
+    model: DDM,
+    norm: Normalisation,
+    babble: dict[str, np.ndarray],
+    params: dict[str, Any],
     seed: int,
 ) -> dict[str, float]:
     """Per variant: the `quantile` of the score on held-out babbling (nominal data only)."""
     val = babble["val"].astype(bool)
     delta, var, _ = prediction_error(
-        model, norm, babble["states"][val], babble["actions"][val], babble["next_states"][val],
-        params["mc_passes"], derive_seed(seed, "label", "babble_val"),
+        model,
+        norm,
+        babble["states"][val],
+        babble["actions"][val],
+        babble["next_states"][val],
+        params["mc_passes"],
+        derive_seed(seed, "label", "babble_val"),
     )
     return {v: nominal_threshold(s, params["quantile"]) for v, s in scores(delta, var).items()}
 
 
 def label_episodes(
-    model: DDM, norm: Normalisation, states: np.ndarray, actions: np.ndarray,
-    thresholds: dict[str, float], params: dict[str, Any], seed: int,
+    model: DDM,
+    norm: Normalisation,
+    states: np.ndarray,
+    actions: np.ndarray,
+    thresholds: dict[str, float],
+    params: dict[str, Any],
+    seed: int,
 ) -> dict[str, np.ndarray]:
     """Scores, labels and moments for [E, T] episodes; the last step (no successor) gets 0/False."""
     n_ep, n_t, dim = states.shape
@@ -80,11 +93,15 @@ def main(args: argparse.Namespace) -> int:
     scenario = str(data["scenario"]) if "scenario" in data else Path(args.data).parent.name
     split = Path(args.data).stem
     seed = derive_seed(args.seed, "label", scenario, split)
-    with Stage("label", params, inputs=[args.ddm, args.babble, args.data], outputs=[args.out],
-               seeds={"seed": args.seed, "mc": seed}):
+    with Stage(
+        "label",
+        params,
+        inputs=[args.ddm, args.babble, args.data],
+        outputs=[args.out],
+        seeds={"seed": args.seed, "mc": seed},
+    ):
         thresholds = babble_thresholds(model, norm, babble, params, args.seed)
-        out = label_episodes(model, norm, data["states"], data["actions"], thresholds, params,
-                             seed)
+        out = label_episodes(model, norm, data["states"], data["actions"], thresholds, params, seed)
         for v in VARIANTS:
             out[f"threshold_{v}"] = np.float64(thresholds[v])
         out["threshold"] = np.float64(thresholds[params["score"]])
