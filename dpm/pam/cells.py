@@ -36,15 +36,23 @@ def input_conv(conv: nn.Conv2d, x: Tensor) -> Tensor:
 
     With 1-2 input channels (the first layer: depth / grayscale) oneDNN's direct convolution is
     slow (a 25-long reduction; 3x slower than this on the measured CPU, fwd+bwd), so it becomes
-    im2col + one GEMM. Same weights, same result up to float rounding.
+    patches + one GEMM. The patches are gathered straight into [N*H'*W', Cin*25] rows from a
+    strided view of the padded frames, in the autocast dtype when autocast is on (F.unfold and
+    its transpose were two passes over a 25x larger tensor: 1.5x slower). Same weights, same
+    result up to float rounding.
     """
     if conv.in_channels > 2:
         return conv(x)
-    n, _, h, w = x.shape
-    ho = (h + 2 * PAD - KERNEL) // conv.stride[0] + 1
-    wo = (w + 2 * PAD - KERNEL) // conv.stride[0] + 1
-    cols = F.unfold(x, KERNEL, padding=PAD, stride=conv.stride)  # [N, Cin*25, H'*W']
-    cols = cols.transpose(1, 2).reshape(n * ho * wo, -1)
+    dev = x.device.type
+    if torch.is_autocast_enabled(dev):
+        x = x.to(torch.get_autocast_dtype(dev))
+    xp = F.pad(x, (PAD, PAD, PAD, PAD))
+    n, cin, hp, wp = xp.shape
+    s = conv.stride[0]
+    ho, wo = (hp - KERNEL) // s + 1, (wp - KERNEL) // s + 1
+    sn, sc, sh, sw = xp.stride()
+    patches = xp.as_strided((n, ho, wo, cin, KERNEL, KERNEL), (sn, s * sh, s * sw, sc, sh, sw))
+    cols = patches.reshape(n * ho * wo, cin * KERNEL * KERNEL)  # column order = the weight's
     y = torch.addmm(conv.bias, cols, conv.weight.reshape(conv.out_channels, -1).t())
     return y.view(n, ho, wo, -1).permute(0, 3, 1, 2)  # NHWC memory = channels_last
 
@@ -52,6 +60,70 @@ def input_conv(conv: nn.Conv2d, x: Tensor) -> Tensor:
 def _wide(t: Tensor) -> Tensor:
     """Gate arithmetic in at least fp32 (bf16 convs under autocast; fp64 kept for tests)."""
     return t.float() if t.dtype in (torch.bfloat16, torch.float16) else t
+
+
+# --- Gate arithmetic (Eq. 3.6, 3.7) from the convolutions' pre-activations, in at least fp32.
+# A channels_last [B, G*C, H, W] conv output is, in memory, a row-major [B*H*W, G*C] matrix, so
+# one gate's channel slice has rows of only C contiguous values: elementwise ops on such slices
+# ran 4-5x slower than on contiguous memory (measured, C = 16-32). So the pre-activations are
+# first copied, once, into G contiguous fp32 blocks [G, B*H*W, C] (the copy also widens bf16);
+# every op after that is on contiguous memory, and a [B*H*W, C] result is
+# already the channels_last layout of the [B, C, H, W] state. H leaves in the conv dtype (its
+# consumers are convolutions and the dense head, which would cast it anyway); C stays fp32.
+
+
+def _rows(t: Tensor) -> Tensor:
+    """[B, C, H, W] -> its [B*H*W, C] rows (a view when t is channels_last)."""
+    b, c, h, w = t.shape
+    return t.permute(0, 2, 3, 1).reshape(b * h * w, c)
+
+
+def _image(rows: Tensor, like: Tensor) -> Tensor:
+    """[B*H*W, C] rows -> the channels_last [B, C, H, W] tensor over the same memory."""
+    b, _, h, w = like.shape
+    return rows.view(b, h, w, rows.shape[1]).permute(0, 3, 1, 2)
+
+
+def _blocks(gates: int, gx: Tensor, gh: Tensor | None = None) -> Tensor:
+    """gx (+ gh), [B, G*C, H, W] -> [G, B*H*W, C]: each gate one contiguous block, fp32+.
+
+    The sum is taken in the conv dtype, on contiguous memory (as autocast would); the one
+    strided pass is the widening copy (2x faster than widening first, measured).
+    """
+    rows = _rows(gx) if gh is None else _rows(gx) + _rows(gh)
+    m, c = rows.shape[0], rows.shape[1] // gates
+    out = torch.empty(gates, m, c, dtype=torch.promote_types(gx.dtype, torch.float32))
+    out.copy_(rows.view(m, gates, c).transpose(0, 1))
+    return out
+
+
+def lstm_gates(gx: Tensor, gh: Tensor | None, c: Tensor | None) -> tuple[Tensor, Tensor]:
+    """Eq. 3.6: I, J, F, O = gx + gh; C_t = F ⊙ C_t-1 + I ⊙ J; H_t = O ⊙ tanh(C_t)."""
+    i, j, f, o = _blocks(4, gx, gh).unbind(0)
+    c_new = torch.sigmoid(i) * torch.tanh(j)
+    if c is not None:
+        c_new = torch.sigmoid(f) * _rows(c) + c_new
+    h = (torch.sigmoid(o) * torch.tanh(c_new)).to(gx.dtype)
+    return _image(h, gx), _image(c_new, gx)
+
+
+def gru_first(gx: Tensor) -> Tensor:
+    """Eq. 3.7 with H_t-1 = 0: both hidden convs add 0, H = Z ⊙ tanh(W_x*X + b)."""
+    z, _, n = _blocks(3, gx).unbind(0)
+    return _image(torch.sigmoid(z) * torch.tanh(n), gx)
+
+
+def gru_reset(gx_zr: Tensor, gh_zr: Tensor, h: Tensor) -> tuple[Tensor, Tensor]:
+    """Eq. 3.7 gates: Z, R = s(W_x*X + W_h*H + b); returns Z and R ⊙ H_t-1 (the h2n input)."""
+    z, r = torch.sigmoid(_blocks(2, gx_zr, gh_zr)).unbind(0)
+    return _image(z, h), _image((r * _rows(h)).to(gx_zr.dtype), h)
+
+
+def gru_blend(gx_n: Tensor, gh_n: Tensor, z: Tensor, h: Tensor) -> Tensor:
+    """Eq. 3.7: H~ = tanh(W_x*X + W_h*(R ⊙ H_t-1) + b); H_t = (1 - Z) ⊙ H_t-1 + Z ⊙ H~."""
+    n = torch.tanh(_blocks(1, gx_n, gh_n)[0])
+    zr, hr = _rows(z), _rows(h)
+    return _image(hr + zr * (n - hr), h)
 
 
 class ConvLSTMCell(nn.Module):
@@ -68,21 +140,13 @@ class ConvLSTMCell(nn.Module):
             # Forget-gate bias 1 (Jozefowicz et al. 2015): keeps memory early in training.
             self.x2h.bias[2 * channels : 3 * channels].fill_(1.0)
 
-    def cell(self, g: Tensor, c: Tensor) -> tuple[Tensor, Tensor]:
-        """Eq. 3.6 nonlinearities from the summed pre-activations g = W_x*X + W_h*H + b."""
-        # fp32 gate arithmetic: bf16 elementwise ops on channel slices of a channels_last tensor
-        # are not vectorised here (7x slower than fp32); one conversion pass is cheaper.
-        i, j, f, o = _wide(g).chunk(4, dim=1)
-        c = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(j)
-        h = torch.sigmoid(o) * torch.tanh(c)
-        return h, c
-
     def step(self, gx: Tensor, state: tuple[Tensor, Tensor] | None) -> tuple[Tensor, tuple]:
         """One step from precomputed input-path gates gx = W_x*X_t + b."""
         if state is None:  # H_0 = 0, C_0 = 0: the hidden conv would add exactly 0
-            h, c = self.cell(gx, torch.zeros_like(_wide(gx[:, : self.channels])))
+            h, c = lstm_gates(gx, None, None)
         else:
-            h, c = self.cell(gx + self.h2h(state[0].to(gx.dtype)), state[1])
+            gh = self.h2h(state[0].to(gx.dtype))
+            h, c = lstm_gates(gx, gh, state[1])
         return h, (h, c)
 
     def forward_sequence(
@@ -111,12 +175,9 @@ class ConvGRUCell(nn.Module):
         """Eq. 3.7 from input-path pre-activations gx = [W_xz*X+b_z, W_xr*X+b_r, W_x*X+b]."""
         c = self.channels
         if h is None:  # H_0 = 0: both hidden convs contribute 0, and H = Z ⊙ H~
-            z = torch.sigmoid(_wide(gx[:, :c]))
-            return z * torch.tanh(_wide(gx[:, 2 * c :]))
-        zr = _wide(gx[:, : 2 * c] + self.h2zr(h.to(gx.dtype)))
-        z, r = torch.sigmoid(zr[:, :c]), torch.sigmoid(zr[:, c:])
-        n = torch.tanh(_wide(gx[:, 2 * c :] + self.h2n((r * h).to(gx.dtype))))
-        return (1 - z) * h + z * n
+            return gru_first(gx)
+        z, rh = gru_reset(gx[:, : 2 * c], self.h2zr(h.to(gx.dtype)), h)
+        return gru_blend(gx[:, 2 * c :], self.h2n(rh), z, h)
 
     def step(self, gx: Tensor, state: Tensor | None) -> tuple[Tensor, Tensor]:
         h = self.cell(gx, state)
