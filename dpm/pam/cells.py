@@ -42,7 +42,7 @@ def input_conv(conv: nn.Conv2d, x: Tensor) -> Tensor:
     result up to float rounding.
     """
     if conv.in_channels > 2:
-        return conv(x)
+        return conv_small(conv, x)
     dev = x.device.type
     if torch.is_autocast_enabled(dev):
         x = x.to(torch.get_autocast_dtype(dev))
@@ -54,6 +54,29 @@ def input_conv(conv: nn.Conv2d, x: Tensor) -> Tensor:
     patches = xp.as_strided((n, ho, wo, cin, KERNEL, KERNEL), (sn, s * sh, s * sw, sc, sh, sw))
     cols = patches.reshape(n * ho * wo, cin * KERNEL * KERNEL)  # column order = the weight's
     y = torch.addmm(conv.bias, cols, conv.weight.reshape(conv.out_channels, -1).t())
+    return y.view(n, ho, wo, -1).permute(0, 3, 1, 2)  # NHWC memory = channels_last
+
+
+# Convs onto maps this small (the thesis' 4x4 top layer) that are this wide go through unfold +
+# GEMM (measured per shape, bf16 fwd+bwd, batch 32: 128 -> 512 42 -> 21 ms, 128 -> 256 15 -> 13,
+# but 128 -> 128 6 -> 12, so narrow ones stay direct).
+GEMM_MAX_PIXELS = 16
+GEMM_MIN_IN, GEMM_MIN_OUT = 64, 256
+
+
+def conv_small(conv: nn.Conv2d, x: Tensor) -> Tensor:
+    """conv(x); a wide conv onto a tiny map (<= 4x4 outputs) as unfold + one GEMM: there a 5x5
+    "same" kernel is 44 % padding and oneDNN's direct conv was up to 2x slower than this."""
+    s = conv.stride[0]
+    ho = (x.shape[-2] + 2 * PAD - KERNEL) // s + 1
+    wo = (x.shape[-1] + 2 * PAD - KERNEL) // s + 1
+    wide = conv.in_channels >= GEMM_MIN_IN and conv.out_channels >= GEMM_MIN_OUT
+    if ho * wo > GEMM_MAX_PIXELS or not wide:
+        return conv(x)
+    n = x.shape[0]
+    cols = F.unfold(x, KERNEL, padding=PAD, stride=s).transpose(1, 2).reshape(n * ho * wo, -1)
+    w = conv.weight.reshape(conv.out_channels, -1).t()
+    y = cols @ w if conv.bias is None else torch.addmm(conv.bias, cols, w)
     return y.view(n, ho, wo, -1).permute(0, 3, 1, 2)  # NHWC memory = channels_last
 
 
@@ -145,7 +168,7 @@ class ConvLSTMCell(nn.Module):
         if state is None:  # H_0 = 0, C_0 = 0: the hidden conv would add exactly 0
             h, c = lstm_gates(gx, None, None)
         else:
-            gh = self.h2h(state[0].to(gx.dtype))
+            gh = conv_small(self.h2h, state[0].to(gx.dtype))
             h, c = lstm_gates(gx, gh, state[1])
         return h, (h, c)
 
@@ -176,8 +199,8 @@ class ConvGRUCell(nn.Module):
         c = self.channels
         if h is None:  # H_0 = 0: both hidden convs contribute 0, and H = Z ⊙ H~
             return gru_first(gx)
-        z, rh = gru_reset(gx[:, : 2 * c], self.h2zr(h.to(gx.dtype)), h)
-        return gru_blend(gx[:, 2 * c :], self.h2n(rh), z, h)
+        z, rh = gru_reset(gx[:, : 2 * c], conv_small(self.h2zr, h.to(gx.dtype)), h)
+        return gru_blend(gx[:, 2 * c :], conv_small(self.h2n, rh), z, h)
 
     def step(self, gx: Tensor, state: Tensor | None) -> tuple[Tensor, Tensor]:
         h = self.cell(gx, state)
