@@ -60,8 +60,10 @@ def input_conv(conv: nn.Conv2d, x: Tensor) -> Tensor:
 # Convs onto maps this small (the thesis' 4x4 top layer) that are this wide go through unfold +
 # GEMM (measured per shape, bf16 fwd+bwd, batch 32: 128 -> 512 42 -> 21 ms, 128 -> 256 15 -> 13,
 # but 128 -> 128 6 -> 12, so narrow ones stay direct).
+# Batches only: one streamed frame (batch 1) is 16 GEMM rows, and there the direct conv wins
+# (bf16 stream update 4.8 vs 10.5 ms, measured).
 GEMM_MAX_PIXELS = 16
-GEMM_MIN_IN, GEMM_MIN_OUT = 64, 256
+GEMM_MIN_IN, GEMM_MIN_OUT, GEMM_MIN_BATCH = 64, 256, 16
 
 
 def conv_small(conv: nn.Conv2d, x: Tensor) -> Tensor:
@@ -71,7 +73,7 @@ def conv_small(conv: nn.Conv2d, x: Tensor) -> Tensor:
     ho = (x.shape[-2] + 2 * PAD - KERNEL) // s + 1
     wo = (x.shape[-1] + 2 * PAD - KERNEL) // s + 1
     wide = conv.in_channels >= GEMM_MIN_IN and conv.out_channels >= GEMM_MIN_OUT
-    if ho * wo > GEMM_MAX_PIXELS or not wide:
+    if ho * wo > GEMM_MAX_PIXELS or not wide or x.shape[0] < GEMM_MIN_BATCH:
         return conv(x)
     n = x.shape[0]
     cols = F.unfold(x, KERNEL, padding=PAD, stride=s).transpose(1, 2).reshape(n * ho * wo, -1)
