@@ -128,3 +128,44 @@ def test_stride_and_same_padding_shapes() -> None:
     gru = ConvGRUCell(4, 8, stride=1)
     hs, _ = gru.forward_sequence(torch.zeros(2, 4, 16, 16), 2)
     assert hs.shape == (2, 8, 16, 16)
+
+
+@pytest.mark.parametrize(
+    "cin,cout,res,stride,batch",
+    [(64, 256, 4, 1, 16), (64, 512, 8, 2, 16), (1, 8, 12, 2, 3), (2, 8, 12, 2, 3)],
+)
+def test_gemm_convolutions_equal_direct_convolution(cin, cout, res, stride, batch) -> None:
+    """The GEMM forms of the fast path (patch gather for 1-2 input channels; unfold for wide
+    convs onto <= 4x4 maps, batches >= 16) compute the direct conv, values and gradients."""
+    from dpm.pam.cells import conv_small, input_conv
+
+    torch.manual_seed(0)
+    conv = torch.nn.Conv2d(cin, cout, 5, stride, 2).double()
+    x = torch.randn(batch, cin, res, res, dtype=torch.float64)
+    x = x.contiguous(memory_format=torch.channels_last).requires_grad_()
+    fast = (input_conv if cin <= 2 else conv_small)(conv, x)
+    assert fast.is_contiguous(memory_format=torch.channels_last)
+    g = torch.randn_like(fast)
+    gx, gw = torch.autograd.grad((fast * g).sum(), (x, conv.weight))
+    ref = torch.nn.functional.conv2d(x, conv.weight, conv.bias, stride, 2)
+    rx, rw = torch.autograd.grad((ref * g).sum(), (x, conv.weight))
+    for a, b in ((fast, ref), (gx, rx), (gw, rw)):
+        torch.testing.assert_close(a, b, rtol=1e-9, atol=1e-9)
+    small = x[:2].detach()  # a streamed frame (batch < 16) takes the direct conv
+    if cin > 2:
+        torch.testing.assert_close(conv_small(conv, small), conv(small), rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("cell_cls", [ConvLSTMCell, ConvGRUCell])
+def test_gate_blocks_in_bf16_autocast_match_fp32_cells(cell_cls) -> None:
+    """The contiguous-block gate arithmetic under bf16 autocast (the training path) stays within
+    bf16 rounding of the same cell in fp64, over several steps of a sequence."""
+    torch.manual_seed(0)
+    cell = cell_cls(3, 16, stride=2)
+    x = torch.randn(4 * 2, 3, 8, 8).contiguous(memory_format=torch.channels_last)
+    exact, _ = cell.double().forward_sequence(x.double(), steps=4)
+    cell.float()
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        fast, _ = cell.forward_sequence(x, steps=4)
+    assert fast.shape == exact.shape == (8, 16, 4, 4)
+    assert (fast.double() - exact).abs().max() < 0.03
