@@ -82,19 +82,15 @@ def conv_small(conv: nn.Conv2d, x: Tensor) -> Tensor:
     return y.view(n, ho, wo, -1).permute(0, 3, 1, 2)  # NHWC memory = channels_last
 
 
-def _wide(t: Tensor) -> Tensor:
-    """Gate arithmetic in at least fp32 (bf16 convs under autocast; fp64 kept for tests)."""
-    return t.float() if t.dtype in (torch.bfloat16, torch.float16) else t
-
-
 # --- Gate arithmetic (Eq. 3.6, 3.7) from the convolutions' pre-activations, in at least fp32.
 # A channels_last [B, G*C, H, W] conv output is, in memory, a row-major [B*H*W, G*C] matrix, so
 # one gate's channel slice has rows of only C contiguous values: elementwise ops on such slices
 # ran 4-5x slower than on contiguous memory (measured, C = 16-32). So the pre-activations are
-# first copied, once, into G contiguous fp32 blocks [G, B*H*W, C] (the copy also widens bf16);
-# every op after that is on contiguous memory, and a [B*H*W, C] result is
-# already the channels_last layout of the [B, C, H, W] state. H leaves in the conv dtype (its
-# consumers are convolutions and the dense head, which would cast it anyway); C stays fp32.
+# first copied, once, into G contiguous fp32 blocks [G, B*H*W, C] (the copy also widens bf16;
+# fp64 stays fp64 for the tests); every op after that is on contiguous memory, and a
+# [B*H*W, C] result is already the channels_last layout of the [B, C, H, W] state. H leaves in
+# the conv dtype (its consumers are convolutions and the dense head, which would cast it
+# anyway); C stays fp32.
 
 
 def _rows(t: Tensor) -> Tensor:
