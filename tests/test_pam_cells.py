@@ -2,8 +2,8 @@
 
 Expected values come from numpy with explicit loops over pixels and kernel taps (zero padding 2,
 stride on the input path only), not from the code under test. Both the fast path
-(forward_sequence: batched input convs, im2col for 1-2 input channels) and the plain reference
-(dpm/pam/reference.py) are checked.
+(forward_sequence: batched input convs, patches + GEMM for 1-2 input channels) and the plain
+reference (dpm/pam/reference.py) are checked.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import torch
 
-from dpm.pam.cells import ConvGRUCell, ConvLSTMCell
+from dpm.pam.cells import ConvGRUCell, ConvLSTMCell, cell_conv
 from dpm.pam.reference import gru_step, lstm_step
 
 
@@ -47,7 +47,7 @@ def _set(conv: torch.nn.Conv2d, w: np.ndarray, b: np.ndarray | None = None) -> N
             conv.bias.copy_(torch.from_numpy(b))
 
 
-@pytest.mark.parametrize("cin", [1, 3])  # 1: the im2col input path; 3: oneDNN's conv
+@pytest.mark.parametrize("cin", [1, 3])  # 1: the patch-GEMM input path; 3: oneDNN's conv
 def test_convlstm_matches_eq_3_6(cin: int) -> None:
     rng = np.random.default_rng(1)
     c, steps, size = 2, 3, 6
@@ -137,13 +137,11 @@ def test_stride_and_same_padding_shapes() -> None:
 def test_gemm_convolutions_equal_direct_convolution(cin, cout, res, stride, batch) -> None:
     """The GEMM forms of the fast path (patch gather for 1-2 input channels; unfold for wide
     convs onto <= 4x4 maps, batches >= 16) compute the direct conv, values and gradients."""
-    from dpm.pam.cells import conv_small, input_conv
-
     torch.manual_seed(0)
     conv = torch.nn.Conv2d(cin, cout, 5, stride, 2).double()
     x = torch.randn(batch, cin, res, res, dtype=torch.float64)
     x = x.contiguous(memory_format=torch.channels_last).requires_grad_()
-    fast = (input_conv if cin <= 2 else conv_small)(conv, x)
+    fast = cell_conv(conv, x)
     assert fast.is_contiguous(memory_format=torch.channels_last)
     g = torch.randn_like(fast)
     gx, gw = torch.autograd.grad((fast * g).sum(), (x, conv.weight))
@@ -153,19 +151,22 @@ def test_gemm_convolutions_equal_direct_convolution(cin, cout, res, stride, batc
         torch.testing.assert_close(a, b, rtol=1e-9, atol=1e-9)
     small = x[:2].detach()  # a streamed frame (batch < 16) takes the direct conv
     if cin > 2:
-        torch.testing.assert_close(conv_small(conv, small), conv(small), rtol=0, atol=0)
+        torch.testing.assert_close(cell_conv(conv, small), conv(small), rtol=0, atol=0)
 
 
 @pytest.mark.parametrize("cell_cls", [ConvLSTMCell, ConvGRUCell])
-def test_gate_blocks_in_bf16_autocast_match_fp32_cells(cell_cls) -> None:
-    """The contiguous-block gate arithmetic under bf16 autocast (the training path) stays within
-    bf16 rounding of the same cell in fp64, over several steps of a sequence."""
+def test_bf16_autocast_keeps_the_recurrent_state_fp32(cell_cls) -> None:
+    """Under bf16 autocast (the training path) the gate arithmetic runs in fp32: the carried
+    state (LSTM C, GRU H) stays fp32, so rounding does not build up over the steps, and the
+    output stays within bf16 rounding of the fp64 cell (measured 0.002-0.003)."""
     torch.manual_seed(0)
     cell = cell_cls(3, 16, stride=2)
     x = torch.randn(4 * 2, 3, 8, 8).contiguous(memory_format=torch.channels_last)
     exact, _ = cell.double().forward_sequence(x.double(), steps=4)
     cell.float()
     with torch.autocast("cpu", dtype=torch.bfloat16):
-        fast, _ = cell.forward_sequence(x, steps=4)
+        fast, state = cell.forward_sequence(x, steps=4)
+    carried = state[1] if cell_cls is ConvLSTMCell else state
+    assert carried.dtype == torch.float32
     assert fast.shape == exact.shape == (8, 16, 4, 4)
-    assert (fast.double() - exact).abs().max() < 0.03
+    assert (fast.double() - exact).abs().max() < 0.01

@@ -31,32 +31,6 @@ KERNEL = 5  # thesis Fig. 3.5: 5x5 convLSTM everywhere
 PAD = KERNEL // 2  # "same" padding; with stride 2 an even R halves exactly
 
 
-def input_conv(conv: nn.Conv2d, x: Tensor) -> Tensor:
-    """The input-path conv of many frames at once; returns a channels_last [N, G*C, H', W'].
-
-    With 1-2 input channels (the first layer: depth / grayscale) oneDNN's direct convolution is
-    slow (a 25-long reduction; 3x slower than this on the measured CPU, fwd+bwd), so it becomes
-    patches + one GEMM. The patches are gathered straight into [N*H'*W', Cin*25] rows from a
-    strided view of the padded frames, in the autocast dtype when autocast is on (F.unfold and
-    its transpose were two passes over a 25x larger tensor: 1.5x slower). Same weights, same
-    result up to float rounding.
-    """
-    if conv.in_channels > 2:
-        return conv_small(conv, x)
-    dev = x.device.type
-    if torch.is_autocast_enabled(dev):
-        x = x.to(torch.get_autocast_dtype(dev))
-    xp = F.pad(x, (PAD, PAD, PAD, PAD))
-    n, cin, hp, wp = xp.shape
-    s = conv.stride[0]
-    ho, wo = (hp - KERNEL) // s + 1, (wp - KERNEL) // s + 1
-    sn, sc, sh, sw = xp.stride()
-    patches = xp.as_strided((n, ho, wo, cin, KERNEL, KERNEL), (sn, s * sh, s * sw, sc, sh, sw))
-    cols = patches.reshape(n * ho * wo, cin * KERNEL * KERNEL)  # column order = the weight's
-    y = torch.addmm(conv.bias, cols, conv.weight.reshape(conv.out_channels, -1).t())
-    return y.view(n, ho, wo, -1).permute(0, 3, 1, 2)  # NHWC memory = channels_last
-
-
 # Convs onto maps this small (the thesis' 4x4 top layer) that are this wide go through unfold +
 # GEMM (measured per shape, bf16 fwd+bwd, batch 32: 128 -> 512 42 -> 21 ms, 128 -> 256 15 -> 13,
 # but 128 -> 128 6 -> 12, so narrow ones stay direct).
@@ -66,17 +40,39 @@ GEMM_MAX_PIXELS = 16
 GEMM_MIN_IN, GEMM_MIN_OUT, GEMM_MIN_BATCH = 64, 256, 16
 
 
-def conv_small(conv: nn.Conv2d, x: Tensor) -> Tensor:
-    """conv(x); a wide conv onto a tiny map (<= 4x4 outputs) as unfold + one GEMM: there a 5x5
-    "same" kernel is 44 % padding and oneDNN's direct conv was up to 2x slower than this."""
-    s = conv.stride[0]
+def cell_conv(conv: nn.Conv2d, x: Tensor) -> Tensor:
+    """Any of the cells' 5x5 "same" convs (input or hidden path) -> channels_last output.
+
+    Three forms, the same weights and result up to float rounding, chosen by shape:
+    - 1-2 input channels (the first layer: depth / grayscale): oneDNN's direct conv has a
+      25-long reduction and was 3x slower (fwd+bwd), so patches + one GEMM. The patches are
+      gathered straight into [N*H'*W', Cin*25] rows from a strided view of the padded frames,
+      in the autocast dtype when autocast is on (F.unfold + transpose: 1.5-2x slower).
+    - a wide conv onto a tiny map (see GEMM_*): unfold + one GEMM; there the kernel is 44 %
+      padding and the direct conv was up to 2x slower.
+    - otherwise the direct conv.
+    """
+    n, s = x.shape[0], conv.stride[0]
     ho = (x.shape[-2] + 2 * PAD - KERNEL) // s + 1
     wo = (x.shape[-1] + 2 * PAD - KERNEL) // s + 1
-    wide = conv.in_channels >= GEMM_MIN_IN and conv.out_channels >= GEMM_MIN_OUT
-    if ho * wo > GEMM_MAX_PIXELS or not wide or x.shape[0] < GEMM_MIN_BATCH:
+    if conv.in_channels <= 2:
+        dev = x.device.type
+        if torch.is_autocast_enabled(dev):
+            x = x.to(torch.get_autocast_dtype(dev))
+        xp = F.pad(x, (PAD, PAD, PAD, PAD))
+        sn, sc, sh, sw = xp.stride()
+        shape = (n, ho, wo, conv.in_channels, KERNEL, KERNEL)
+        patches = xp.as_strided(shape, (sn, s * sh, s * sw, sc, sh, sw))
+        cols = patches.reshape(n * ho * wo, -1)  # column order (cin, ky, kx) = the weight's
+    elif (
+        ho * wo <= GEMM_MAX_PIXELS
+        and conv.in_channels >= GEMM_MIN_IN
+        and conv.out_channels >= GEMM_MIN_OUT
+        and n >= GEMM_MIN_BATCH
+    ):
+        cols = F.unfold(x, KERNEL, padding=PAD, stride=s).transpose(1, 2).reshape(n * ho * wo, -1)
+    else:
         return conv(x)
-    n = x.shape[0]
-    cols = F.unfold(x, KERNEL, padding=PAD, stride=s).transpose(1, 2).reshape(n * ho * wo, -1)
     w = conv.weight.reshape(conv.out_channels, -1).t()
     y = cols @ w if conv.bias is None else torch.addmm(conv.bias, cols, w)
     return y.view(n, ho, wo, -1).permute(0, 3, 1, 2)  # NHWC memory = channels_last
@@ -166,7 +162,7 @@ class ConvLSTMCell(nn.Module):
         if state is None:  # H_0 = 0, C_0 = 0: the hidden conv would add exactly 0
             h, c = lstm_gates(gx, None, None)
         else:
-            gh = conv_small(self.h2h, state[0].to(gx.dtype))
+            gh = cell_conv(self.h2h, state[0].to(gx.dtype))
             h, c = lstm_gates(gx, gh, state[1])
         return h, (h, c)
 
@@ -197,8 +193,8 @@ class ConvGRUCell(nn.Module):
         c = self.channels
         if h is None:  # H_0 = 0: both hidden convs contribute 0, and H = Z ⊙ H~
             return gru_first(gx)
-        z, rh = gru_reset(gx[:, : 2 * c], conv_small(self.h2zr, h.to(gx.dtype)), h)
-        return gru_blend(gx[:, 2 * c :], conv_small(self.h2n, rh), z, h)
+        z, rh = gru_reset(gx[:, : 2 * c], cell_conv(self.h2zr, h.to(gx.dtype)), h)
+        return gru_blend(gx[:, 2 * c :], cell_conv(self.h2n, rh), z, h)
 
     def step(self, gx: Tensor, state: Tensor | None) -> tuple[Tensor, Tensor]:
         h = self.cell(gx, state)
@@ -214,7 +210,7 @@ def _run_sequence(
     cell: ConvLSTMCell | ConvGRUCell, x: Tensor, steps: int, state: Any, keep_all: bool
 ) -> tuple[Tensor, Any]:
     """The fast recurrence: one batched input-path conv for all steps, then only W_h * H."""
-    gx = input_conv(cell.x2h, x).chunk(steps, dim=0)
+    gx = cell_conv(cell.x2h, x).chunk(steps, dim=0)
     hs = []
     for t in range(steps):
         h, state = cell.step(gx[t], state)

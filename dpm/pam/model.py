@@ -26,7 +26,7 @@ import torch
 from torch import Tensor, nn
 
 from dpm.errors import InputError
-from dpm.pam.cells import CELLS, input_conv
+from dpm.pam.cells import CELLS, cell_conv
 
 STATE_DIM, ACTION_DIM = 28, 7  # thesis §4: P = 28, Q = 7
 MODALITY_CHANNELS = {"D": 1, "F": 1, "DF": 2}
@@ -175,7 +175,7 @@ class PAM(nn.Module):
         """One new frame [B, c, R, R] (+ sa [B, 35]) -> logits [B, k]; `state` updated in place."""
         x = frame.contiguous(memory_format=torch.channels_last)
         for i, cell in enumerate(self.cells):
-            x, state[f"cell{i}"] = cell.step(input_conv(cell.x2h, x), state.get(f"cell{i}"))
+            x, state[f"cell{i}"] = cell.step(cell_conv(cell.x2h, x), state.get(f"cell{i}"))
         visual = x.reshape(x.shape[0], -1)
         sa_feat = None
         if self.sa is not None:
