@@ -27,6 +27,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from dpm.pam import fused
+
 KERNEL = 5  # thesis Fig. 3.5: 5x5 convLSTM everywhere
 PAD = KERNEL // 2  # "same" padding; with stride 2 an even R halves exactly
 
@@ -159,6 +161,8 @@ class ConvLSTMCell(nn.Module):
 
     def step(self, gx: Tensor, state: tuple[Tensor, Tensor] | None) -> tuple[Tensor, tuple]:
         """One step from precomputed input-path gates gx = W_x*X_t + b."""
+        if fused.usable(gx):
+            return _run_fused(self, gx, 1, state, keep_all=False)
         if state is None:  # H_0 = 0, C_0 = 0: the hidden conv would add exactly 0
             h, c = lstm_gates(gx, None, None)
         else:
@@ -197,6 +201,9 @@ class ConvGRUCell(nn.Module):
         return gru_blend(gx[:, 2 * c :], cell_conv(self.h2n, rh), z, h)
 
     def step(self, gx: Tensor, state: Tensor | None) -> tuple[Tensor, Tensor]:
+        """One step (streaming): returns (H, H); H fp32 (the torch path) or in gx's dtype."""
+        if fused.usable(gx):
+            return _run_fused(self, gx, 1, state, keep_all=False)
         h = self.cell(gx, state)
         return h, h
 
@@ -210,13 +217,43 @@ def _run_sequence(
     cell: ConvLSTMCell | ConvGRUCell, x: Tensor, steps: int, state: Any, keep_all: bool
 ) -> tuple[Tensor, Any]:
     """The fast recurrence: one batched input-path conv for all steps, then only W_h * H."""
-    gx = cell_conv(cell.x2h, x).chunk(steps, dim=0)
+    gx_all = cell_conv(cell.x2h, x)
+    if fused.usable(gx_all):
+        return _run_fused(cell, gx_all, steps, state, keep_all)
+    gx = gx_all.chunk(steps, dim=0)
     hs = []
     for t in range(steps):
         h, state = cell.step(gx[t], state)
         if keep_all:
             hs.append(h)
     return (torch.cat(hs, dim=0) if keep_all else h), state
+
+
+def _run_fused(
+    cell: ConvLSTMCell | ConvGRUCell, gx_all: Tensor, steps: int, state: Any, keep_all: bool
+) -> tuple[Tensor, Any]:
+    """_run_sequence with dpm/pam/gates.c doing the gates (same equations, see fused.py)."""
+    grads = fused.SequenceGrad(gx_all, steps)
+    low = gx_all.dtype  # H goes to the next conv / the dense head in the conv dtype
+    hs = []
+    if isinstance(cell, ConvLSTMCell):
+        for t in range(steps):
+            gh = None if state is None else cell_conv(cell.h2h, state[0].to(low))
+            h, c = fused.lstm_step(gx_all, t, steps, gh, None if state is None else state[1], grads)
+            state = (h, c)
+            hs.append(h)
+    else:
+        h_low = None if state is None else state.to(low)
+        for t in range(steps):
+            if state is None:
+                state, h_low = fused.gru_first(gx_all, t, steps, grads)
+            else:
+                gh_zr = cell_conv(cell.h2zr, h_low)
+                z, rh = fused.gru_reset(gx_all, t, steps, gh_zr, state, grads)
+                gh_n = cell_conv(cell.h2n, rh)
+                state, h_low = fused.gru_blend(gx_all, t, steps, gh_n, z, state, grads)
+            hs.append(h_low)
+    return (torch.cat(hs, dim=0) if keep_all else hs[-1]), state
 
 
 CELLS: dict[str, type[nn.Module]] = {"ConvLSTM": ConvLSTMCell, "ConvGRU": ConvGRUCell}

@@ -1,0 +1,436 @@
+"""Fused gate arithmetic for the ConvLSTM / ConvGRU cells (issue 6): dpm/pam/gates.c.
+
+Why: after the convolutions, a training step's time went to the gate arithmetic (Eq. 3.6/3.7)
+done op by op in torch: about ten elementwise kernels per cell step, each a pass over memory,
+plus the copies that make per-gate blocks contiguous, the autograd bookkeeping of each op, and
+the concatenations autograd does to reassemble per-step gradients (a quarter to a third of a
+quick-profile step, profiled). gates.c does one cell step's gates in one pass forward and one
+pass backward, straight on the channels_last rows of the conv outputs, in fp32 (bf16 in, as
+autocast hands it, fp32 carried state), and the per-step gradients of the batched input-path
+conv are written into one buffer instead of being concatenated.
+
+How: built once per machine with the system C compiler (`cc`, -O3 -march=native; about a second;
+cached under $DPM_CACHE or ~/.cache/dpm, keyed by the source, the flags and the CPU) and called
+through ctypes (no torch headers, so no minute-long extension build). Without a compiler, on a
+GPU, in float64 (the equation tests) or with DPM_FUSED=0, the cells use the same arithmetic in
+torch ops (dpm/pam/cells.py); tests/test_pam_fused.py checks that both agree in values and
+gradients. The kernel is single-threaded (dpm's jobs run one thread each by default).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import Tensor
+
+SOURCE = Path(__file__).with_name("gates.c")
+FLAGS = ["-O3", "-march=native", "-ffast-math", "-fopenmp-simd", "-mprefer-vector-width=512"]
+# -ffast-math lets gcc call glibc's vectorised expf / tanhf (libmvec); the kernel has no
+# reductions, so it changes rounding only, not the order of any sum.
+
+_lib: Any = None
+_tried = False
+
+
+def _cpu_key() -> str:
+    try:
+        flags = next(
+            line
+            for line in Path("/proc/cpuinfo").read_text().splitlines()
+            if line.startswith("flags")
+        )
+    except (OSError, StopIteration):
+        flags = platform.processor()
+    return flags
+
+
+def _build() -> Path:
+    cc = os.environ.get("CC", "cc")
+    version = subprocess.run([cc, "--version"], capture_output=True, text=True, check=True).stdout
+    key = hashlib.sha256(
+        b"\0".join(
+            [SOURCE.read_bytes(), " ".join(FLAGS).encode(), version.encode(), _cpu_key().encode()]
+        )
+    ).hexdigest()[:16]
+    cache = Path(os.environ.get("DPM_CACHE", Path.home() / ".cache" / "dpm")) / "kernels"
+    lib = cache / f"gates-{key}.so"
+    if lib.exists():
+        return lib
+    cache.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=cache, prefix=".gates-", suffix=".so")
+    os.close(fd)
+    try:
+        cmd = [cc, *FLAGS, "-fPIC", "-shared", "-o", tmp, str(SOURCE), "-lm"]
+        subprocess.run(cmd, capture_output=True, text=True, check=True)
+        os.replace(tmp, lib)  # atomic: parallel jobs may build it at the same time
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return lib
+
+
+def library() -> Any:
+    """The loaded kernel library, or None (no compiler, or DPM_FUSED=0)."""
+    global _lib, _tried
+    if os.environ.get("DPM_FUSED", "1") == "0":
+        return None
+    if not _tried:
+        _tried = True
+        try:
+            _lib = ctypes.CDLL(str(_build()))
+        except (OSError, subprocess.CalledProcessError, FileNotFoundError) as err:
+            detail = getattr(err, "stderr", "") or err
+            print(
+                f"dpm: could not build {SOURCE.name} ({str(detail).strip()[:200]}); "
+                "using torch ops for the gate arithmetic (slower, same equations)",
+                file=sys.stderr,
+            )
+            _lib = None
+    return _lib
+
+
+SUFFIX = {torch.float32: "f32", torch.bfloat16: "bf16"}
+
+
+def usable(gx: Tensor) -> bool:
+    """Whether the fused kernels take this conv output (CPU, fp32 or bf16)."""
+    return gx.device.type == "cpu" and gx.dtype in SUFFIX and library() is not None
+
+
+def _call(name: str, dtype: torch.dtype, *args: Any) -> None:
+    """gates.c's `name`_f32/_bf16 on args: ints, tensors (their address), (tensor, offset in
+    elements) or None (NULL). The tensors are referenced until the call returns: a temporary's
+    memory must not be freed (and reused) between taking its address and the call."""
+    keep, cargs = [], []
+    for arg in args:
+        if arg is None:
+            cargs.append(ctypes.c_void_p(0))
+        elif isinstance(arg, int):
+            cargs.append(ctypes.c_long(arg))
+        else:
+            t, offset = arg if isinstance(arg, tuple) else (arg, 0)
+            keep.append(t)
+            cargs.append(ctypes.c_void_p(t.data_ptr() + offset * t.element_size()))
+    getattr(library(), f"{name}_{SUFFIX[dtype]}")(*cargs)
+    del keep
+
+
+def _rows(t: Tensor) -> Tensor:
+    """A [N, K, H, W] tensor whose memory is row-major [N*H*W, K] (channels_last), as such."""
+    n, k, h, w = t.shape
+    r = t.permute(0, 2, 3, 1)
+    if not r.is_contiguous():
+        r = r.contiguous()
+    return r.view(n * h * w, k)
+
+
+def _new(b: int, h: int, w: int, channels: int, dtype: torch.dtype) -> Tensor:
+    """An uninitialised channels_last [b, channels, h, w] tensor."""
+    return torch.empty(b, h, w, channels, dtype=dtype).permute(0, 3, 1, 2)
+
+
+def _image(rows: Tensor, like: Tensor) -> Tensor:
+    """[B*H*W, K] rows -> the channels_last [B, K, H, W] tensor over the same memory."""
+    b, _, h, w = like.shape
+    return rows.view(b, h, w, rows.shape[1]).permute(0, 3, 1, 2)
+
+
+class SequenceGrad:
+    """One [T*M, G*C] gradient buffer for the batched input-path conv of a whole sequence.
+
+    Every step's backward writes its gate gradients into its own rows; the first step's
+    backward runs last (every later step depends on it) and hands the whole buffer to the conv,
+    so autograd never concatenates per-step gradients.
+    """
+
+    def __init__(self, gx_all: Tensor, steps: int) -> None:
+        n, k, h, w = gx_all.shape
+        self.shape, self.steps, self.dtype = (n, k, h, w), steps, gx_all.dtype
+        self.m = n // steps * h * w
+        self.buf: Tensor | None = None
+        self.written: set[int] = set()
+
+    def rows(self, t: int) -> Tensor:
+        """Step t's rows [M, G*C] of the buffer, for the caller to fill."""
+        if self.buf is None:
+            n, k, h, w = self.shape
+            self.buf = torch.empty(n * h * w, k, dtype=self.dtype)
+        self.written.add(t)
+        return self.buf[t * self.m : (t + 1) * self.m]
+
+    def image(self) -> Tensor:
+        """The whole buffer as the conv output's gradient; rows no step wrote are zero."""
+        assert self.buf is not None
+        for t in set(range(self.steps)) - self.written:
+            self.buf[t * self.m : (t + 1) * self.m].zero_()
+        n, k, h, w = self.shape
+        return self.buf.view(n, h, w, k).permute(0, 3, 1, 2)
+
+
+def lstm_step(
+    gx_all: Tensor,
+    t: int,
+    steps: int,
+    gh: Tensor | None,
+    c_prev: Tensor | None,
+    grads: SequenceGrad | None,
+) -> tuple[Tensor, Tensor]:
+    """Eq. 3.6 for step t: (H in the conv dtype, C fp32), both channels_last [B, C, H, W]."""
+    if grads is not None and torch.is_grad_enabled():
+        return LSTMStep.apply(gx_all, gh, c_prev, t, steps, grads)
+    h, c, _ = _lstm_forward(gx_all, gh, c_prev, t, steps, save=False)
+    return h, c
+
+
+def _lstm_forward(gx_all, gh, c_prev, t, steps, save):  # type: ignore[no-untyped-def]
+    n, k, hh, ww = gx_all.shape
+    b = n // steps
+    m, c = b * hh * ww, k // 4
+    h, c_new = _new(b, hh, ww, c, gx_all.dtype), _new(b, hh, ww, c, torch.float32)
+    act = torch.empty(m, k) if save else None
+    _call(
+        "lstm_forward",
+        gx_all.dtype,
+        m,
+        c,
+        (_rows(gx_all), t * m * k),
+        k,
+        None if gh is None else _rows(gh),
+        k,
+        None if c_prev is None else _rows(c_prev),
+        c_new,
+        h,
+        act,
+    )
+    return h, c_new, act
+
+
+class LSTMStep(torch.autograd.Function):
+    """Autograd of Eq. 3.6 on step t (see lstm_step)."""
+
+    @staticmethod
+    def forward(ctx, gx_all, gh, c_prev, t, steps, grads):  # type: ignore[override]
+        h, c_new, act = _lstm_forward(gx_all, gh, c_prev, t, steps, save=True)
+        ctx.save_for_backward(act, c_new, c_prev)
+        ctx.t, ctx.grads, ctx.has_gh = t, grads, gh is not None
+        return h, c_new
+
+    @staticmethod
+    def backward(ctx, dh, dc):  # type: ignore[override]
+        act, c_new, c_prev = ctx.saved_tensors
+        grads: SequenceGrad = ctx.grads
+        m, c = act.shape[0], act.shape[1] // 4
+        mine = grads.rows(ctx.t)
+        dcp = None if c_prev is None else torch.empty(m, c)
+        _call(
+            "lstm_backward",
+            grads.dtype,
+            m,
+            c,
+            act,
+            c_new,
+            None if c_prev is None else _rows(c_prev),
+            _rows(dh.to(grads.dtype)),
+            _rows(dc.float()),
+            mine,
+            4 * c,
+            dcp,
+        )
+        d_gh = _image(mine, c_new) if ctx.has_gh else None
+        d_cp = None if dcp is None else _image(dcp, c_new)
+        d_all = grads.image() if ctx.t == 0 else None
+        return d_all, d_gh, d_cp, None, None, None
+
+
+def _gx(gx_all: Tensor, steps: int) -> tuple[int, int, int, int, int]:
+    """(B, H, W, M = B*H*W, K = G*C) of one step of a time-major conv output."""
+    n, k, h, w = gx_all.shape
+    return n // steps, h, w, n // steps * h * w, k
+
+
+def gru_first(
+    gx_all: Tensor, t: int, steps: int, grads: SequenceGrad | None
+) -> tuple[Tensor, Tensor]:
+    """Eq. 3.7 with H_prev = 0 for step t: (H fp32, H in the conv dtype)."""
+    if grads is not None and torch.is_grad_enabled():
+        return GRUFirst.apply(gx_all, t, steps, grads)
+    return _gru_first_forward(gx_all, t, steps, save=False)[:2]
+
+
+def _gru_first_forward(gx_all, t, steps, save):  # type: ignore[no-untyped-def]
+    b, hh, ww, m, k = _gx(gx_all, steps)
+    c = k // 3
+    h, h_low = _new(b, hh, ww, c, torch.float32), _new(b, hh, ww, c, gx_all.dtype)
+    act = torch.empty(m, 2 * c) if save else None
+    _call("gru_first_forward", gx_all.dtype, m, c, (_rows(gx_all), t * m * k), k, h, h_low, act)
+    return h, h_low, act
+
+
+class GRUFirst(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, gx_all, t, steps, grads):  # type: ignore[override]
+        h, h_low, act = _gru_first_forward(gx_all, t, steps, save=True)
+        ctx.save_for_backward(act)
+        ctx.t, ctx.grads = t, grads
+        return h, h_low
+
+    @staticmethod
+    def backward(ctx, dh, dh_low):  # type: ignore[override]
+        (act,) = ctx.saved_tensors
+        grads: SequenceGrad = ctx.grads
+        m, c = act.shape[0], act.shape[1] // 2
+        _call(
+            "gru_first_backward",
+            grads.dtype,
+            m,
+            c,
+            act,
+            _rows(dh.float()),
+            _rows(dh_low.to(grads.dtype)),
+            grads.rows(ctx.t),
+            3 * c,
+        )
+        return (grads.image() if ctx.t == 0 else None), None, None, None
+
+
+def gru_reset(
+    gx_all: Tensor, t: int, steps: int, gh_zr: Tensor, h: Tensor, grads: SequenceGrad | None
+) -> tuple[Tensor, Tensor]:
+    """Eq. 3.7's gates for step t: (Z fp32, R ⊙ H_prev in the conv dtype)."""
+    if grads is not None and torch.is_grad_enabled():
+        return GRUReset.apply(gx_all, gh_zr, h, t, steps, grads)
+    return _gru_reset_forward(gx_all, gh_zr, h, t, steps, save=False)[:2]
+
+
+def _gru_reset_forward(gx_all, gh_zr, h, t, steps, save):  # type: ignore[no-untyped-def]
+    b, hh, ww, m, k = _gx(gx_all, steps)
+    c = k // 3
+    z, rh = _new(b, hh, ww, c, torch.float32), _new(b, hh, ww, c, gx_all.dtype)
+    r = torch.empty(m, c) if save else None
+    _call(
+        "gru_reset_forward",
+        gx_all.dtype,
+        m,
+        c,
+        (_rows(gx_all), t * m * k),
+        k,
+        _rows(gh_zr.to(gx_all.dtype)),
+        _rows(h.float()),
+        z,
+        rh,
+        r,
+    )
+    return z, rh, r
+
+
+class GRUReset(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, gx_all, gh_zr, h, t, steps, grads):  # type: ignore[override]
+        z, rh, r = _gru_reset_forward(gx_all, gh_zr, h, t, steps, save=True)
+        ctx.save_for_backward(z, r, h)
+        ctx.t, ctx.grads = t, grads
+        return z, rh
+
+    @staticmethod
+    def backward(ctx, dz, drh):  # type: ignore[override]
+        z, r, h = ctx.saved_tensors
+        grads: SequenceGrad = ctx.grads
+        m, c = r.shape
+        d_gh = torch.empty(m, 2 * c, dtype=grads.dtype)
+        d_h = torch.empty(m, c)
+        _call(
+            "gru_reset_backward",
+            grads.dtype,
+            m,
+            c,
+            z,
+            r,
+            _rows(h.float()),
+            _rows(dz.float()),
+            _rows(drh.to(grads.dtype)),
+            grads.rows(ctx.t),
+            3 * c,
+            d_gh,
+            d_h,
+        )
+        d_all = grads.image() if ctx.t == 0 else None
+        return d_all, _image(d_gh, h), _image(d_h, h), None, None, None
+
+
+def gru_blend(
+    gx_all: Tensor,
+    t: int,
+    steps: int,
+    gh_n: Tensor,
+    z: Tensor,
+    h: Tensor,
+    grads: SequenceGrad | None,
+) -> tuple[Tensor, Tensor]:
+    """Eq. 3.7's update for step t: (H_t fp32, H_t in the conv dtype)."""
+    if grads is not None and torch.is_grad_enabled():
+        return GRUBlend.apply(gx_all, gh_n, z, h, t, steps, grads)
+    return _gru_blend_forward(gx_all, gh_n, z, h, t, steps, save=False)[:2]
+
+
+def _gru_blend_forward(gx_all, gh_n, z, h, t, steps, save):  # type: ignore[no-untyped-def]
+    b, hh, ww, m, k = _gx(gx_all, steps)
+    c = k // 3
+    h_new, h_low = _new(b, hh, ww, c, torch.float32), _new(b, hh, ww, c, gx_all.dtype)
+    n = torch.empty(m, c) if save else None
+    _call(
+        "gru_blend_forward",
+        gx_all.dtype,
+        m,
+        c,
+        (_rows(gx_all), t * m * k + 2 * c),
+        k,
+        _rows(gh_n.to(gx_all.dtype)),
+        _rows(z),
+        _rows(h.float()),
+        h_new,
+        h_low,
+        n,
+    )
+    return h_new, h_low, n
+
+
+class GRUBlend(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, gx_all, gh_n, z, h, t, steps, grads):  # type: ignore[override]
+        h_new, h_low, n = _gru_blend_forward(gx_all, gh_n, z, h, t, steps, save=True)
+        ctx.save_for_backward(n, z, h)
+        ctx.t, ctx.grads = t, grads
+        return h_new, h_low
+
+    @staticmethod
+    def backward(ctx, dh, dh_low):  # type: ignore[override]
+        n, z, h = ctx.saved_tensors
+        grads: SequenceGrad = ctx.grads
+        m, c = n.shape
+        d_gh, d_z, d_h = torch.empty(m, c, dtype=grads.dtype), torch.empty(m, c), torch.empty(m, c)
+        _call(
+            "gru_blend_backward",
+            grads.dtype,
+            m,
+            c,
+            n,
+            _rows(z),
+            _rows(h.float()),
+            _rows(dh.float()),
+            _rows(dh_low.to(grads.dtype)),
+            (grads.rows(ctx.t), 2 * c),
+            3 * c,
+            d_gh,
+            d_z,
+            d_h,
+        )
+        return None, _image(d_gh, h), _image(d_z, h), _image(d_h, h), None, None, None
