@@ -196,7 +196,7 @@ def _lstm_forward(gx_all, gh, c_prev, t, steps, save):  # type: ignore[no-untype
     b = n // steps
     m, c = b * hh * ww, k // 4
     h, c_new = _new(b, hh, ww, c, gx_all.dtype), _new(b, hh, ww, c, torch.float32)
-    act = torch.empty(m, k) if save else None
+    act = torch.empty(m, 5 * c) if save else None
     _call(
         "lstm_forward",
         gx_all.dtype,
@@ -220,15 +220,15 @@ class LSTMStep(torch.autograd.Function):
     @staticmethod
     def forward(ctx, gx_all, gh, c_prev, t, steps, grads):  # type: ignore[override]
         h, c_new, act = _lstm_forward(gx_all, gh, c_prev, t, steps, save=True)
-        ctx.save_for_backward(act, c_new, c_prev)
+        ctx.save_for_backward(act, c_prev)
         ctx.t, ctx.grads, ctx.has_gh = t, grads, gh is not None
         return h, c_new
 
     @staticmethod
     def backward(ctx, dh, dc):  # type: ignore[override]
-        act, c_new, c_prev = ctx.saved_tensors
+        act, c_prev = ctx.saved_tensors
         grads: SequenceGrad = ctx.grads
-        m, c = act.shape[0], act.shape[1] // 4
+        m, c = act.shape[0], act.shape[1] // 5
         mine = grads.rows(ctx.t)
         dcp = None if c_prev is None else torch.empty(m, c)
         _call(
@@ -237,7 +237,6 @@ class LSTMStep(torch.autograd.Function):
             m,
             c,
             act,
-            c_new,
             None if c_prev is None else _rows(c_prev),
             _rows(dh.to(grads.dtype)),
             _rows(dc.float()),
@@ -245,8 +244,8 @@ class LSTMStep(torch.autograd.Function):
             4 * c,
             dcp,
         )
-        d_gh = _image(mine, c_new) if ctx.has_gh else None
-        d_cp = None if dcp is None else _image(dcp, c_new)
+        d_gh = _image(mine, dh) if ctx.has_gh else None
+        d_cp = None if dcp is None else _image(dcp, dh)
         d_all = grads.image() if ctx.t == 0 else None
         return d_all, d_gh, d_cp, None, None, None
 

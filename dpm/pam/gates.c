@@ -43,12 +43,12 @@ static inline float sigmoid(float x) {
 
 #define DEFINE_GATES(S, T)                                                                       \
     /* Eq. 3.6: I, J, F, O = gx + gh; C = F*C_prev + I*J; H = O*tanh(C). gh, c_prev may be     \
-     * NULL (H_0 = C_0 = 0); act (I, J, F, O after their nonlinearity) NULL when not training */ \
+     * NULL (H_0 = C_0 = 0); act = (I, J, F, O, tanh C) [m, 5c], or NULL when not training */  \
     void lstm_forward_##S(long m, long c, const T *gx, long sx, const T *gh, long sh,            \
                           const float *c_prev, float *c_new, T *h, float *act) {                 \
         for (long r = 0; r < m; r++) {                                                           \
             const T *x = gx + r * sx, *y = gh ? gh + r * sh : 0;                                 \
-            float *cn = c_new + r * c, *a = act ? act + r * 4 * c : 0;                           \
+            float *cn = c_new + r * c, *a = act ? act + r * 5 * c : 0;                           \
             const float *cp = c_prev ? c_prev + r * c : 0;                                       \
             T *hr = h + r * c;                                                                   \
             _Pragma("omp simd") for (long k = 0; k < c; k++) {                                   \
@@ -63,30 +63,31 @@ static inline float sigmoid(float x) {
                 float i = sigmoid(pi), j = tanhf(pj), f = sigmoid(pf), o = sigmoid(po);          \
                 float cv = i * j;                                                                \
                 if (cp) cv += f * cp[k];                                                         \
+                float tc = tanhf(cv);                                                            \
                 cn[k] = cv;                                                                      \
-                hr[k] = STORE_##S(o * tanhf(cv));                                                \
+                hr[k] = STORE_##S(o * tc);                                                       \
                 if (a) {                                                                         \
                     a[k] = i;                                                                    \
                     a[c + k] = j;                                                                \
                     a[2 * c + k] = f;                                                            \
                     a[3 * c + k] = o;                                                            \
+                    a[4 * c + k] = tc;                                                           \
                 }                                                                                \
             }                                                                                    \
         }                                                                                        \
     }                                                                                            \
     /* gradient of the pre-activations (one [m, 4c] block, rows dsx apart) and of C_prev */      \
-    void lstm_backward_##S(long m, long c, const float *act, const float *c_new,                 \
-                           const float *c_prev, const T *dh, const float *dc, T *dpre, long dsx, \
-                           float *dc_prev) {                                                     \
+    void lstm_backward_##S(long m, long c, const float *act, const float *c_prev, const T *dh,   \
+                           const float *dc, T *dpre, long dsx, float *dc_prev) {                 \
         for (long r = 0; r < m; r++) {                                                           \
-            const float *a = act + r * 4 * c, *cn = c_new + r * c, *dcr = dc + r * c;            \
+            const float *a = act + r * 5 * c, *dcr = dc + r * c;                                 \
             const float *cp = c_prev ? c_prev + r * c : 0;                                       \
             const T *dhr = dh + r * c;                                                           \
             T *d = dpre + r * dsx;                                                               \
             float *dcp = dc_prev ? dc_prev + r * c : 0;                                          \
             _Pragma("omp simd") for (long k = 0; k < c; k++) {                                   \
                 float i = a[k], j = a[c + k], f = a[2 * c + k], o = a[3 * c + k];                \
-                float tc = tanhf(cn[k]), g = LOAD_##S(dhr, k);                                   \
+                float tc = a[4 * c + k], g = LOAD_##S(dhr, k);                                   \
                 float dct = dcr[k] + g * o * (1.0f - tc * tc);                                   \
                 float df = cp ? dct * cp[k] : 0.0f;                                              \
                 d[k] = STORE_##S(dct * j * i * (1.0f - i));                                      \
