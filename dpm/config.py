@@ -69,3 +69,17 @@ def derive_seed(seed: int, *names: str | int) -> int:
     """A stable 31-bit seed for one named use of the global seed (no Python hash randomisation)."""
     text = ":".join([str(seed), *map(str, names)])
     return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "little") & 0x7FFFFFFF
+
+
+def deterministic_torch() -> None:
+    """Deterministic torch kernels: same config and thread count -> same bytes.
+
+    use_deterministic_algorithms also fills every torch.empty with NaN, a guard against kernels
+    that read memory they never wrote; none in dpm does (the fused gates zero what no step
+    wrote, tests/test_pam_fused.py), and the fill cost 8 % of a quick-profile PAM training step
+    (measured), so it is off.
+    """
+    import torch
+
+    torch.use_deterministic_algorithms(True)
+    torch.utils.deterministic.fill_uninitialized_memory = False  # type: ignore[attr-defined]

@@ -20,7 +20,7 @@ import pandas as pd
 import torch
 from tqdm import tqdm
 
-from dpm.config import derive_seed, parse_params
+from dpm.config import derive_seed, deterministic_torch, parse_params
 from dpm.ddm.model import DDM, DDMConfig, Normalisation, euclidean_loss, save_ddm
 from dpm.errors import InputError
 from dpm.io import load_npz, save_csv
@@ -173,8 +173,7 @@ def grid_search(
 def main(args: argparse.Namespace) -> int:
     params = parse_params(args.params, "ddm")
     torch.set_num_threads(getattr(args, "threads", 1))
-    # Cheap on CPU, and what makes reruns byte-identical.
-    torch.use_deterministic_algorithms(True)
+    deterministic_torch()  # what makes reruns byte-identical
     babble = load_npz(args.babble, BABBLE_SHAPES)
     with Stage(
         "train_ddm",

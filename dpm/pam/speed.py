@@ -19,6 +19,7 @@ import time
 import numpy as np
 import torch
 
+from dpm.config import deterministic_torch
 from dpm.pam.data import Samples, normalisation
 from dpm.pam.model import PAM, precision
 from dpm.pam.reference import ReferencePAM
@@ -36,6 +37,7 @@ VARIANTS = {
 def measure(args: argparse.Namespace) -> dict[str, dict[str, float]]:
     """{variant: {"wall": samples/s, "cpu": samples/s}}."""
     torch.set_num_threads(args.threads)
+    deterministic_torch()  # as train_pam runs
     data, labels = synthetic_episodes(4, args.steps, args.resolution, seed=0)
     samples = Samples(data, labels, "D", 9, 10, normalisation(data))
     params = settings(

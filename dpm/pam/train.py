@@ -26,6 +26,7 @@ import torch
 from torch import Tensor, nn
 from tqdm import tqdm
 
+from dpm.config import deterministic_torch
 from dpm.pam.data import Samples
 from dpm.pam.model import PAM, PAMConfig, device, precision
 from dpm.pam.reference import ReferencePAM
@@ -98,7 +99,7 @@ def train(
 
     p = settings(params)
     torch.manual_seed(seed)
-    torch.use_deterministic_algorithms(True)
+    deterministic_torch()
     rng = np.random.default_rng(seed)
     dev = device()
     model = PAM(cfg).to(dev)
