@@ -130,6 +130,10 @@ class PAM(nn.Module):
             cell_cls(widths[i], widths[i + 1], cfg.strides[i])  # type: ignore[index]
             for i in range(len(cfg.channels))
         )
+        # Conv weights in the activations' channels_last layout: with NCHW weights oneDNN
+        # re-laid every weight out on every call, forward and backward (66 weight copies a
+        # quick-profile step, 3 % of it). Saved files stay contiguous (dpm/io.py).
+        self.cells.to(memory_format=torch.channels_last)
         feat = cfg.channels[-1] * cfg.feature_resolution**2
         # `none` = vision only: no encoder, so no path from states/actions to the output exists.
         sa = cfg.conditioning == "SA"

@@ -71,6 +71,7 @@ class ReferencePAM(nn.Module):
 
     def __init__(self, model: PAM) -> None:
         super().__init__()
+        model.cells.to(memory_format=torch.contiguous_format)  # the plain layout: NCHW throughout
         self.model = model
         self.cfg = model.cfg
 
