@@ -21,6 +21,7 @@ rule babble:
         "logs/babble.log",
     benchmark:
         "benchmarks/babble.tsv"
+    priority: PRIORITY["babble"]
     conda:
         "../../envs/dpm.yaml"
     threads: 1

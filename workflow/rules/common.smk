@@ -21,6 +21,11 @@ validate(config, "../schemas/config.schema.yaml")
 
 THREADS = config.get("threads", 1)
 
+# With fewer cores than ready jobs Snakemake starts the higher priority first: the critical
+# path babble -> train_ddm -> label -> train_pam first, evaluation after the trainings,
+# simulation and figures in the gaps (docs/performance.md: end to end).
+PRIORITY = {"babble": 50, "train_ddm": 50, "label": 40, "train_pam": 30, "evaluate": 20}
+
 
 def section(name):
     """A stage's config section as JSON: its params, so a change reruns that stage onward."""

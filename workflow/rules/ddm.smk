@@ -17,6 +17,7 @@ rule train_ddm:
         "logs/train_ddm.log",
     benchmark:
         "benchmarks/train_ddm.tsv"
+    priority: PRIORITY["train_ddm"]
     conda:
         "../../envs/dpm.yaml"
     threads: THREADS

@@ -21,6 +21,7 @@ rule evaluate:
         "benchmarks/evaluate/{config}.tsv"
     wildcard_constraints:
         config="|".join(re.escape(c) for c in pam_configs()),
+    priority: PRIORITY["evaluate"]
     conda:
         "../../envs/dpm.yaml"
     threads: THREADS

@@ -14,6 +14,7 @@ rule label:
         "logs/label/{scenario}/{split}.log",
     benchmark:
         "benchmarks/label/{scenario}/{split}.tsv"
+    priority: PRIORITY["label"]
     conda:
         "../../envs/dpm.yaml"
     threads: THREADS

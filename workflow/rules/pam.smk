@@ -19,6 +19,7 @@ rule train_pam:
         "benchmarks/train_pam/{config}.tsv"
     wildcard_constraints:
         config="|".join(re.escape(c) for c in pam_configs()),
+    priority: PRIORITY["train_pam"]
     conda:
         "../../envs/dpm.yaml"
     threads: THREADS
