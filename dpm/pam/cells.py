@@ -48,8 +48,11 @@ def cell_conv(conv: nn.Conv2d, x: Tensor) -> Tensor:
     Three forms, the same weights and result up to float rounding, chosen by shape:
     - 1-2 input channels (the first layer: depth / grayscale): oneDNN's direct conv has a
       25-long reduction and was 3x slower (fwd+bwd), so patches + one GEMM. The patches are
-      gathered straight into [N*H'*W', Cin*25] rows from a strided view of the padded frames,
-      in the autocast dtype when autocast is on (F.unfold + transpose: 1.5-2x slower).
+      laid out tap-major, one row [N*H'*W'] per kernel tap (cin, ky, kx), each row one strided
+      slice of the padded frames (so every write is contiguous), plus a row of ones that
+      carries the bias into the GEMM (addmm's broadcast copy of the bias was a full extra pass
+      over the output). In the autocast dtype when autocast is on. Measured (bf16, fwd+bwd,
+      320 frames of 32x32, one thread): 18.4 ms pixel-major patches, 12.6 ms tap-major.
     - a wide conv onto a tiny map (see GEMM_*): unfold + one GEMM; there the kernel is 44 %
       padding and the direct conv was up to 2x slower.
     - otherwise the direct conv.
@@ -62,11 +65,19 @@ def cell_conv(conv: nn.Conv2d, x: Tensor) -> Tensor:
         if torch.is_autocast_enabled(dev):
             x = x.to(torch.get_autocast_dtype(dev))
         xp = F.pad(x, (PAD, PAD, PAD, PAD))
-        sn, sc, sh, sw = xp.stride()
-        shape = (n, ho, wo, conv.in_channels, KERNEL, KERNEL)
-        patches = xp.as_strided(shape, (sn, s * sh, s * sw, sc, sh, sw))
-        cols = patches.reshape(n * ho * wo, -1)  # column order (cin, ky, kx) = the weight's
-    elif (
+        taps = [
+            xp[:, c, ky : ky + s * ho : s, kx : kx + s * wo : s]
+            for c in range(conv.in_channels)
+            for ky in range(KERNEL)
+            for kx in range(KERNEL)
+        ]  # the weight's (cin, ky, kx) order
+        w = conv.weight.reshape(conv.out_channels, -1)
+        if conv.bias is not None:
+            taps.append(xp.new_ones(n, ho, wo))
+            w = torch.cat([w, conv.bias[:, None]], dim=1)
+        y = torch.stack(taps).view(len(taps), n * ho * wo).t() @ w.t()
+        return y.view(n, ho, wo, -1).permute(0, 3, 1, 2)  # NHWC memory = channels_last
+    if (
         ho * wo <= GEMM_MAX_PIXELS
         and conv.in_channels >= GEMM_MIN_IN
         and conv.out_channels >= GEMM_MIN_OUT
