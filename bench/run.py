@@ -76,6 +76,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", nargs="+", choices=ALL, help="run only these benchmarks")
     ap.add_argument("--quick-data", type=Path, help="project dir with the quick bar1_cw data")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0], help="MCC comparison seeds")
+    ap.add_argument(
+        "--variants", nargs="+", help="MCC comparison variants (default: all of bench/train.py)"
+    )
     ap.add_argument("--e2e-from", type=Path, help="read a finished run's benchmarks; run nothing")
     ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds per measurement")
     args = ap.parse_args(argv)
@@ -125,7 +128,8 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 from bench import train
 
-                res = train.mcc(quick.resolve(), seeds=tuple(args.seeds))
+                variants = tuple(args.variants or train.VARIANTS)
+                res = train.mcc(quick.resolve(), seeds=tuple(args.seeds), variants=variants)
                 _save("train_mcc", res, meta)
                 sections.append(report.mcc(res))
     text = report.header(meta) + "\n".join(sections)

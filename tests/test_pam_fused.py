@@ -14,10 +14,10 @@ import sys
 import pytest
 import torch
 
-from dpm.pam import fused
+from dpm.pam import gates
 from dpm.pam.cells import ConvGRUCell, ConvLSTMCell
 
-pytestmark = pytest.mark.skipif(fused.library() is None, reason="no C compiler")
+pytestmark = pytest.mark.skipif(gates.library() is None, reason="no C compiler")
 
 
 def _run(monkeypatch, cls, use_fused: bool, bf16: bool, keep_all: bool, init: bool, cin: int):
@@ -97,9 +97,9 @@ def test_no_compiler_falls_back_to_torch_ops(tmp_path) -> None:
     """Without a C compiler the cells still run (torch ops), after one line on stderr."""
     code = (
         "import torch\n"
-        "from dpm.pam import fused\n"
+        "from dpm.pam import gates\n"
         "from dpm.pam.cells import ConvLSTMCell\n"
-        "assert fused.library() is None\n"
+        "assert gates.library() is None\n"
         "h, _ = ConvLSTMCell(1, 4).forward_sequence(torch.randn(4, 1, 8, 8), 2)\n"
         "print(tuple(h.shape))\n"
     )
@@ -113,7 +113,7 @@ def test_no_compiler_falls_back_to_torch_ops(tmp_path) -> None:
 
 def test_kernel_is_built_once_per_cache(tmp_path, monkeypatch) -> None:
     monkeypatch.setenv("DPM_CACHE", str(tmp_path))
-    first = fused._build()
+    first = gates.build()
     stamp = first.stat().st_mtime_ns
-    assert fused._build() == first and first.stat().st_mtime_ns == stamp
+    assert gates.build() == first and first.stat().st_mtime_ns == stamp
     assert [p.name for p in (tmp_path / "kernels").iterdir()] == [first.name]  # no temporaries

@@ -9,119 +9,20 @@ pass backward, straight on the channels_last rows of the conv outputs, in fp32 (
 autocast hands it, fp32 carried state), and the per-step gradients of the batched input-path
 conv are written into one buffer instead of being concatenated.
 
-How: built once per machine with the system C compiler (`cc`, -O3 -march=native; about a second;
-cached under $DPM_CACHE or ~/.cache/dpm, keyed by the source, the flags and the CPU) and called
-through ctypes (no torch headers, so no minute-long extension build). Without a compiler, on a
-GPU, in float64 (the equation tests) or with DPM_FUSED=0, the cells use the same arithmetic in
-torch ops (dpm/pam/cells.py); tests/test_pam_fused.py checks that both agree in values and
-gradients. The kernel is single-threaded (dpm's jobs run one thread each by default).
+How the kernel is built and called: dpm/pam/gates.py. Without a compiler, on a GPU, in float64
+(the equation tests) or with DPM_FUSED=0, the cells use the same arithmetic in torch ops
+(dpm/pam/cells.py); tests/test_pam_fused.py checks that both agree in values and gradients. The
+kernel is single-threaded (dpm's jobs run one thread each by default).
 """
 
 from __future__ import annotations
 
-import ctypes
-import hashlib
-import os
-import platform
-import subprocess
-import sys
-import tempfile
-from pathlib import Path
-from typing import Any
-
 import torch
 from torch import Tensor
 
-SOURCE = Path(__file__).with_name("gates.c")
-FLAGS = ["-O3", "-march=native", "-ffast-math", "-fopenmp-simd", "-mprefer-vector-width=512"]
-# -ffast-math lets gcc call glibc's vectorised expf / tanhf (libmvec); the kernel has no
-# reductions, so it changes rounding only, not the order of any sum.
+from dpm.pam.gates import call, usable
 
-_lib: Any = None
-_tried = False
-
-
-def _cpu_key() -> str:
-    try:
-        flags = next(
-            line
-            for line in Path("/proc/cpuinfo").read_text().splitlines()
-            if line.startswith("flags")
-        )
-    except (OSError, StopIteration):
-        flags = platform.processor()
-    return flags
-
-
-def _build() -> Path:
-    cc = os.environ.get("CC", "cc")
-    version = subprocess.run([cc, "--version"], capture_output=True, text=True, check=True).stdout
-    key = hashlib.sha256(
-        b"\0".join(
-            [SOURCE.read_bytes(), " ".join(FLAGS).encode(), version.encode(), _cpu_key().encode()]
-        )
-    ).hexdigest()[:16]
-    cache = Path(os.environ.get("DPM_CACHE", Path.home() / ".cache" / "dpm")) / "kernels"
-    lib = cache / f"gates-{key}.so"
-    if lib.exists():
-        return lib
-    cache.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=cache, prefix=".gates-", suffix=".so")
-    os.close(fd)
-    try:
-        cmd = [cc, *FLAGS, "-fPIC", "-shared", "-o", tmp, str(SOURCE), "-lm"]
-        subprocess.run(cmd, capture_output=True, text=True, check=True)
-        os.replace(tmp, lib)  # atomic: parallel jobs may build it at the same time
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return lib
-
-
-def library() -> Any:
-    """The loaded kernel library, or None (no compiler, or DPM_FUSED=0)."""
-    global _lib, _tried
-    if os.environ.get("DPM_FUSED", "1") == "0":
-        return None
-    if not _tried:
-        _tried = True
-        try:
-            _lib = ctypes.CDLL(str(_build()))
-        except (OSError, subprocess.CalledProcessError, FileNotFoundError) as err:
-            detail = getattr(err, "stderr", "") or err
-            print(
-                f"dpm: could not build {SOURCE.name} ({str(detail).strip()[:200]}); "
-                "using torch ops for the gate arithmetic (slower, same equations)",
-                file=sys.stderr,
-            )
-            _lib = None
-    return _lib
-
-
-SUFFIX = {torch.float32: "f32", torch.bfloat16: "bf16"}
-
-
-def usable(gx: Tensor) -> bool:
-    """Whether the fused kernels take this conv output (CPU, fp32 or bf16)."""
-    return gx.device.type == "cpu" and gx.dtype in SUFFIX and library() is not None
-
-
-def _call(name: str, dtype: torch.dtype, *args: Any) -> None:
-    """gates.c's `name`_f32/_bf16 on args: ints, tensors (their address), (tensor, offset in
-    elements) or None (NULL). The tensors are referenced until the call returns: a temporary's
-    memory must not be freed (and reused) between taking its address and the call."""
-    keep, cargs = [], []
-    for arg in args:
-        if arg is None:
-            cargs.append(ctypes.c_void_p(0))
-        elif isinstance(arg, int):
-            cargs.append(ctypes.c_long(arg))
-        else:
-            t, offset = arg if isinstance(arg, tuple) else (arg, 0)
-            keep.append(t)
-            cargs.append(ctypes.c_void_p(t.data_ptr() + offset * t.element_size()))
-    getattr(library(), f"{name}_{SUFFIX[dtype]}")(*cargs)
-    del keep
+__all__ = ["usable", "SequenceGrad", "lstm_step", "gru_first", "gru_reset", "gru_blend"]
 
 
 def _rows(t: Tensor) -> Tensor:
@@ -176,6 +77,12 @@ class SequenceGrad:
         return self.buf.view(n, h, w, k).permute(0, 3, 1, 2)
 
 
+def _gx(gx_all: Tensor, steps: int) -> tuple[int, int, int, int, int]:
+    """(B, H, W, M = B*H*W, K = G*C) of one step of a time-major conv output."""
+    n, k, h, w = gx_all.shape
+    return n // steps, h, w, n // steps * h * w, k
+
+
 def lstm_step(
     gx_all: Tensor,
     t: int,
@@ -191,13 +98,14 @@ def lstm_step(
     return h, c
 
 
-def _lstm_forward(gx_all, gh, c_prev, t, steps, save):  # type: ignore[no-untyped-def]
-    n, k, hh, ww = gx_all.shape
-    b = n // steps
-    m, c = b * hh * ww, k // 4
+def _lstm_forward(
+    gx_all: Tensor, gh: Tensor | None, c_prev: Tensor | None, t: int, steps: int, save: bool
+) -> tuple[Tensor, Tensor, Tensor | None]:
+    b, hh, ww, m, k = _gx(gx_all, steps)
+    c = k // 4
     h, c_new = _new(b, hh, ww, c, gx_all.dtype), _new(b, hh, ww, c, torch.float32)
     act = torch.empty(m, 5 * c) if save else None
-    _call(
+    call(
         "lstm_forward",
         gx_all.dtype,
         m,
@@ -231,7 +139,7 @@ class LSTMStep(torch.autograd.Function):
         m, c = act.shape[0], act.shape[1] // 5
         mine = grads.rows(ctx.t)
         dcp = None if c_prev is None else torch.empty(m, c)
-        _call(
+        call(
             "lstm_backward",
             grads.dtype,
             m,
@@ -250,12 +158,6 @@ class LSTMStep(torch.autograd.Function):
         return d_all, d_gh, d_cp, None, None, None
 
 
-def _gx(gx_all: Tensor, steps: int) -> tuple[int, int, int, int, int]:
-    """(B, H, W, M = B*H*W, K = G*C) of one step of a time-major conv output."""
-    n, k, h, w = gx_all.shape
-    return n // steps, h, w, n // steps * h * w, k
-
-
 def gru_first(
     gx_all: Tensor, t: int, steps: int, grads: SequenceGrad | None
 ) -> tuple[Tensor, Tensor]:
@@ -265,16 +167,20 @@ def gru_first(
     return _gru_first_forward(gx_all, t, steps, save=False)[:2]
 
 
-def _gru_first_forward(gx_all, t, steps, save):  # type: ignore[no-untyped-def]
+def _gru_first_forward(
+    gx_all: Tensor, t: int, steps: int, save: bool
+) -> tuple[Tensor, Tensor, Tensor | None]:
     b, hh, ww, m, k = _gx(gx_all, steps)
     c = k // 3
     h, h_low = _new(b, hh, ww, c, torch.float32), _new(b, hh, ww, c, gx_all.dtype)
     act = torch.empty(m, 2 * c) if save else None
-    _call("gru_first_forward", gx_all.dtype, m, c, (_rows(gx_all), t * m * k), k, h, h_low, act)
+    call("gru_first_forward", gx_all.dtype, m, c, (_rows(gx_all), t * m * k), k, h, h_low, act)
     return h, h_low, act
 
 
 class GRUFirst(torch.autograd.Function):
+    """Autograd of Eq. 3.7 at H_prev = 0 (see gru_first)."""
+
     @staticmethod
     def forward(ctx, gx_all, t, steps, grads):  # type: ignore[override]
         h, h_low, act = _gru_first_forward(gx_all, t, steps, save=True)
@@ -287,7 +193,7 @@ class GRUFirst(torch.autograd.Function):
         (act,) = ctx.saved_tensors
         grads: SequenceGrad = ctx.grads
         m, c = act.shape[0], act.shape[1] // 2
-        _call(
+        call(
             "gru_first_backward",
             grads.dtype,
             m,
@@ -310,12 +216,14 @@ def gru_reset(
     return _gru_reset_forward(gx_all, gh_zr, h, t, steps, save=False)[:2]
 
 
-def _gru_reset_forward(gx_all, gh_zr, h, t, steps, save):  # type: ignore[no-untyped-def]
+def _gru_reset_forward(
+    gx_all: Tensor, gh_zr: Tensor, h: Tensor, t: int, steps: int, save: bool
+) -> tuple[Tensor, Tensor, Tensor | None]:
     b, hh, ww, m, k = _gx(gx_all, steps)
     c = k // 3
     z, rh = _new(b, hh, ww, c, torch.float32), _new(b, hh, ww, c, gx_all.dtype)
     r = torch.empty(m, c) if save else None
-    _call(
+    call(
         "gru_reset_forward",
         gx_all.dtype,
         m,
@@ -332,6 +240,8 @@ def _gru_reset_forward(gx_all, gh_zr, h, t, steps, save):  # type: ignore[no-unt
 
 
 class GRUReset(torch.autograd.Function):
+    """Autograd of Eq. 3.7's Z and R (see gru_reset)."""
+
     @staticmethod
     def forward(ctx, gx_all, gh_zr, h, t, steps, grads):  # type: ignore[override]
         z, rh, r = _gru_reset_forward(gx_all, gh_zr, h, t, steps, save=True)
@@ -346,7 +256,7 @@ class GRUReset(torch.autograd.Function):
         m, c = r.shape
         d_gh = torch.empty(m, 2 * c, dtype=grads.dtype)
         d_h = torch.empty(m, c)
-        _call(
+        call(
             "gru_reset_backward",
             grads.dtype,
             m,
@@ -380,12 +290,14 @@ def gru_blend(
     return _gru_blend_forward(gx_all, gh_n, z, h, t, steps, save=False)[:2]
 
 
-def _gru_blend_forward(gx_all, gh_n, z, h, t, steps, save):  # type: ignore[no-untyped-def]
+def _gru_blend_forward(
+    gx_all: Tensor, gh_n: Tensor, z: Tensor, h: Tensor, t: int, steps: int, save: bool
+) -> tuple[Tensor, Tensor, Tensor | None]:
     b, hh, ww, m, k = _gx(gx_all, steps)
     c = k // 3
     h_new, h_low = _new(b, hh, ww, c, torch.float32), _new(b, hh, ww, c, gx_all.dtype)
     n = torch.empty(m, c) if save else None
-    _call(
+    call(
         "gru_blend_forward",
         gx_all.dtype,
         m,
@@ -403,6 +315,8 @@ def _gru_blend_forward(gx_all, gh_n, z, h, t, steps, save):  # type: ignore[no-u
 
 
 class GRUBlend(torch.autograd.Function):
+    """Autograd of Eq. 3.7's update H_t (see gru_blend)."""
+
     @staticmethod
     def forward(ctx, gx_all, gh_n, z, h, t, steps, grads):  # type: ignore[override]
         h_new, h_low, n = _gru_blend_forward(gx_all, gh_n, z, h, t, steps, save=True)
@@ -416,7 +330,7 @@ class GRUBlend(torch.autograd.Function):
         grads: SequenceGrad = ctx.grads
         m, c = n.shape
         d_gh, d_z, d_h = torch.empty(m, c, dtype=grads.dtype), torch.empty(m, c), torch.empty(m, c)
-        _call(
+        call(
             "gru_blend_backward",
             grads.dtype,
             m,

@@ -1,0 +1,117 @@
+"""Building and calling dpm/pam/gates.c, the fused gate kernels (issue 6; used by fused.py).
+
+Built once per machine with the system C compiler (`cc`, or $CC; -O3 -march=native; about a
+second), cached under $DPM_CACHE or ~/.cache/dpm keyed by the source, the flags, the compiler and
+the CPU (so a cluster's different nodes never share a binary built for another CPU), written
+atomically (parallel jobs may build at once), and called through ctypes: no torch headers, so
+no minute-long extension build and nothing to install. Without a compiler `library()` is None
+after one line on stderr, and the cells use torch ops (dpm/pam/cells.py); DPM_FUSED=0 does the
+same on purpose (benchmarks, A/B checks).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import Tensor
+
+SOURCE = Path(__file__).with_name("gates.c")
+FLAGS = ["-O3", "-march=native", "-ffast-math", "-fopenmp-simd", "-mprefer-vector-width=512"]
+# -ffast-math lets gcc call glibc's vectorised expf / tanhf (libmvec); the kernel has no
+# reductions, so it changes rounding only, not the order of any sum.
+
+_lib: Any = None
+_tried = False
+
+
+def _cpu_key() -> str:
+    try:
+        flags = next(
+            line
+            for line in Path("/proc/cpuinfo").read_text().splitlines()
+            if line.startswith("flags")
+        )
+    except (OSError, StopIteration):
+        flags = platform.processor()
+    return flags
+
+
+def build() -> Path:
+    """The cached shared library for this source, compiler and CPU (compiled if missing)."""
+    cc = os.environ.get("CC", "cc")
+    version = subprocess.run([cc, "--version"], capture_output=True, text=True, check=True).stdout
+    key = hashlib.sha256(
+        b"\0".join(
+            [SOURCE.read_bytes(), " ".join(FLAGS).encode(), version.encode(), _cpu_key().encode()]
+        )
+    ).hexdigest()[:16]
+    cache = Path(os.environ.get("DPM_CACHE", Path.home() / ".cache" / "dpm")) / "kernels"
+    lib = cache / f"gates-{key}.so"
+    if lib.exists():
+        return lib
+    cache.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=cache, prefix=".gates-", suffix=".so")
+    os.close(fd)
+    try:
+        cmd = [cc, *FLAGS, "-fPIC", "-shared", "-o", tmp, str(SOURCE), "-lm"]
+        subprocess.run(cmd, capture_output=True, text=True, check=True)
+        os.replace(tmp, lib)  # atomic: parallel jobs may build it at the same time
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return lib
+
+
+def library() -> Any:
+    """The loaded kernel library, or None (no compiler, or DPM_FUSED=0)."""
+    global _lib, _tried
+    if os.environ.get("DPM_FUSED", "1") == "0":
+        return None
+    if not _tried:
+        _tried = True
+        try:
+            _lib = ctypes.CDLL(str(build()))
+        except (OSError, subprocess.CalledProcessError, FileNotFoundError) as err:
+            detail = getattr(err, "stderr", "") or err
+            print(
+                f"dpm: could not build {SOURCE.name} ({str(detail).strip()[:200]}); "
+                "using torch ops for the gate arithmetic (slower, same equations)",
+                file=sys.stderr,
+            )
+            _lib = None
+    return _lib
+
+
+SUFFIX = {torch.float32: "f32", torch.bfloat16: "bf16"}
+
+
+def usable(gx: Tensor) -> bool:
+    """Whether the fused kernels take this conv output (CPU, fp32 or bf16)."""
+    return gx.device.type == "cpu" and gx.dtype in SUFFIX and library() is not None
+
+
+def call(name: str, dtype: torch.dtype, *args: Any) -> None:
+    """gates.c's `name`_f32/_bf16 on args: ints, tensors (their address), (tensor, offset in
+    elements) or None (NULL). The tensors are referenced until the call returns: a temporary's
+    memory must not be freed (and reused) between taking its address and the call."""
+    keep, cargs = [], []
+    for arg in args:
+        if arg is None:
+            cargs.append(ctypes.c_void_p(0))
+        elif isinstance(arg, int):
+            cargs.append(ctypes.c_long(arg))
+        else:
+            t, offset = arg if isinstance(arg, tuple) else (arg, 0)
+            keep.append(t)
+            cargs.append(ctypes.c_void_p(t.data_ptr() + offset * t.element_size()))
+    getattr(library(), f"{name}_{SUFFIX[dtype]}")(*cargs)
+    del keep
