@@ -39,6 +39,9 @@ QUICK = {"resolution": 32, "channels": [16, 32, 32], "dense": 128, "sa_hidden": 
 VARIANTS: dict[str, dict[str, Any]] = {
     "reference fp32 window": {"implementation": "reference"},
     "fast bf16 window": {"implementation": "fast", "precision": "bf16", "mode": "window"},
+    # the control: the fast path in fp32 computes the reference's math in another order, so its
+    # MCC spread against the reference is what float rounding alone does to a quick training
+    "fast fp32 window": {"implementation": "fast", "precision": "fp32", "mode": "window"},
     "fast bf16 sequence": {"implementation": "fast", "precision": "bf16", "mode": "sequence"},
     # sequence mode is ~2x faster per sample than window mode: does 3x the epochs (early
     # stopping still on) reach window mode's MCC, in less time than the reference?
