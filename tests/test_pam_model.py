@@ -64,6 +64,30 @@ def test_fast_path_equals_reference_same_weights(cell: str, cond: str) -> None:
     assert set(ReferencePAM(model).state_dict()) == {f"model.{k}" for k in model.state_dict()}
 
 
+@pytest.mark.parametrize("name", ["ConvLSTM-SA-DF", "ConvGRU-D"])
+@pytest.mark.parametrize("prec", ["fp32", "bf16"])
+def test_shared_frame_windows_equal_per_window_frames(name: str, prec: str) -> None:
+    """forward_windows (each frame's first-layer conv once, gathered per window: the prediction
+    path) == forward on every window's own frames, bit for bit; window_batch == batch."""
+    from dpm.pam.data import Samples
+
+    data, labels = synthetic_episodes(2, 20, R, seed=3)
+    cell, cond, mod = parse_name(name)
+    model = small(cell, cond, mod).eval()
+    samples = Samples(data, labels, mod, J, K, normalisation(data))
+    idx = np.arange(len(samples))[3:25]  # crosses from episode 0 into episode 1
+    frames, sa, _ = samples.batch(idx)
+    shared, index, sa_w = samples.window_batch(idx)
+    assert len(shared) < frames.shape[0] * frames.shape[1]  # frames really are shared
+    np.testing.assert_array_equal(shared[index], frames)
+    np.testing.assert_array_equal(sa_w, sa)
+    sa_t = torch.from_numpy(sa) if cond == "SA" else None
+    with torch.inference_mode(), precision(prec):
+        a = model(torch.from_numpy(frames), sa_t)
+        b = model.forward_windows(torch.from_numpy(shared), torch.from_numpy(index), sa_t)
+    assert torch.equal(a, b)
+
+
 def test_sa_and_none_differ_in_their_inputs() -> None:
     frames, sa = inputs("D")
     sa2 = sa.clone()

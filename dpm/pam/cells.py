@@ -228,7 +228,14 @@ def _run_sequence(
     cell: ConvLSTMCell | ConvGRUCell, x: Tensor, steps: int, state: Any, keep_all: bool
 ) -> tuple[Tensor, Any]:
     """The fast recurrence: one batched input-path conv for all steps, then only W_h * H."""
-    gx_all = cell_conv(cell.x2h, x)
+    return run_gates(cell, cell_conv(cell.x2h, x), steps, state, keep_all)
+
+
+def run_gates(
+    cell: ConvLSTMCell | ConvGRUCell, gx_all: Tensor, steps: int, state: Any, keep_all: bool
+) -> tuple[Tensor, Any]:
+    """The recurrence from precomputed input-path gates gx_all = W_x * X + b, [T*B, G*C, H, W]
+    time-major (what forward_sequence computes first; PAM.forward_windows shares them)."""
     if fused.usable(gx_all):
         return _run_fused(cell, gx_all, steps, state, keep_all)
     gx = gx_all.chunk(steps, dim=0)

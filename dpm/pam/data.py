@@ -143,6 +143,15 @@ class Samples:
             y = self.labels[e, ty].astype(np.float32)
         return frames, sa, y
 
+    def window_batch(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Samples idx -> (the distinct frames they use [F, c, R, R], index [B, j+1] into them,
+        sa [B, j+1, 35]): batch()'s windows without repeating shared frames."""
+        e = self.episode[idx][:, None]
+        ts = self.t[idx][:, None] + np.arange(-self.window, 1)[None, :]
+        keys, index = np.unique(e * self.steps + ts, return_inverse=True)
+        frames = self._frames(keys // self.steps, keys % self.steps)
+        return frames, index.reshape(ts.shape), self.sa[e, ts]
+
     # --- sequence mode (issue 6): chunks of consecutive steps, every step t >= start+j scored
     def chunks(self, length: int) -> np.ndarray:
         """[(episode, start, first scored t)] of chunks of `length` steps overlapping by j, so

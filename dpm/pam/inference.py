@@ -68,9 +68,12 @@ def _window_logits(model: PAM, header: dict, samples: Samples, batch_size: int) 
     dev = _device_of(model)
     with torch.inference_mode(), precision(header.get("precision", "fp32"), dev.type):
         for i in range(0, len(samples), batch_size):
-            frames, sa, _ = samples.batch(np.arange(i, min(i + batch_size, len(samples))))
+            frames, index, sa = samples.window_batch(
+                np.arange(i, min(i + batch_size, len(samples)))
+            )
             sa_t = torch.from_numpy(sa).to(dev) if use_sa else None
-            out.append(model(torch.from_numpy(frames).to(dev), sa_t).float().cpu().numpy())
+            x, ix = torch.from_numpy(frames).to(dev), torch.from_numpy(index).to(dev)
+            out.append(model.forward_windows(x, ix, sa_t).float().cpu().numpy())
     return np.concatenate(out) if out else np.zeros((0, header["horizons"]), np.float32)
 
 

@@ -26,7 +26,7 @@ import torch
 from torch import Tensor, nn
 
 from dpm.errors import InputError
-from dpm.pam.cells import CELLS, cell_conv
+from dpm.pam.cells import CELLS, cell_conv, run_gates
 
 STATE_DIM, ACTION_DIM = 28, 7  # thesis §4: P = 28, Q = 7
 MODALITY_CHANNELS = {"D": 1, "F": 1, "DF": 2}
@@ -161,10 +161,35 @@ class PAM(nn.Module):
         b, steps = frames.shape[:2]
         x = frames.transpose(0, 1).reshape(steps * b, *frames.shape[2:])
         x = x.contiguous(memory_format=torch.channels_last)
+        return self._stack(cell_conv(self.cells[0].x2h, x), b, steps, sa, all_steps)
+
+    def forward_windows(self, frames: Tensor, index: Tensor, sa: Tensor | None = None) -> Tensor:
+        """Window mode over shared frames: frames [F, c, R, R] (scaled), index [B, T] long into
+        them (window b's frames t-j..t), sa [B, T, 35] -> logits [B, k], == forward(frames[index]).
+
+        Consecutive windows share j of their j+1 frames, so the first layer's input-path conv
+        (a third of an inference batch's time, profiled) runs once per frame, not per window,
+        and its output rows are gathered per window.
+        """
+        b, steps = index.shape
+        x = frames.contiguous(memory_format=torch.channels_last)
+        rows = cell_conv(self.cells[0].x2h, x).permute(0, 2, 3, 1)  # [F, H, W, G*C], contiguous
+        gx_all = rows[index.t().reshape(-1)].permute(0, 3, 1, 2)  # time-major, channels_last
+        return self._stack(gx_all, b, steps, sa, all_steps=False)
+
+    def _stack(
+        self, gx_first: Tensor, b: int, steps: int, sa: Tensor | None, all_steps: bool
+    ) -> Tensor:
+        """The cell stack from the first layer's input-path gates, then fusion and head."""
+        x = gx_first
         for n, cell in enumerate(self.cells):
             last = n == len(self.cells) - 1
             # window mode needs only the last step's H of the top layer
-            x, _ = cell.forward_sequence(x, steps, keep_all=all_steps or not last)
+            keep = all_steps or not last
+            if n == 0:
+                x, _ = run_gates(cell, x, steps, None, keep)
+            else:
+                x, _ = cell.forward_sequence(x, steps, keep_all=keep)
         visual = x.reshape(x.shape[0], -1)  # logical (C, H, W) order, whatever the memory layout
         if all_steps:
             visual = visual.reshape(steps, b, -1).transpose(0, 1)
