@@ -17,6 +17,9 @@ one batched conv (the input sequence does not depend on the recurrence), so only
 conv remains inside the time loop; the first step's hidden conv is skipped (H_0 = 0). Tensors are
 time-major ([T*B, C, H, W] blocks) so that one step is a contiguous slice, and stay in whatever
 memory format / autocast dtype the caller chose (the model uses channels_last + bf16 autocast).
+On the CPU in fp32/bf16 the gate arithmetic of each step is one C kernel (dpm/pam/fused.py,
+`_run_fused`); the torch-op gate functions below are the fallback (GPU, float64, no compiler)
+and the reference the kernel is tested against.
 """
 
 from __future__ import annotations
