@@ -79,6 +79,11 @@ def test_code_hash_tracks_only_the_stage_sources(tmp_path, monkeypatch):
     after = {s: code_hash(s) for s in provenance.STAGE_SOURCES}
     changed = {s for s in before if before[s] != after[s]}
     assert changed == {"train_pam", "evaluate", "render"}
+    # the fused gate kernel's C source is code too: editing it reruns train_pam onward
+    with open(pkg / "pam" / "gates.c", "a") as f:
+        f.write("/* a comment */\n")
+    again = {s: code_hash(s) for s in provenance.STAGE_SOURCES}
+    assert {s for s in after if after[s] != again[s]} == {"train_pam", "evaluate", "render"}
 
 
 def test_every_stage_has_sources_and_a_config_section():
