@@ -31,6 +31,8 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from dpm.pam import fused
+from dpm.pam.fused import image as _image
+from dpm.pam.fused import rows as _rows
 
 KERNEL = 5  # thesis Fig. 3.5: 5x5 convLSTM everywhere
 PAD = KERNEL // 2  # "same" padding; with stride 2 an even R halves exactly
@@ -103,18 +105,6 @@ def cell_conv(conv: nn.Conv2d, x: Tensor) -> Tensor:
 # [B*H*W, C] result is already the channels_last layout of the [B, C, H, W] state. H leaves in
 # the conv dtype (its consumers are convolutions and the dense head, which would cast it
 # anyway); C stays fp32.
-
-
-def _rows(t: Tensor) -> Tensor:
-    """[B, C, H, W] -> its [B*H*W, C] rows (a view when t is channels_last)."""
-    b, c, h, w = t.shape
-    return t.permute(0, 2, 3, 1).reshape(b * h * w, c)
-
-
-def _image(rows: Tensor, like: Tensor) -> Tensor:
-    """[B*H*W, C] rows -> the channels_last [B, C, H, W] tensor over the same memory."""
-    b, _, h, w = like.shape
-    return rows.view(b, h, w, rows.shape[1]).permute(0, 3, 1, 2)
 
 
 def _blocks(gates: int, gx: Tensor, gh: Tensor | None = None) -> Tensor:

@@ -131,10 +131,13 @@ class Samples:
         frame = self.data["frame"][e, ts] if "F" in self.modality else None
         return scale_frames(depth, frame, self.modality, self.norm)
 
+    def _window(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Samples idx -> (episode [B, 1], steps t-j..t [B, j+1]) of their windows."""
+        return self.episode[idx][:, None], self.t[idx][:, None] + np.arange(-self.window, 1)
+
     def batch(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """Samples idx -> frames [B, j+1, c, R, R], sa [B, j+1, 35], targets [B, k] (float32)."""
-        e = self.episode[idx][:, None]
-        ts = self.t[idx][:, None] + np.arange(-self.window, 1)[None, :]
+        e, ts = self._window(idx)
         frames = self._frames(e, ts)
         sa = self.sa[e, ts]
         y = None
@@ -146,8 +149,7 @@ class Samples:
     def window_batch(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Samples idx -> (the distinct frames they use [F, c, R, R], index [B, j+1] into them,
         sa [B, j+1, 35]): batch()'s windows without repeating shared frames."""
-        e = self.episode[idx][:, None]
-        ts = self.t[idx][:, None] + np.arange(-self.window, 1)[None, :]
+        e, ts = self._window(idx)
         keys, index = np.unique(e * self.steps + ts, return_inverse=True)
         frames = self._frames(keys // self.steps, keys % self.steps)
         return frames, index.reshape(ts.shape), self.sa[e, ts]

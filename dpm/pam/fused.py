@@ -22,11 +22,20 @@ from torch import Tensor
 
 from dpm.pam.gates import call, usable
 
-__all__ = ["usable", "SequenceGrad", "lstm_step", "gru_first", "gru_reset", "gru_blend"]
+__all__ = [
+    "usable",
+    "rows",
+    "image",
+    "SequenceGrad",
+    "lstm_step",
+    "gru_first",
+    "gru_reset",
+    "gru_blend",
+]
 
 
-def _rows(t: Tensor) -> Tensor:
-    """A [N, K, H, W] tensor whose memory is row-major [N*H*W, K] (channels_last), as such."""
+def rows(t: Tensor) -> Tensor:
+    """[N, K, H, W] -> its [N*H*W, K] rows (a view when t is channels_last, else a copy)."""
     n, k, h, w = t.shape
     r = t.permute(0, 2, 3, 1)
     if not r.is_contiguous():
@@ -39,7 +48,7 @@ def _new(b: int, h: int, w: int, channels: int, dtype: torch.dtype) -> Tensor:
     return torch.empty(b, h, w, channels, dtype=dtype).permute(0, 3, 1, 2)
 
 
-def _image(rows: Tensor, like: Tensor) -> Tensor:
+def image(rows: Tensor, like: Tensor) -> Tensor:
     """[B*H*W, K] rows -> the channels_last [B, K, H, W] tensor over the same memory."""
     b, _, h, w = like.shape
     return rows.view(b, h, w, rows.shape[1]).permute(0, 3, 1, 2)
@@ -110,11 +119,11 @@ def _lstm_forward(
         gx_all.dtype,
         m,
         c,
-        (_rows(gx_all), t * m * k),
+        (rows(gx_all), t * m * k),
         k,
-        None if gh is None else _rows(gh),
+        None if gh is None else rows(gh),
         k,
-        None if c_prev is None else _rows(c_prev),
+        None if c_prev is None else rows(c_prev),
         c_new,
         h,
         act,
@@ -145,15 +154,15 @@ class LSTMStep(torch.autograd.Function):
             m,
             c,
             act,
-            None if c_prev is None else _rows(c_prev),
-            _rows(dh.to(grads.dtype)),
-            _rows(dc.float()),
+            None if c_prev is None else rows(c_prev),
+            rows(dh.to(grads.dtype)),
+            rows(dc.float()),
             mine,
             4 * c,
             dcp,
         )
-        d_gh = _image(mine, dh) if ctx.has_gh else None
-        d_cp = None if dcp is None else _image(dcp, dh)
+        d_gh = image(mine, dh) if ctx.has_gh else None
+        d_cp = None if dcp is None else image(dcp, dh)
         d_all = grads.image() if ctx.t == 0 else None
         return d_all, d_gh, d_cp, None, None, None
 
@@ -174,7 +183,7 @@ def _gru_first_forward(
     c = k // 3
     h, h_low = _new(b, hh, ww, c, torch.float32), _new(b, hh, ww, c, gx_all.dtype)
     act = torch.empty(m, 2 * c) if save else None
-    call("gru_first_forward", gx_all.dtype, m, c, (_rows(gx_all), t * m * k), k, h, h_low, act)
+    call("gru_first_forward", gx_all.dtype, m, c, (rows(gx_all), t * m * k), k, h, h_low, act)
     return h, h_low, act
 
 
@@ -199,8 +208,8 @@ class GRUFirst(torch.autograd.Function):
             m,
             c,
             act,
-            _rows(dh.float()),
-            _rows(dh_low.to(grads.dtype)),
+            rows(dh.float()),
+            rows(dh_low.to(grads.dtype)),
             grads.rows(ctx.t),
             3 * c,
         )
@@ -228,10 +237,10 @@ def _gru_reset_forward(
         gx_all.dtype,
         m,
         c,
-        (_rows(gx_all), t * m * k),
+        (rows(gx_all), t * m * k),
         k,
-        _rows(gh_zr.to(gx_all.dtype)),
-        _rows(h.float()),
+        rows(gh_zr.to(gx_all.dtype)),
+        rows(h.float()),
         z,
         rh,
         r,
@@ -263,16 +272,16 @@ class GRUReset(torch.autograd.Function):
             c,
             z,
             r,
-            _rows(h.float()),
-            _rows(dz.float()),
-            _rows(drh.to(grads.dtype)),
+            rows(h.float()),
+            rows(dz.float()),
+            rows(drh.to(grads.dtype)),
             grads.rows(ctx.t),
             3 * c,
             d_gh,
             d_h,
         )
         d_all = grads.image() if ctx.t == 0 else None
-        return d_all, _image(d_gh, h), _image(d_h, h), None, None, None
+        return d_all, image(d_gh, h), image(d_h, h), None, None, None
 
 
 def gru_blend(
@@ -302,11 +311,11 @@ def _gru_blend_forward(
         gx_all.dtype,
         m,
         c,
-        (_rows(gx_all), t * m * k + 2 * c),
+        (rows(gx_all), t * m * k + 2 * c),
         k,
-        _rows(gh_n.to(gx_all.dtype)),
-        _rows(z),
-        _rows(h.float()),
+        rows(gh_n.to(gx_all.dtype)),
+        rows(z),
+        rows(h.float()),
         h_new,
         h_low,
         n,
@@ -336,14 +345,14 @@ class GRUBlend(torch.autograd.Function):
             m,
             c,
             n,
-            _rows(z),
-            _rows(h.float()),
-            _rows(dh.float()),
-            _rows(dh_low.to(grads.dtype)),
+            rows(z),
+            rows(h.float()),
+            rows(dh.float()),
+            rows(dh_low.to(grads.dtype)),
             (grads.rows(ctx.t), 2 * c),
             3 * c,
             d_gh,
             d_z,
             d_h,
         )
-        return None, _image(d_gh, h), _image(d_z, h), _image(d_h, h), None, None, None
+        return None, image(d_gh, h), image(d_z, h), image(d_h, h), None, None, None

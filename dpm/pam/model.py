@@ -181,15 +181,12 @@ class PAM(nn.Module):
         self, gx_first: Tensor, b: int, steps: int, sa: Tensor | None, all_steps: bool
     ) -> Tensor:
         """The cell stack from the first layer's input-path gates, then fusion and head."""
-        x = gx_first
+        x: Tensor | None = None
         for n, cell in enumerate(self.cells):
-            last = n == len(self.cells) - 1
+            gx = gx_first if x is None else cell_conv(cell.x2h, x)
             # window mode needs only the last step's H of the top layer
-            keep = all_steps or not last
-            if n == 0:
-                x, _ = run_gates(cell, x, steps, None, keep)
-            else:
-                x, _ = cell.forward_sequence(x, steps, keep_all=keep)
+            x, _ = run_gates(cell, gx, steps, None, all_steps or n < len(self.cells) - 1)
+        assert x is not None
         visual = x.reshape(x.shape[0], -1)  # logical (C, H, W) order, whatever the memory layout
         if all_steps:
             visual = visual.reshape(steps, b, -1).transpose(0, 1)
