@@ -31,6 +31,7 @@ SECTION_OF: dict[str, str] = {
     "babble": "babble",
     "simulate": "simulate",
     "train_ddm": "ddm",
+    "label_threshold": "label",
     "label": "label",
     "label_report": "label",
     "train_pam": "pam",

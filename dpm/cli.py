@@ -61,6 +61,18 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             _THREADS,
         ],
     ),
+    "label-threshold": (
+        "dpm.label",
+        "the perturbation threshold: a quantile of the score on held-out babbling (Eq. 3.4)",
+        [
+            _PARAMS,
+            _SEED,
+            _req("--ddm", "DDM .safetensors"),
+            _req("--babble", "babbling .npz (nominal data)"),
+            _req("--out", "thresholds .json"),
+            _THREADS,
+        ],
+    ),
     "label": (
         "dpm.label",
         "MC-dropout perturbation scores and self-supervised labels (Eq. 3.2-3.4)",
@@ -68,7 +80,7 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             _PARAMS,
             _SEED,
             _req("--ddm", "DDM .safetensors"),
-            _req("--babble", "babbling .npz (nominal data for the threshold)"),
+            _req("--thresholds", "thresholds .json of dpm label-threshold"),
             _req("--data", "episodes .npz"),
             _req("--out", "labels .npz"),
             _THREADS,

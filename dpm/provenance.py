@@ -33,6 +33,7 @@ STAGE_SOURCES: dict[str, tuple[str, ...]] = {
     "babble": ("babble", "robot"),
     "simulate": ("simulate", "robot"),
     "train_ddm": ("ddm",),
+    "label_threshold": ("label", "ddm"),
     "label": ("label", "ddm"),
     "label_report": ("label", "ddm"),
     "train_pam": ("pam",),

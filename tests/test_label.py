@@ -97,8 +97,13 @@ def test_label_cli_and_report(tmp_path, small_babble, small_ddm) -> None:
     save_npz(data, {"states": states, "actions": actions, "contact": contact,
                     "scenario": np.array("bar1_cw")})
     out = tmp_path / "labels" / "bar1_cw" / "test.npz"
-    rc = cli_main(["label", "--params", json.dumps(LABEL), "--seed", "0", "--ddm",
+    thr = tmp_path / "labels" / "thresholds.json"
+    rc = cli_main(["label-threshold", "--params", json.dumps(LABEL), "--seed", "0", "--ddm",
                    str(small_ddm["path"]), "--babble", str(small_babble["path"]),
+                   "--out", str(thr)])
+    assert rc == 0 and (tmp_path / "labels" / "thresholds.json.prov.json").is_file()
+    rc = cli_main(["label", "--params", json.dumps(LABEL), "--seed", "0", "--ddm",
+                   str(small_ddm["path"]), "--thresholds", str(thr),
                    "--data", str(data), "--out", str(out)])
     assert rc == 0
     lab = load_npz(out, {"score": (2, 20), "score_thesis": (2, 20), "score_bound": (2, 20),
@@ -114,9 +119,57 @@ def test_label_cli_and_report(tmp_path, small_babble, small_ddm) -> None:
     assert head[:7] == ["score", "scenario", "split", "precision", "recall", "F1", "default"]
     # bad input: one line, exit 2, no output
     rc = cli_main(["label", "--params", json.dumps({**LABEL, "mc_passes": 0}), "--seed", "0",
-                   "--ddm", str(small_ddm["path"]), "--babble", str(small_babble["path"]),
+                   "--ddm", str(small_ddm["path"]), "--thresholds", str(thr),
                    "--data", str(data), "--out", str(tmp_path / "x.npz")])
     assert rc == 2 and not (tmp_path / "x.npz").exists()
+
+
+def test_threshold_once_gives_what_each_split_computed(tmp_path, small_babble, small_ddm,
+                                                       capsys) -> None:
+    """thresholds.json holds exactly the per-variant nominal thresholds (same seed, same MC
+    passes), `dpm label` applies them, and a file made with other params is refused."""
+    from dpm.ddm.model import load_ddm
+    from dpm.label.score import VARIANTS
+
+    model, norm, _ = load_ddm(small_ddm["path"])
+    babble = load_npz(small_babble["path"])
+    direct = babble_thresholds(model, norm, babble, LABEL, 0)
+    thr = tmp_path / "thresholds.json"
+    assert cli_main(["label-threshold", "--params", json.dumps(LABEL), "--seed", "0", "--ddm",
+                     str(small_ddm["path"]), "--babble", str(small_babble["path"]),
+                     "--out", str(thr)]) == 0
+    saved = json.loads(thr.read_text())
+    assert saved["thresholds"] == direct and set(direct) == set(VARIANTS)
+    assert saved["quantile"] == LABEL["quantile"] and saved["mc_passes"] == LABEL["mc_passes"]
+    assert saved["n_babble_val"] == int(babble["val"].sum())
+
+    states = small_babble["states"][:40].reshape(2, 20, 28)
+    actions = small_babble["actions"][:40].reshape(2, 20, 7)
+    data = tmp_path / "test.npz"
+    save_npz(data, {"states": states, "actions": actions, "scenario": np.array("bar1_cw")})
+    out = tmp_path / "labels.npz"
+    args = ["--seed", "0", "--ddm", str(small_ddm["path"]), "--data", str(data)]
+    assert cli_main(["label", "--params", json.dumps(LABEL), *args, "--thresholds", str(thr),
+                     "--out", str(out)]) == 0
+    lab = load_npz(out)
+    for v in VARIANTS:
+        assert float(lab[f"threshold_{v}"]) == direct[v]
+        assert (lab[f"label_{v}"] == (lab[f"score_{v}"] > direct[v])).all()
+    # another quantile than the file was made with: one line naming the file and key, exit 2
+    capsys.readouterr()
+    bad = tmp_path / "bad.npz"
+    other = json.dumps({**LABEL, "quantile": 0.9})
+    assert cli_main(["label", "--params", other, *args, "--thresholds", str(thr),
+                     "--out", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "thresholds.json" in err and "label.quantile" in err
+    assert not bad.exists()
+    # a thresholds file without a variant's number
+    broken = tmp_path / "broken.json"
+    broken.write_text(json.dumps({**saved, "thresholds": {"thesis": 1.0}}))
+    assert cli_main(["label", "--params", json.dumps(LABEL), *args, "--thresholds",
+                     str(broken), "--out", str(bad)]) == 2
+    assert "broken.json" in capsys.readouterr().err and not bad.exists()
 
 
 def _push_rollout(push_steps: set[int], steps: int = 60) -> tuple[np.ndarray, np.ndarray]:

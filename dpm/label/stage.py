@@ -1,10 +1,13 @@
-"""`dpm label`: MC-dropout perturbation scores and self-supervised labels of one split (§3.1).
+"""`dpm label-threshold` and `dpm label`: the perturbation threshold from nominal data, then
+MC-dropout perturbation scores and self-supervised labels of one split (§3.1).
 
 Step t of an episode compares the DDM's prediction from (s_t, a_t) with the measured s_t+1
 (Eq. 3.3); both score variants of Eq. 3.4 are computed. The binary label is "score above a
 threshold fixed from nominal data only": the `label.quantile` quantile of the same score on the
-held-out babbling triplets (obstacle-free, so perturbation-free by construction). The
-simulator's contact truth is never read here.
+held-out babbling triplets (obstacle-free, so perturbation-free by construction). That
+threshold depends on the DDM and the babbling only, so `dpm label-threshold` computes it once
+(results/labels/thresholds.json) for every split's `dpm label` (it was 4000 x T MC passes in
+each of them). The simulator's contact truth is never read here.
 """
 
 from __future__ import annotations
@@ -19,7 +22,8 @@ import torch
 from dpm.config import derive_seed, parse_params
 from dpm.ddm.model import DDM, Normalisation, load_ddm
 from dpm.ddm.train import BABBLE_SHAPES
-from dpm.io import load_npz, save_npz
+from dpm.errors import InputError
+from dpm.io import load_json, load_npz, save_json, save_npz
 from dpm.label.score import VARIANTS, nominal_threshold, prediction_error, scores
 from dpm.provenance import Stage
 
@@ -84,11 +88,57 @@ def label_episodes(
     return out
 
 
-def main(args: argparse.Namespace) -> int:
+# What a thresholds file must agree on with the `dpm label` run that uses it.
+THRESHOLD_PARAMS = ("quantile", "mc_passes")
+
+
+def threshold_main(args: argparse.Namespace) -> int:
+    """`dpm label-threshold`: per score variant, the nominal threshold -> thresholds.json."""
     params = parse_params(args.params, "label")
     torch.set_num_threads(getattr(args, "threads", 1))
     model, norm, _ = load_ddm(args.ddm)
     babble = load_npz(args.babble, BABBLE_SHAPES)
+    with Stage(
+        "label_threshold",
+        params,
+        inputs=[args.ddm, args.babble],
+        outputs=[args.out],
+        seeds={"seed": args.seed, "mc": derive_seed(args.seed, "label", "babble_val")},
+    ):
+        thresholds = babble_thresholds(model, norm, babble, params, args.seed)
+        save_json(
+            args.out,
+            {
+                "thresholds": thresholds,
+                **{k: params[k] for k in THRESHOLD_PARAMS},
+                "n_babble_val": int(babble["val"].astype(bool).sum()),
+            },
+        )
+    print(f"label-threshold: {thresholds} (quantile {params['quantile']} of held-out babbling)")
+    return 0
+
+
+def load_thresholds(path: str, params: dict[str, Any]) -> dict[str, float]:
+    """The per-variant thresholds of `dpm label-threshold`, checked against this run's params."""
+    obj = load_json(path)
+    got = obj.get("thresholds") if isinstance(obj, dict) else None
+    if not isinstance(got, dict) or any(
+        not isinstance(got.get(v), (int, float)) or not np.isfinite(got[v]) for v in VARIANTS
+    ):
+        raise InputError(f"{path}: needs 'thresholds' with a finite number for {list(VARIANTS)}")
+    for key in THRESHOLD_PARAMS:
+        if obj.get(key) != params[key]:
+            raise InputError(
+                f"{path}: made with label.{key} = {obj.get(key)}, this run has {params[key]}"
+            )
+    return {v: float(got[v]) for v in VARIANTS}
+
+
+def main(args: argparse.Namespace) -> int:
+    params = parse_params(args.params, "label")
+    torch.set_num_threads(getattr(args, "threads", 1))
+    thresholds = load_thresholds(args.thresholds, params)
+    model, norm, _ = load_ddm(args.ddm)
     data = load_npz(args.data, DATA_SHAPES)
     scenario = str(data["scenario"]) if "scenario" in data else Path(args.data).parent.name
     split = Path(args.data).stem
@@ -96,11 +146,10 @@ def main(args: argparse.Namespace) -> int:
     with Stage(
         "label",
         params,
-        inputs=[args.ddm, args.babble, args.data],
+        inputs=[args.ddm, args.thresholds, args.data],
         outputs=[args.out],
         seeds={"seed": args.seed, "mc": seed},
     ):
-        thresholds = babble_thresholds(model, norm, babble, params, args.seed)
         out = label_episodes(model, norm, data["states"], data["actions"], thresholds, params, seed)
         for v in VARIANTS:
             out[f"threshold_{v}"] = np.float64(thresholds[v])

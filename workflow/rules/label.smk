@@ -1,11 +1,39 @@
-# Stage label (thesis Eq. 3.2-3.4): MC-dropout perturbation scores and self-supervised labels
-# per scenario and split, and the report of those labels against the simulator's contact truth.
+# Stage label (thesis Eq. 3.2-3.4): the perturbation threshold from held-out babbling (once),
+# MC-dropout perturbation scores and self-supervised labels per scenario and split, and the
+# report of those labels against the simulator's contact truth.
+
+
+rule label_threshold:
+    input:
+        ddm="results/models/ddm.safetensors",
+        babble="results/data/babble.npz",
+    output:
+        thresholds="results/labels/thresholds.json",
+        thresholds_prov="results/labels/thresholds.json.prov.json",
+    log:
+        "logs/label_threshold.log",
+    benchmark:
+        "benchmarks/label_threshold.tsv"
+    priority: PRIORITY["label"]
+    conda:
+        "../../envs/dpm.yaml"
+    threads: THREADS
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    params:
+        cfg=section("label"),
+        seed=config["seed"],
+        code=code_hash("label_threshold"),
+    shell:
+        "dpm label-threshold --params {params.cfg:q} --seed {params.seed} --ddm {input.ddm}"
+        " --babble {input.babble} --out {output.thresholds} --threads {threads} > {log} 2>&1"
 
 
 rule label:
     input:
         ddm="results/models/ddm.safetensors",
-        babble="results/data/babble.npz",
+        thresholds="results/labels/thresholds.json",
         data="results/data/{scenario}/{split}.npz",
     output:
         labels="results/labels/{scenario}/{split}.npz",
@@ -27,7 +55,7 @@ rule label:
         code=code_hash("label"),
     shell:
         "dpm label --params {params.cfg:q} --seed {params.seed} --ddm {input.ddm}"
-        " --babble {input.babble} --data {input.data} --out {output.labels}"
+        " --thresholds {input.thresholds} --data {input.data} --out {output.labels}"
         " --threads {threads} > {log} 2>&1"
 
 
