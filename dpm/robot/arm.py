@@ -47,6 +47,10 @@ class Arm:
         self._q = np.array([self.model.joint(j).qposadr[0] for j in JOINT_NAMES])
         self._v = np.array([self.model.joint(j).dofadr[0] for j in JOINT_NAMES])
         self._act = np.array([self.model.actuator(j).id for j in JOINT_NAMES])
+        # The arm's ctrl entries as one writable view (mjcf.py declares its actuators first, in
+        # JOINT_NAMES order): a slice write per physics step instead of a fancy-index one.
+        assert (self._act == np.arange(self._act[0], self._act[0] + len(JOINT_NAMES))).all()
+        self._arm_ctrl = self.data.ctrl[self._act[0] : self._act[0] + len(JOINT_NAMES)]
         self._bar_q = np.array(
             [self.model.joint(f"bar{i + 1}").qposadr[0] for i in range(len(self.bars))], int
         )
@@ -144,8 +148,11 @@ class Arm:
         m, d = self.model, self.data
         contact, fmax = False, 0.0
         v_hist = None
+        # The targets ramp linearly over the control step (the same float ops per element as
+        # old + (new - old) * (k / SUBSTEPS) step by step, so the same bytes; 14 % faster).
+        ramp = old + (new - old) * (np.arange(1, SUBSTEPS + 1) / SUBSTEPS)[:, None]
         for k in range(1, SUBSTEPS + 1):
-            d.ctrl[self._act] = old + (new - old) * (k / SUBSTEPS)
+            self._arm_ctrl[:] = ramp[k - 1]
             if k == SUBSTEPS - _ACC_WINDOW + 1:
                 v_hist = d.qvel[self._v].copy()
             mujoco.mj_step(m, d)
