@@ -170,6 +170,8 @@ def _wrong_shape(src: Path, dst: Path) -> None:
         with np.load(src) as npz:
             arrays = {k: npz[k].reshape(-1)[: max(1, npz[k].size // 2)] for k in npz.files}
         np.savez(dst, **arrays)
+    elif src.suffix == ".json":  # the label thresholds: valid JSON, numbers missing
+        dst.write_text(json.dumps({"thresholds": []}))
     else:
         import torch
         from safetensors import safe_open
