@@ -82,3 +82,31 @@ def test_train_ddm_cli(tmp_path, small_ddm) -> None:
            "--babble", str(small_ddm["babble_path"]), "--out", str(tmp_path / "x.st"),
            "--grid-table", str(tmp_path / "x.csv")]
     assert cli_main(bad) == 2 and not (tmp_path / "x.st").exists()
+
+
+def test_mask_dropout_is_inverted_dropout_with_seeded_masks() -> None:
+    """Zeroes a fraction p, scales the rest by 1/(1-p) (as nn.Dropout), gradients through the
+    same mask, identity in eval mode or at p = 0, and masks fixed by the seed alone."""
+    from dpm.ddm.model import DDM, DDMConfig, MaskDropout
+
+    x = torch.rand(400, 500) + 0.5  # no zeros of its own
+    drop = MaskDropout(0.1)
+    drop.rng = np.random.default_rng(7)
+    y = drop(x.requires_grad_(True))
+    dropped = y == 0
+    assert abs(dropped.float().mean().item() - 0.1) < 0.004  # 200k draws: sd 0.0007
+    assert torch.allclose(y[~dropped], x[~dropped] / 0.9)
+    (g,) = torch.autograd.grad(y.sum(), x)
+    assert torch.equal(g, (~dropped).float() / 0.9)
+    drop.eval()
+    assert torch.equal(drop(x), x)
+    off = MaskDropout(0.0)
+    assert torch.equal(off(x), x)
+
+    model = DDM(DDMConfig(hidden=32, depth=2, dropout=0.5)).train()
+    inp = torch.randn(64, 35)
+    outs = []
+    for seed in (3, 3, 4):
+        model.seed_dropout(seed)
+        outs.append(model(inp))
+    assert torch.equal(outs[0], outs[1]) and not torch.equal(outs[0], outs[2])

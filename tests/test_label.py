@@ -51,11 +51,12 @@ def test_moment_matching_is_eq_3_2() -> None:
     torch.manual_seed(0)
     model = DDM(DDMConfig(hidden=16, depth=1, dropout=0.5))
     x = torch.randn(7, 35)
-    mean, var = mc_moments(model, x, passes=400, seed=3)
-    torch.manual_seed(3)
+    passes = 250  # 7 x 250 rows: one chunk of score.MAX_ROWS, so one draw of the masks
+    mean, var = mc_moments(model, x, passes=passes, seed=3)
+    model.seed_dropout(3)
     model.train()
     with torch.no_grad():
-        out = model(x.repeat(400, 1)).double().reshape(400, 7, 28)
+        out = model(x.repeat(passes, 1)).double().reshape(passes, 7, 28)
     assert np.allclose(mean, out.mean(0).numpy())
     assert np.allclose(var, out.var(0, unbiased=False).numpy())
     assert (var > 0).all()  # dropout on: the passes differ

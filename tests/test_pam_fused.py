@@ -117,3 +117,15 @@ def test_kernel_is_built_once_per_cache(tmp_path, monkeypatch) -> None:
     stamp = first.stat().st_mtime_ns
     assert gates.build() == first and first.stat().st_mtime_ns == stamp
     assert [p.name for p in (tmp_path / "kernels").iterdir()] == [first.name]  # no temporaries
+
+
+def test_a_tensor_of_another_width_is_refused() -> None:
+    """The bf16 variant reads 2-byte gate inputs: an fp64 (or, for the fp32 variant, a bf16)
+    buffer would be read past its end, so `call` refuses it before the kernel runs."""
+    from dpm.pam import fused
+
+    gx = torch.randn(2, 4 * 16, 4, 4).contiguous(memory_format=torch.channels_last)
+    with pytest.raises(ValueError, match="bfloat16"):
+        fused._lstm_forward(gx, gx.bfloat16(), None, 0, 1, save=False)  # fp32 kernel, bf16 gh
+    h, c, _ = fused._lstm_forward(gx, gx, None, 0, 1, save=False)  # consistent: runs
+    assert h.dtype == torch.float32 and torch.isfinite(c).all()

@@ -79,6 +79,34 @@ class Normalisation:
         return torch.from_numpy(y.astype(np.float32))
 
 
+class MaskDropout(nn.Module):
+    """nn.Dropout's inverted dropout (zero with probability p, the rest scaled by 1/(1-p)), with
+    masks from a numpy PCG64 stream that the owner seeds (`DDM.seed_dropout`).
+
+    Why not nn.Dropout: torch's CPU bernoulli_ draws a double from mt19937 per element, 398 us
+    for a 256 x 256 mask: 20-24 % of a DDM training step and over half of an MC-dropout pass
+    (profiled). Here each element is one 32-bit PCG64 word compared with (1-p) * 2^32: 68 us.
+    """
+
+    def __init__(self, p: float) -> None:
+        super().__init__()
+        self.p = float(p)
+        # P(keep) = threshold / 2^32, (1-p) to within 2^-32
+        self.threshold = np.uint32(min(2**32 - 1, round((1.0 - self.p) * 2**32)))
+        self.rng = np.random.default_rng(0)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if not self.training or self.p == 0.0:
+            return x
+        n = x.numel()
+        words = self.rng.bit_generator.random_raw((n + 1) // 2).view(np.uint32)[:n]
+        keep = torch.from_numpy(words < self.threshold).view(x.shape)
+        return x * keep.to(x.dtype).mul_(1.0 / (1.0 - self.p))
+
+    def extra_repr(self) -> str:
+        return f"p={self.p}"
+
+
 class DDM(nn.Module):
     """depth x (Linear -> ReLU -> Dropout), then a linear read-out of the standardised change."""
 
@@ -88,13 +116,21 @@ class DDM(nn.Module):
         layers: list[nn.Module] = []
         width = cfg.state_dim + cfg.action_dim
         for _ in range(cfg.depth):
-            layers += [nn.Linear(width, cfg.hidden), nn.ReLU(), nn.Dropout(cfg.dropout)]
+            layers += [nn.Linear(width, cfg.hidden), nn.ReLU(), MaskDropout(cfg.dropout)]
             width = cfg.hidden
         layers.append(nn.Linear(width, cfg.state_dim))
         self.net = nn.Sequential(*layers)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x)
+
+    def seed_dropout(self, seed: int) -> None:
+        """One mask stream for all dropout layers, drawn in forward order: the same seed and the
+        same calls give the same masks (training, and the MC passes of Eq. 3.2)."""
+        rng = np.random.default_rng(seed)
+        for layer in self.net:
+            if isinstance(layer, MaskDropout):
+                layer.rng = rng
 
 
 def euclidean_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:

@@ -72,9 +72,10 @@ def train_one(
 ) -> tuple[DDM, float]:
     """Adam on the Euclidean loss; cosine-decayed step size (converges in few epochs). Returns
     the model and its last-epoch training loss."""
-    torch.manual_seed(seed)
-    gen = torch.Generator().manual_seed(seed)
+    torch.manual_seed(seed)  # the initial weights
+    gen = torch.Generator().manual_seed(seed)  # the mini-batch order
     model = DDM(cfg)
+    model.seed_dropout(seed)
     opt = torch.optim.Adam(model.parameters(), lr=lr)
     steps_per_epoch = math.ceil(len(x) / batch_size)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=epochs * steps_per_epoch)

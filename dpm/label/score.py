@@ -12,9 +12,10 @@ import torch
 from dpm.ddm.model import DDM, Normalisation
 
 VARIANTS = ("thesis", "bound")
-# Rows per forward pass (T copies x steps): keeps a paper-scale split to a few large passes
-# without holding gigabytes of activations.
-MAX_ROWS = 1 << 18
+# Rows per forward pass (T copies x steps): small enough that a pass's activations and dropout
+# masks stay in cache. 4000 rows x 50 passes through a 256-wide DDM, one thread: 2.0 s at 2^18
+# rows a pass, 1.1 s at 2^15, 0.56 s at 2^11 (measured; nn.Dropout's masks: 1.5 / 1.5 / 0.9 s).
+MAX_ROWS = 1 << 11
 
 
 @torch.no_grad()
@@ -23,10 +24,11 @@ def mc_moments(
 ) -> tuple[np.ndarray, np.ndarray]:
     """T stochastic forward passes with dropout on; mean and per-dimension variance (Eq. 3.2).
 
-    Batched: the rows are repeated T times and pushed through in a few large passes (not a loop
-    over steps). Moment matching: E = 1/T sum s^_t, Var = 1/T sum s^_t^2 - E^2 (population form).
+    Batched: the rows are repeated T times and pushed through in chunks of about MAX_ROWS rows
+    (not a loop over steps or passes). Moment matching: E = 1/T sum s^_t,
+    Var = 1/T sum s^_t^2 - E^2 (population form).
     """
-    torch.manual_seed(seed)
+    model.seed_dropout(seed)
     model.train()  # dropout on: the Bayesian approximation of [12]
     n = len(x)
     chunk = max(1, MAX_ROWS // passes)

@@ -111,6 +111,8 @@ def call(name: str, dtype: torch.dtype, *args: Any) -> None:
             cargs.append(ctypes.c_long(arg))
         else:
             t, offset = arg if isinstance(arg, tuple) else (arg, 0)
+            if t.dtype not in (torch.float32, dtype):  # a wrong width would read past the end
+                raise ValueError(f"gates {name}_{SUFFIX[dtype]}: got a {t.dtype} tensor")
             keep.append(t)
             cargs.append(ctypes.c_void_p(t.data_ptr() + offset * t.element_size()))
     getattr(library(), f"{name}_{SUFFIX[dtype]}")(*cargs)
