@@ -88,6 +88,50 @@ def test_shared_frame_windows_equal_per_window_frames(name: str, prec: str) -> N
     assert torch.equal(a, b)
 
 
+@pytest.mark.parametrize("name", ["ConvLSTM-SA-D", "ConvGRU-F"])
+@pytest.mark.parametrize("prec", ["fp32", "bf16"])
+def test_sliding_windows_read_the_shared_rows_in_place(monkeypatch, name: str, prec: str) -> None:
+    """Consecutive windows of one episode (inference batches) take the no-gather path, with the
+    same bits as forward on every window's own frames; crossing episodes does not."""
+    import dpm.pam.model as model_module
+    from dpm.pam.data import Samples
+    from dpm.pam.inference import _batches
+
+    seen: list[bool] = []
+    real = model_module.run_gates
+
+    def spy(*args, sliding=False, **kwargs):
+        seen.append(sliding)
+        return real(*args, sliding=sliding, **kwargs)
+
+    monkeypatch.setattr(model_module, "run_gates", spy)
+    data, labels = synthetic_episodes(2, 20, R, seed=4)
+    cell, cond, mod = parse_name(name)
+    model = small(cell, cond, mod).eval()
+    samples = Samples(data, labels, mod, J, K, normalisation(data))
+    batches = _batches(samples, 4)
+    assert np.array_equal(np.concatenate(batches), np.arange(len(samples)))
+    assert all(len(b) <= 4 and len(set(samples.episode[b])) == 1 for b in batches)
+    for idx in batches:
+        frames, sa, _ = samples.batch(idx)
+        shared, index, _ = samples.window_batch(idx)
+        sa_t = torch.from_numpy(sa) if cond == "SA" else None
+        seen.clear()
+        with torch.inference_mode(), precision(prec):
+            a = model(torch.from_numpy(frames), sa_t)
+            b = model.forward_windows(torch.from_numpy(shared), torch.from_numpy(index), sa_t)
+        assert seen[-len(model.cells) :] == [True] + [False] * (len(model.cells) - 1)
+        assert torch.equal(a, b)
+    n0 = int((samples.episode == 0).sum())
+    across = np.arange(n0 - 1, n0 + 2)  # the last window of episode 0, two of episode 1
+    shared, index, sa_w = samples.window_batch(across)
+    seen.clear()
+    with torch.inference_mode():
+        model.forward_windows(torch.from_numpy(shared), torch.from_numpy(index),
+                              torch.from_numpy(sa_w) if cond == "SA" else None)
+    assert not any(seen)
+
+
 def test_sa_and_none_differ_in_their_inputs() -> None:
     frames, sa = inputs("D")
     sa2 = sa.clone()

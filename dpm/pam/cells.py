@@ -225,13 +225,29 @@ def _run_sequence(
 
 
 def run_gates(
-    cell: ConvLSTMCell | ConvGRUCell, gx_all: Tensor, steps: int, state: Any, keep_all: bool
+    cell: ConvLSTMCell | ConvGRUCell,
+    gx_all: Tensor,
+    steps: int,
+    state: Any,
+    keep_all: bool,
+    sliding: bool = False,
 ) -> tuple[Tensor, Any]:
     """The recurrence from precomputed input-path gates gx_all = W_x * X + b, [T*B, G*C, H, W]
-    time-major (what forward_sequence computes first; PAM.forward_windows shares them)."""
+    time-major (what forward_sequence computes first; PAM.forward_windows shares them).
+
+    sliding: gx_all is [B+T-1, ...] per frame instead, and window b's step t is frame b+t (the
+    consecutive windows of one episode), so step t's gates are the contiguous rows t..t+B-1:
+    no per-window copy. Inference only (no gradient flows through the shared rows).
+    """
+    gx: list[Tensor] | tuple[Tensor, ...]
+    if sliding:
+        assert not torch.is_grad_enabled(), "sliding windows are for inference"
+        b = gx_all.shape[0] - steps + 1
+        gx = [gx_all[t : t + b] for t in range(steps)]
     if fused.usable(gx_all):
-        return _run_fused(cell, gx_all, steps, state, keep_all)
-    gx = gx_all.chunk(steps, dim=0)
+        return _run_fused(cell, gx if sliding else gx_all, steps, state, keep_all)
+    if not sliding:
+        gx = gx_all.chunk(steps, dim=0)
     hs = []
     for t in range(steps):
         h, state = cell.step(gx[t], state)
@@ -241,28 +257,43 @@ def run_gates(
 
 
 def _run_fused(
-    cell: ConvLSTMCell | ConvGRUCell, gx_all: Tensor, steps: int, state: Any, keep_all: bool
+    cell: ConvLSTMCell | ConvGRUCell,
+    gx_all: Tensor | list[Tensor],
+    steps: int,
+    state: Any,
+    keep_all: bool,
 ) -> tuple[Tensor, Any]:
-    """_run_sequence with dpm/pam/gates.c doing the gates (same equations, see fused.py)."""
-    grads = fused.SequenceGrad(gx_all, steps)
-    low = gx_all.dtype  # H goes to the next conv / the dense head in the conv dtype
-    hs = []
+    """_run_sequence with dpm/pam/gates.c doing the gates (same equations, see fused.py).
+
+    gx_all: the time-major conv output, or (sliding windows, inference) one tensor per step."""
+    if isinstance(gx_all, list):  # step t's gates are their own tensor: "step 0 of 1"
+        grads, low = None, gx_all[0].dtype
+
+        def step(t: int) -> tuple[Tensor, int, int]:
+            return gx_all[t], 0, 1
+    else:
+        grads, low = fused.SequenceGrad(gx_all, steps), gx_all.dtype
+
+        def step(t: int) -> tuple[Tensor, int, int]:
+            return gx_all, t, steps
+
+    hs = []  # H goes to the next conv / the dense head in the conv dtype (low)
     if isinstance(cell, ConvLSTMCell):
         for t in range(steps):
             gh = None if state is None else cell_conv(cell.h2h, state[0].to(low))
-            h, c = fused.lstm_step(gx_all, t, steps, gh, None if state is None else state[1], grads)
+            h, c = fused.lstm_step(*step(t), gh, None if state is None else state[1], grads)
             state = (h, c)
             hs.append(h)
     else:
         h_low = None if state is None else state.to(low)
         for t in range(steps):
             if state is None:
-                state, h_low = fused.gru_first(gx_all, t, steps, grads)
+                state, h_low = fused.gru_first(*step(t), grads)
             else:
                 gh_zr = cell_conv(cell.h2zr, h_low)
-                z, rh = fused.gru_reset(gx_all, t, steps, gh_zr, state, grads)
+                z, rh = fused.gru_reset(*step(t), gh_zr, state, grads)
                 gh_n = cell_conv(cell.h2n, rh)
-                state, h_low = fused.gru_blend(gx_all, t, steps, gh_n, z, state, grads)
+                state, h_low = fused.gru_blend(*step(t), gh_n, z, state, grads)
             hs.append(h_low)
     return (torch.cat(hs, dim=0) if keep_all else hs[-1]), state
 

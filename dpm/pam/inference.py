@@ -62,15 +62,25 @@ def _device_of(model: PAM) -> torch.device:
     return next(model.parameters()).device
 
 
+def _batches(samples: Samples, batch_size: int) -> list[np.ndarray]:
+    """Sample indices in batches of <= batch_size that never cross an episode: consecutive
+    windows of one episode, which PAM.forward_windows runs without gathering their frames."""
+    starts = np.flatnonzero(np.diff(samples.episode, prepend=-1) != 0)
+    ends = np.append(starts[1:], len(samples))
+    return [
+        np.arange(i, min(i + batch_size, end))
+        for start, end in zip(starts, ends, strict=True)
+        for i in range(start, end, batch_size)
+    ]
+
+
 def _window_logits(model: PAM, header: dict, samples: Samples, batch_size: int) -> np.ndarray:
     out = []
     use_sa = header["conditioning"] == "SA"
     dev = _device_of(model)
     with torch.inference_mode(), precision(header.get("precision", "fp32"), dev.type):
-        for i in range(0, len(samples), batch_size):
-            frames, index, sa = samples.window_batch(
-                np.arange(i, min(i + batch_size, len(samples)))
-            )
+        for idx in _batches(samples, batch_size):
+            frames, index, sa = samples.window_batch(idx)
             sa_t = torch.from_numpy(sa).to(dev) if use_sa else None
             x, ix = torch.from_numpy(frames).to(dev), torch.from_numpy(index).to(dev)
             out.append(model.forward_windows(x, ix, sa_t).float().cpu().numpy())

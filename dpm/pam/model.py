@@ -169,23 +169,39 @@ class PAM(nn.Module):
 
         Consecutive windows share j of their j+1 frames, so the first layer's input-path conv
         (a third of an inference batch's time, profiled) runs once per frame, not per window,
-        and its output rows are gathered per window.
+        and its output rows are gathered per window. When the windows are consecutive ones of
+        one episode (index[b, t] = index[0, 0] + b + t, what inference batches are) and no
+        gradient is needed, they are not even gathered: step t reads the rows of frames
+        t..t+B-1 in place (`run_gates(sliding=True)`; the gather was 16 % of an inference
+        batch, profiled).
         """
         b, steps = index.shape
         x = frames.contiguous(memory_format=torch.channels_last)
-        rows = cell_conv(self.cells[0].x2h, x).permute(0, 2, 3, 1)  # [F, H, W, G*C], contiguous
+        first = cell_conv(self.cells[0].x2h, x)  # [F, G*C, H, W], channels_last
+        i0 = int(index[0, 0])
+        ramp = torch.arange(b)[:, None] + torch.arange(steps)[None, :]
+        if not torch.is_grad_enabled() and torch.equal(index, i0 + ramp.to(index.device)):
+            return self._stack(first[i0 : i0 + b + steps - 1], b, steps, sa, False, sliding=True)
+        rows = first.permute(0, 2, 3, 1)  # [F, H, W, G*C], contiguous
         gx_all = rows[index.t().reshape(-1)].permute(0, 3, 1, 2)  # time-major, channels_last
         return self._stack(gx_all, b, steps, sa, all_steps=False)
 
     def _stack(
-        self, gx_first: Tensor, b: int, steps: int, sa: Tensor | None, all_steps: bool
+        self,
+        gx_first: Tensor,
+        b: int,
+        steps: int,
+        sa: Tensor | None,
+        all_steps: bool,
+        sliding: bool = False,
     ) -> Tensor:
         """The cell stack from the first layer's input-path gates, then fusion and head."""
         x: Tensor | None = None
         for n, cell in enumerate(self.cells):
             gx = gx_first if x is None else cell_conv(cell.x2h, x)
             # window mode needs only the last step's H of the top layer
-            x, _ = run_gates(cell, gx, steps, None, all_steps or n < len(self.cells) - 1)
+            keep = all_steps or n < len(self.cells) - 1
+            x, _ = run_gates(cell, gx, steps, None, keep, sliding=sliding and n == 0)
         assert x is not None
         visual = x.reshape(x.shape[0], -1)  # logical (C, H, W) order, whatever the memory layout
         if all_steps:
