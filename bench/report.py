@@ -67,6 +67,22 @@ def streaming(res: dict[str, Any]) -> str:
     )
 
 
+def ddm(res: dict[str, Any]) -> str:
+    kinds = ("MaskDropout", "nn.Dropout")
+    steps = [
+        [f"hidden {r['hidden']}, depth {r['depth']}, p {r['dropout']}"]
+        + [f"{r[k]:.3f}" for k in kinds]
+        + [f"{r['nn.Dropout'] / r['MaskDropout']:.2f}x"]
+        for r in res["step"]
+    ]
+    mc = [[r["rows"]] + [f"{r[k]:.2f}" for k in kinds] for r in res["mc"]]
+    step = _table(
+        "DDM training step (ms, CPU, batch 256, one thread)", ["DDM", *kinds, "ratio"], steps
+    )
+    title = "MC passes, 4000 rows x 50 (CPU s), by rows per forward pass"
+    return step + "\n" + _table(title, ["rows", *kinds], mc)
+
+
 def mcc(res: dict[str, Any]) -> str:
     rows = [
         [r["variant"], r["seed"], f"{r['epochs_run']} ({r['best_epoch']})"]

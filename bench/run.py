@@ -1,6 +1,6 @@
 """`make bench` = `python -m bench.run`: the benchmarks of issue 6, side by side, one thread.
 
-    python -m bench.run                        # simulate, train speed, streaming (+ MCC, below)
+    python -m bench.run                        # simulate, train speed, streaming, DDM (+ MCC)
     python -m bench.run --only train streaming # a subset
     python -m bench.run --quick-data DIR       # MCC of reference vs fast on DIR's quick data
     python -m bench.run --e2e-from DIR         # read a finished run's benchmarks/*.tsv only
@@ -31,7 +31,7 @@ import torch  # noqa: E402
 from bench import report  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
-ALL = ("simulate", "train", "streaming", "mcc")
+ALL = ("simulate", "train", "streaming", "ddm", "mcc")
 
 
 def machine() -> dict[str, Any]:
@@ -118,6 +118,12 @@ def main(argv: list[str] | None = None) -> int:
             res = {"runs": [streaming.measure(n) for n in ("ConvLSTM-SA-D", "ConvGRU-SA-D")]}
             _save("streaming", res, meta)
             sections.append(report.streaming(res))
+        if "ddm" in todo:
+            from bench import ddm
+
+            res = ddm.measure(rounds=args.rounds)
+            _save("ddm", res, meta)
+            sections.append(report.ddm(res))
         if "mcc" in todo:
             if quick is None or not _has_quick(quick):
                 sections.append(
