@@ -131,6 +131,8 @@ def mcc(
                     "train_wall_s": wall,
                     "train_cpu_s": cpu,
                     "train_samples_per_s_wall": record["samples_per_s"],
+                    "train_loss": record["train_loss"],  # per epoch (Eq. 3.8)
+                    "val_loss": record["val_loss"],
                     **_score(model, header, te_data, te_labels, val_thr),
                 }
             )
