@@ -170,3 +170,22 @@ def test_bf16_autocast_keeps_the_recurrent_state_fp32(cell_cls) -> None:
     assert carried.dtype == torch.float32
     assert fast.shape == exact.shape == (8, 16, 4, 4)
     assert (fast.double() - exact).abs().max() < 0.01
+
+
+def test_the_frames_conv_is_fp32_under_bf16_autocast() -> None:
+    """Frames whose pixels differ by less than bf16 resolves (256 + j/16: all 256 in bf16) and
+    a kernel that takes horizontal differences: fp32 inputs give -1/16 inside the image, bf16
+    inputs would give 0. The result leaves in bf16, like every conv under autocast."""
+    cell = ConvLSTMCell(1, 4, stride=1)
+    with torch.no_grad():
+        cell.x2h.weight.zero_()
+        cell.x2h.weight[:, 0, 2, 2] = 1.0
+        cell.x2h.weight[:, 0, 2, 3] = -1.0  # x[j] - x[j + 1]
+        cell.x2h.bias.zero_()
+    x = (256.0 + torch.arange(12.0) / 16).expand(2, 1, 12, 12).contiguous()
+    assert torch.equal(x.bfloat16().float(), torch.full_like(x, 256.0))
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        y = cell_conv(cell.x2h, x)
+    assert y.dtype == torch.bfloat16
+    inner = y[:, :, :, :-1].float()  # the last column's right neighbour is the zero padding
+    assert torch.equal(inner, torch.full_like(inner, -1 / 16))

@@ -246,9 +246,9 @@ def test_streaming_equals_window_after_reset(tmp_path, name: str, prec: str) -> 
     # bf16: the stream's pre-cast weights are autocast's casts; only accumulation order differs
     tol = {"fp32": (1e-4, 1e-6), "bf16": (1e-3, 1e-4)}[prec]
     np.testing.assert_allclose(prob, window["prob"][row], rtol=tol[0], atol=tol[1])
-    assert stream.net is not model and next(stream.net.cells.parameters()).dtype == (
-        torch.bfloat16 if prec == "bf16" else torch.float32
-    )
+    low = torch.bfloat16 if prec == "bf16" else torch.float32
+    assert stream.net is not model and stream.net.cells[-1].x2h.weight.dtype == low
+    assert stream.net.cells[0].x2h.weight.dtype == torch.float32  # the frames' conv: fp32
     # carrying on: the state has now seen more than j+1 frames -> (in general) not the window
     prob_next = stream.step(
         data["states"][e, t + 1],

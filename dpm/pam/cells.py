@@ -47,6 +47,36 @@ GEMM_MAX_PIXELS = 16
 GEMM_MIN_IN, GEMM_MIN_OUT, GEMM_MIN_BATCH = 64, 256, 16
 
 
+def _first_layer(conv: nn.Conv2d, x: Tensor, n: int, s: int, ho: int, wo: int) -> Tensor:
+    """The 1-2 channel frames' conv as patches + one GEMM, in fp32 even under autocast.
+
+    Why fp32: with the frames and this layer's weights rounded to bf16, test MCC was 0.030 below
+    the fp32 reference over 14 seeds (95 % CI -0.058 .. -0.001); with this layer in fp32 and
+    everything after it bf16, +0.004 (docs/performance.md). It costs ~6 % of a quick bf16 step
+    (a K = 26 GEMM). The output leaves in the autocast dtype, as the other convs' do.
+    """
+    dev = x.device.type
+    low = torch.get_autocast_dtype(dev) if torch.is_autocast_enabled(dev) else None
+    with torch.autocast(dev, enabled=False):
+        if low is not None:
+            x = x.float()
+        xp = F.pad(x, (PAD, PAD, PAD, PAD))
+        taps = [
+            xp[:, c, ky : ky + s * ho : s, kx : kx + s * wo : s]
+            for c in range(conv.in_channels)
+            for ky in range(KERNEL)
+            for kx in range(KERNEL)
+        ]  # the weight's (cin, ky, kx) order
+        w = conv.weight.reshape(conv.out_channels, -1).to(x.dtype)
+        if conv.bias is not None:
+            taps.append(xp.new_ones(n, ho, wo))
+            w = torch.cat([w, conv.bias[:, None].to(x.dtype)], dim=1)
+        y = torch.stack(taps).view(len(taps), n * ho * wo).t() @ w.t()
+    if low is not None:
+        y = y.to(low)
+    return y.view(n, ho, wo, -1).permute(0, 3, 1, 2)  # NHWC memory = channels_last
+
+
 def cell_conv(conv: nn.Conv2d, x: Tensor) -> Tensor:
     """Any of the cells' 5x5 "same" convs (input or hidden path) -> channels_last output.
 
@@ -56,8 +86,9 @@ def cell_conv(conv: nn.Conv2d, x: Tensor) -> Tensor:
       laid out tap-major, one row [N*H'*W'] per kernel tap (cin, ky, kx), each row one strided
       slice of the padded frames (so every write is contiguous), plus a row of ones that
       carries the bias into the GEMM (addmm's broadcast copy of the bias was a full extra pass
-      over the output). In the autocast dtype when autocast is on. Measured (bf16, fwd+bwd,
-      320 frames of 32x32, one thread): 18.4 ms pixel-major patches, 12.6 ms tap-major.
+      over the output). Measured (bf16, fwd+bwd, 320 frames of 32x32, one thread): 18.4 ms
+      pixel-major patches, 12.6 ms tap-major. Since session 4 in fp32 under autocast as well
+      (`_first_layer`: the MCC cost of bf16 frames).
     - a wide conv onto a tiny map (see GEMM_*): unfold + one GEMM; there the kernel is 44 %
       padding and the direct conv was up to 2x slower.
     - otherwise the direct conv.
@@ -66,22 +97,7 @@ def cell_conv(conv: nn.Conv2d, x: Tensor) -> Tensor:
     ho = (x.shape[-2] + 2 * PAD - KERNEL) // s + 1
     wo = (x.shape[-1] + 2 * PAD - KERNEL) // s + 1
     if conv.in_channels <= 2:
-        dev = x.device.type
-        if torch.is_autocast_enabled(dev):
-            x = x.to(torch.get_autocast_dtype(dev))
-        xp = F.pad(x, (PAD, PAD, PAD, PAD))
-        taps = [
-            xp[:, c, ky : ky + s * ho : s, kx : kx + s * wo : s]
-            for c in range(conv.in_channels)
-            for ky in range(KERNEL)
-            for kx in range(KERNEL)
-        ]  # the weight's (cin, ky, kx) order
-        w = conv.weight.reshape(conv.out_channels, -1)
-        if conv.bias is not None:
-            taps.append(xp.new_ones(n, ho, wo))
-            w = torch.cat([w, conv.bias[:, None]], dim=1)
-        y = torch.stack(taps).view(len(taps), n * ho * wo).t() @ w.t()
-        return y.view(n, ho, wo, -1).permute(0, 3, 1, 2)  # NHWC memory = channels_last
+        return _first_layer(conv, x, n, s, ho, wo)
     if (
         ho * wo <= GEMM_MAX_PIXELS
         and conv.in_channels >= GEMM_MIN_IN
