@@ -52,8 +52,9 @@ def _first_layer(conv: nn.Conv2d, x: Tensor, n: int, s: int, ho: int, wo: int) -
 
     Why fp32: with the frames and this layer's weights rounded to bf16, test MCC was 0.030 below
     the fp32 reference over 14 seeds (95 % CI -0.058 .. -0.001); with this layer in fp32 and
-    everything after it bf16, +0.004 (docs/performance.md). It costs ~6 % of a quick bf16 step
-    (a K = 26 GEMM). The output leaves in the autocast dtype, as the other convs' do.
+    everything after it bf16, +0.004 (docs/performance.md). It costs 6-16 % of a quick bf16 step
+    (measured; the GEMM is only K = 26 deep). The output leaves in the autocast dtype, as the
+    other convs' do.
     """
     dev = x.device.type
     low = torch.get_autocast_dtype(dev) if torch.is_autocast_enabled(dev) else None
