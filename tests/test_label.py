@@ -12,6 +12,7 @@ import torch
 from ddm_fixtures import babble_arrays, trained
 
 from dpm.cli import main as cli_main
+from dpm.config import derive_seed
 from dpm.ddm.model import DDM, DDMConfig
 from dpm.io import load_npz, save_npz
 from dpm.label.report import match_counts, prf
@@ -134,7 +135,7 @@ def test_threshold_once_gives_what_each_split_computed(tmp_path, small_babble, s
 
     model, norm, _ = load_ddm(small_ddm["path"])
     babble = load_npz(small_babble["path"])
-    direct = babble_thresholds(model, norm, babble, LABEL, 0)
+    direct = babble_thresholds(model, norm, babble, LABEL, derive_seed(0, "label", "babble_val"))
     thr = tmp_path / "thresholds.json"
     assert cli_main(["label-threshold", "--params", json.dumps(LABEL), "--seed", "0", "--ddm",
                      str(small_ddm["path"]), "--babble", str(small_babble["path"]),
@@ -196,7 +197,7 @@ def test_push_is_detected_where_it_acts(small_babble, small_ddm) -> None:
     pushes = {20, 41}
     states, actions = _push_rollout(pushes)
     model, norm = small_ddm["model"], small_ddm["norm"]
-    thr = babble_thresholds(model, norm, small_babble, LABEL, seed=0)
+    thr = babble_thresholds(model, norm, small_babble, LABEL, mc_seed=0)
     out = label_episodes(model, norm, states, actions, thr, LABEL, seed=1)
     for variant in ("bound", "thesis"):
         labels = set(np.flatnonzero(out[f"label_{variant}"][0]).tolist())

@@ -100,7 +100,7 @@ class MaskDropout(nn.Module):
             return x
         n = x.numel()
         words = self.rng.bit_generator.random_raw((n + 1) // 2).view(np.uint32)[:n]
-        keep = torch.from_numpy(words < self.threshold).view(x.shape)
+        keep = torch.from_numpy(words < self.threshold).view(x.shape).to(x.device)
         return x * keep.to(x.dtype).mul_(1.0 / (1.0 - self.p))
 
     def extra_repr(self) -> str:

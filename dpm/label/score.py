@@ -13,8 +13,8 @@ from dpm.ddm.model import DDM, Normalisation
 
 VARIANTS = ("thesis", "bound")
 # Rows per forward pass (T copies x steps): small enough that a pass's activations and dropout
-# masks stay in cache. 4000 rows x 50 passes through a 256-wide DDM, one thread: 2.0 s at 2^18
-# rows a pass, 1.1 s at 2^15, 0.56 s at 2^11 (measured; nn.Dropout's masks: 1.5 / 1.5 / 0.9 s).
+# masks stay in cache. 4000 rows x 50 passes through a 256-wide DDM, one thread: 1.84 s at 2^18
+# rows a pass, 0.58 s at 2^11 (`python -m bench.run --only ddm`, docs/performance.md).
 MAX_ROWS = 1 << 11
 
 

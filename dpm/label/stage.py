@@ -35,9 +35,11 @@ def babble_thresholds(
     norm: Normalisation,
     babble: dict[str, np.ndarray],
     params: dict[str, Any],
-    seed: int,
+    mc_seed: int,
 ) -> dict[str, float]:
-    """Per variant: the `quantile` of the score on held-out babbling (nominal data only)."""
+    """Per variant: the `quantile` of the score on held-out babbling (nominal data only);
+    mc_seed seeds the MC passes (`dpm label-threshold`: derive_seed(seed, "label", "babble_val")).
+    """
     val = babble["val"].astype(bool)
     delta, var, _ = prediction_error(
         model,
@@ -46,7 +48,7 @@ def babble_thresholds(
         babble["actions"][val],
         babble["next_states"][val],
         params["mc_passes"],
-        derive_seed(seed, "label", "babble_val"),
+        mc_seed,
     )
     return {v: nominal_threshold(s, params["quantile"]) for v, s in scores(delta, var).items()}
 
@@ -98,14 +100,15 @@ def threshold_main(args: argparse.Namespace) -> int:
     torch.set_num_threads(getattr(args, "threads", 1))
     model, norm, _ = load_ddm(args.ddm)
     babble = load_npz(args.babble, BABBLE_SHAPES)
+    mc = derive_seed(args.seed, "label", "babble_val")
     with Stage(
         "label_threshold",
         params,
         inputs=[args.ddm, args.babble],
         outputs=[args.out],
-        seeds={"seed": args.seed, "mc": derive_seed(args.seed, "label", "babble_val")},
+        seeds={"seed": args.seed, "mc": mc},
     ):
-        thresholds = babble_thresholds(model, norm, babble, params, args.seed)
+        thresholds = babble_thresholds(model, norm, babble, params, mc)
         save_json(
             args.out,
             {

@@ -68,10 +68,10 @@ def _first_layer(conv: nn.Conv2d, x: Tensor, n: int, s: int, ho: int, wo: int) -
             for ky in range(KERNEL)
             for kx in range(KERNEL)
         ]  # the weight's (cin, ky, kx) order
-        w = conv.weight.reshape(conv.out_channels, -1).to(x.dtype)
+        w = conv.weight.reshape(conv.out_channels, -1)
         if conv.bias is not None:
             taps.append(xp.new_ones(n, ho, wo))
-            w = torch.cat([w, conv.bias[:, None].to(x.dtype)], dim=1)
+            w = torch.cat([w, conv.bias[:, None]], dim=1)
         y = torch.stack(taps).view(len(taps), n * ho * wo).t() @ w.t()
     if low is not None:
         y = y.to(low)
