@@ -29,6 +29,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import torch  # noqa: E402
 
 from bench import report  # noqa: E402
+from dpm.memory import keep_freed_memory  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
 ALL = ("simulate", "train", "streaming", "ddm", "mcc")
@@ -83,6 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds per measurement")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
+    keep_freed_memory()  # as every dpm stage runs (dpm/memory.py)
     meta = machine()
     sections: list[str] = []
     if args.e2e_from is not None:

@@ -11,6 +11,7 @@ import importlib
 import sys
 
 from dpm.errors import InputError
+from dpm.memory import keep_freed_memory
 
 # subcommand -> (module whose main(args) runs it, help, [(flags, argparse kwargs), ...])
 _PARAMS = (("--params",), {"required": True, "help": "the stage's config section, as JSON"})
@@ -170,6 +171,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    keep_freed_memory()  # every stage: see dpm/memory.py
     module = importlib.import_module(COMMANDS[args.command][0])
     try:
         rc = module.main(args)

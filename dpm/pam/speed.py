@@ -20,6 +20,7 @@ import numpy as np
 import torch
 
 from dpm.config import deterministic_torch
+from dpm.memory import keep_freed_memory
 from dpm.pam.data import Samples, normalisation
 from dpm.pam.model import PAM, precision
 from dpm.pam.reference import ReferencePAM
@@ -38,6 +39,7 @@ def measure(args: argparse.Namespace) -> dict[str, dict[str, float]]:
     """{variant: {"wall": samples/s, "cpu": samples/s}}."""
     torch.set_num_threads(args.threads)
     deterministic_torch()  # as train_pam runs
+    keep_freed_memory()  # as every dpm stage runs; the reference's steps get it too
     data, labels = synthetic_episodes(4, args.steps, args.resolution, seed=0)
     samples = Samples(data, labels, "D", 9, 10, normalisation(data))
     params = settings(
