@@ -132,11 +132,18 @@ def test_stride_and_same_padding_shapes() -> None:
 
 @pytest.mark.parametrize(
     "cin,cout,res,stride,batch",
-    [(64, 256, 4, 1, 16), (64, 512, 8, 2, 16), (1, 8, 12, 2, 3), (2, 8, 12, 2, 3)],
+    [
+        (64, 256, 4, 1, 16),
+        (64, 512, 8, 2, 16),
+        (1, 8, 12, 2, 3),
+        (2, 8, 12, 2, 3),
+        (8, 16, 8, 2, 5),  # onto 4x4: the weight gradient as one GEMM (hidden.SmallMapConv)
+    ],
 )
 def test_gemm_convolutions_equal_direct_convolution(cin, cout, res, stride, batch) -> None:
     """The GEMM forms of the fast path (patch gather for 1-2 input channels; unfold for wide
-    convs onto <= 4x4 maps, batches >= 16) compute the direct conv, values and gradients."""
+    convs onto <= 4x4 maps, batches >= 16; the GEMM weight gradient onto <= 16 pixels) compute
+    the direct conv, values and gradients."""
     torch.manual_seed(0)
     conv = torch.nn.Conv2d(cin, cout, 5, stride, 2).double()
     x = torch.randn(batch, cin, res, res, dtype=torch.float64)
@@ -144,10 +151,10 @@ def test_gemm_convolutions_equal_direct_convolution(cin, cout, res, stride, batc
     fast = cell_conv(conv, x)
     assert fast.is_contiguous(memory_format=torch.channels_last)
     g = torch.randn_like(fast)
-    gx, gw = torch.autograd.grad((fast * g).sum(), (x, conv.weight))
+    gx, gw, gb = torch.autograd.grad((fast * g).sum(), (x, conv.weight, conv.bias))
     ref = torch.nn.functional.conv2d(x, conv.weight, conv.bias, stride, 2)
-    rx, rw = torch.autograd.grad((ref * g).sum(), (x, conv.weight))
-    for a, b in ((fast, ref), (gx, rx), (gw, rw)):
+    rx, rw, rb = torch.autograd.grad((ref * g).sum(), (x, conv.weight, conv.bias))
+    for a, b in ((fast, ref), (gx, rx), (gw, rw), (gb, rb)):
         torch.testing.assert_close(a, b, rtol=1e-9, atol=1e-9)
     small = x[:2].detach()  # a streamed frame (batch < 16) takes the direct conv
     if cin > 2:
@@ -175,7 +182,8 @@ def test_bf16_autocast_keeps_the_recurrent_state_fp32(cell_cls) -> None:
 def test_the_frames_conv_is_fp32_under_bf16_autocast() -> None:
     """Frames whose pixels differ by less than bf16 resolves (256 + j/16: all 256 in bf16) and
     a kernel that takes horizontal differences: fp32 inputs give -1/16 inside the image, bf16
-    inputs would give 0. The result leaves in bf16, like every conv under autocast."""
+    inputs would give 0. The result leaves in bf16, like every conv under autocast. The same
+    for weights: (1 + 2^-10) x[j] - x[j] on constant frames is 2^-10, 0 with bf16 weights."""
     cell = ConvLSTMCell(1, 4, stride=1)
     with torch.no_grad():
         cell.x2h.weight.zero_()
@@ -189,3 +197,43 @@ def test_the_frames_conv_is_fp32_under_bf16_autocast() -> None:
     assert y.dtype == torch.bfloat16
     inner = y[:, :, :, :-1].float()  # the last column's right neighbour is the zero padding
     assert torch.equal(inner, torch.full_like(inner, -1 / 16))
+    with torch.no_grad():
+        cell.x2h.weight.zero_()
+        cell.x2h.weight[:, 0, 2, 2] = 1.0 + 2**-10
+        cell.x2h.weight[:, 0, 2, 1] = -1.0  # (1 + 2^-10) x[j] - x[j - 1]
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        y = cell_conv(cell.x2h, torch.ones(2, 1, 12, 12))
+    inner = y[:, :, 2:-2, 2:-2].float()
+    assert torch.equal(inner, torch.full_like(inner, 2**-10))
+
+
+@pytest.mark.parametrize("cin", [1, 2])
+def test_the_frames_conv_gradients_under_bf16_autocast(cin: int) -> None:
+    """The weight and bias gradients of the hi/lo frames' conv are those of the fp64 conv to
+    bf16 rounding (the output gradient arrives in bf16, as autocast hands it)."""
+    torch.manual_seed(0)
+    conv = torch.nn.Conv2d(cin, 8, 5, 2, 2)
+    x = torch.randn(6, cin, 12, 12) * 3
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        y = cell_conv(conv, x)
+    g = torch.randn(y.shape).bfloat16()
+    gw, gb = torch.autograd.grad(y, (conv.weight, conv.bias), g)
+    ref = conv.double()
+    y64 = torch.nn.functional.conv2d(x.double(), ref.weight, ref.bias, 2, 2)
+    rw, rb = torch.autograd.grad(y64, (ref.weight, ref.bias), g.double())
+    assert gw.dtype == torch.float32 and gw.shape == rw.shape
+    torch.testing.assert_close(y.double(), y64, rtol=2**-8, atol=2**-8)
+    for a, b in ((gw, rw), (gb, rb)):
+        assert (a.double() - b).abs().max() <= 2**-8 * b.abs().max()
+    # frames bf16 cannot resolve (256 + j/16) under an output gradient of alternating sign:
+    # the 256s cancel, and the weight gradient is what the low parts carry
+    x = (256.0 + torch.arange(12.0) / 16).expand(2, cin, 12, 12).contiguous()
+    g = (-1.0) ** torch.arange(6.0)
+    g = g.expand(2, 8, 6, 6).bfloat16()
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        y = cell_conv(conv.float(), x)
+    (gw,) = torch.autograd.grad(y, conv.weight, g)
+    y64 = torch.nn.functional.conv2d(x.double(), ref.double().weight, ref.bias, 2, 2)
+    (rw,) = torch.autograd.grad(y64, ref.weight, g.double())
+    # elementwise: the padding keeps the border taps large, the inner ones are the low parts'
+    torch.testing.assert_close(gw.double(), rw, rtol=2**-8, atol=1e-6)

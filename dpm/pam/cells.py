@@ -31,8 +31,10 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from dpm.pam import fused
+from dpm.pam.frames import FramesConv, patches_conv
 from dpm.pam.fused import image as _image
 from dpm.pam.fused import rows as _rows
+from dpm.pam.hidden import SMALL_MAP, HiddenPath, SmallMapConv
 
 KERNEL = 5  # thesis Fig. 3.5: 5x5 convLSTM everywhere
 PAD = KERNEL // 2  # "same" padding; with stride 2 an even R halves exactly
@@ -48,33 +50,12 @@ GEMM_MIN_IN, GEMM_MIN_OUT, GEMM_MIN_BATCH = 64, 256, 16
 
 
 def _first_layer(conv: nn.Conv2d, x: Tensor, n: int, s: int, ho: int, wo: int) -> Tensor:
-    """The 1-2 channel frames' conv as patches + one GEMM, in fp32 even under autocast.
-
-    Why fp32: with the frames and this layer's weights rounded to bf16, test MCC was 0.030 below
-    the fp32 reference over 14 seeds (95 % CI -0.058 .. -0.001); with this layer in fp32 and
-    everything after it bf16, +0.004 (docs/performance.md). It costs 6-16 % of a quick bf16 step
-    (measured; the GEMM is only K = 26 deep). The output leaves in the autocast dtype, as the
-    other convs' do.
-    """
+    """The 1-2 channel frames' conv (dpm/pam/frames.py): patches + one GEMM; under autocast
+    the hi/lo split that keeps fp32's accuracy (bf16 frames cost test MCC)."""
     dev = x.device.type
-    low = torch.get_autocast_dtype(dev) if torch.is_autocast_enabled(dev) else None
-    with torch.autocast(dev, enabled=False):
-        if low is not None:
-            x = x.float()
-        xp = F.pad(x, (PAD, PAD, PAD, PAD))
-        taps = [
-            xp[:, c, ky : ky + s * ho : s, kx : kx + s * wo : s]
-            for c in range(conv.in_channels)
-            for ky in range(KERNEL)
-            for kx in range(KERNEL)
-        ]  # the weight's (cin, ky, kx) order
-        w = conv.weight.reshape(conv.out_channels, -1)
-        if conv.bias is not None:
-            taps.append(xp.new_ones(n, ho, wo))
-            w = torch.cat([w, conv.bias[:, None]], dim=1)
-        y = torch.stack(taps).view(len(taps), n * ho * wo).t() @ w.t()
-    if low is not None:
-        y = y.to(low)
+    if torch.is_autocast_enabled(dev) and conv.bias is not None:
+        return FramesConv.apply(x, conv.weight, conv.bias, s, torch.get_autocast_dtype(dev))
+    y = patches_conv(conv, x, s, ho, wo)
     return y.view(n, ho, wo, -1).permute(0, 3, 1, 2)  # NHWC memory = channels_last
 
 
@@ -82,14 +63,8 @@ def cell_conv(conv: nn.Conv2d, x: Tensor) -> Tensor:
     """Any of the cells' 5x5 "same" convs (input or hidden path) -> channels_last output.
 
     Three forms, the same weights and result up to float rounding, chosen by shape:
-    - 1-2 input channels (the first layer: depth / grayscale): oneDNN's direct conv has a
-      25-long reduction and was 3x slower (fwd+bwd), so patches + one GEMM. The patches are
-      laid out tap-major, one row [N*H'*W'] per kernel tap (cin, ky, kx), each row one strided
-      slice of the padded frames (so every write is contiguous), plus a row of ones that
-      carries the bias into the GEMM (addmm's broadcast copy of the bias was a full extra pass
-      over the output). Measured (bf16, fwd+bwd, 320 frames of 32x32, one thread): 18.4 ms
-      pixel-major patches, 12.6 ms tap-major. Since session 4 in fp32 under autocast as well
-      (`_first_layer`: the MCC cost of bf16 frames).
+    - 1-2 input channels (the first layer: depth / grayscale): patches + one GEMM, under
+      autocast with fp32's accuracy (dpm/pam/frames.py).
     - a wide conv onto a tiny map (see GEMM_*): unfold + one GEMM; there the kernel is 44 %
       padding and the direct conv was up to 2x slower.
     - otherwise the direct conv.
@@ -99,18 +74,41 @@ def cell_conv(conv: nn.Conv2d, x: Tensor) -> Tensor:
     wo = (x.shape[-1] + 2 * PAD - KERNEL) // s + 1
     if conv.in_channels <= 2:
         return _first_layer(conv, x, n, s, ho, wo)
-    if (
-        ho * wo <= GEMM_MAX_PIXELS
-        and conv.in_channels >= GEMM_MIN_IN
-        and conv.out_channels >= GEMM_MIN_OUT
-        and n >= GEMM_MIN_BATCH
-    ):
-        cols = F.unfold(x, KERNEL, padding=PAD, stride=s).transpose(1, 2).reshape(n * ho * wo, -1)
-    else:
+    if not _gemm_shape(conv, n, ho * wo):
+        if torch.is_grad_enabled() and ho * wo <= SMALL_MAP and conv.bias is not None:
+            return _small_map_conv(conv, x, s)
         return conv(x)
+    cols = F.unfold(x, KERNEL, padding=PAD, stride=s).transpose(1, 2).reshape(n * ho * wo, -1)
     w = conv.weight.reshape(conv.out_channels, -1).t()
     y = cols @ w if conv.bias is None else torch.addmm(conv.bias, cols, w)
     return y.view(n, ho, wo, -1).permute(0, 3, 1, 2)  # NHWC memory = channels_last
+
+
+def _small_map_conv(conv: nn.Conv2d, x: Tensor, s: int) -> Tensor:
+    """conv(x) whose weight gradient is one GEMM (hidden.SmallMapConv), in autocast's dtype."""
+    dev = x.device.type
+    dtype = torch.get_autocast_dtype(dev) if torch.is_autocast_enabled(dev) else x.dtype
+    w, b = conv.weight.to(dtype), conv.bias.to(dtype)
+    return SmallMapConv.apply(x.to(dtype), w, b, s)
+
+
+def _gemm_shape(conv: nn.Conv2d, n: int, pixels: int) -> bool:
+    """A wide conv onto a tiny map, in a batch: cell_conv's unfold + GEMM form (GEMM_*)."""
+    return (
+        pixels <= GEMM_MAX_PIXELS
+        and conv.in_channels >= GEMM_MIN_IN
+        and conv.out_channels >= GEMM_MIN_OUT
+        and n >= GEMM_MIN_BATCH
+    )
+
+
+def _hidden_conv(conv: nn.Conv2d, dtype: torch.dtype, gx: Tensor, steps: int) -> Any:
+    """W_h * H for a sequence's steps: in training the direct convs take their weight
+    gradient once for all steps (dpm/pam/hidden.py); otherwise cell_conv."""
+    n = gx.shape[0] // steps
+    if torch.is_grad_enabled() and not _gemm_shape(conv, n, gx.shape[-2] * gx.shape[-1]):
+        return HiddenPath(conv, dtype)
+    return lambda h: cell_conv(conv, h)
 
 
 # --- Gate arithmetic (Eq. 3.6, 3.7) from the convolutions' pre-activations, in at least fp32.
@@ -295,21 +293,24 @@ def _run_fused(
             return gx_all, t, steps
 
     hs = []  # H goes to the next conv / the dense head in the conv dtype (low)
+    like, per = (gx_all[0], 1) if isinstance(gx_all, list) else (gx_all, steps)
     if isinstance(cell, ConvLSTMCell):
+        h2h = _hidden_conv(cell.h2h, low, like, per)
         for t in range(steps):
-            gh = None if state is None else cell_conv(cell.h2h, state[0].to(low))
+            gh = None if state is None else h2h(state[0].to(low))
             h, c = fused.lstm_step(*step(t), gh, None if state is None else state[1], grads)
             state = (h, c)
             hs.append(h)
     else:
         h_low = None if state is None else state.to(low)
+        h2zr, h2n = (_hidden_conv(conv, low, like, per) for conv in (cell.h2zr, cell.h2n))
         for t in range(steps):
             if state is None:
                 state, h_low = fused.gru_first(*step(t), grads)
             else:
-                gh_zr = cell_conv(cell.h2zr, h_low)
+                gh_zr = h2zr(h_low)
                 z, rh = fused.gru_reset(*step(t), gh_zr, state, grads)
-                gh_n = cell_conv(cell.h2n, rh)
+                gh_n = h2n(rh)
                 state, h_low = fused.gru_blend(*step(t), gh_n, z, state, grads)
             hs.append(h_low)
     return (torch.cat(hs, dim=0) if keep_all else hs[-1]), state

@@ -25,7 +25,7 @@ from dpm.pam.data import Samples, normalisation
 from dpm.pam.model import PAM, precision
 from dpm.pam.reference import ReferencePAM
 from dpm.pam.synthetic import synthetic_episodes
-from dpm.pam.train import model_config, settings, weighted_bce
+from dpm.pam.train import adam, model_config, settings, weighted_bce
 
 VARIANTS = {
     "reference fp32": ("reference", "fp32", "window"),
@@ -59,7 +59,7 @@ def measure(args: argparse.Namespace) -> dict[str, dict[str, float]]:
         torch.manual_seed(0)
         model = PAM(cfg)
         net = ReferencePAM(model) if impl == "reference" else model
-        nets[name] = (net, torch.optim.Adam(model.parameters(), 1e-3), prec, mode)
+        nets[name] = (net, adam(model, 1e-3, impl), prec, mode)
     chunks = samples.chunks(args.sequence_length)
     per_chunk = args.sequence_length - 9
 

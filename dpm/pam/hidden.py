@@ -1,0 +1,170 @@
+"""The hidden-path convolutions W_h * H_t-1 of one sequence, with one weight gradient (issue 6).
+
+Why: in a recurrence the same W_h is applied at every step, so autograd computes its gradient
+once per step, each a small convolution backward of one batch (32 windows), and sums them; on
+the CPU the weight-gradient half of those calls was two thirds of the hidden convs' backward
+(quick profile: 0.83 of 1.42 ms at 16 -> 64 channels on 16x16, 1.45 of 2.22 ms at 32 -> 128 on
+8x8, measured). Here each step's backward computes only the gradient to H_t-1, which the
+recurrence needs at once, and keeps (H_t-1, dL/d(W_h * H_t-1)); when the last of the steps'
+backwards has run, one convolution backward over all steps' pairs gives the weight gradient
+(sum_t of the per-step ones, Eq. 3.6/3.7's W_h shared over t). The sum is then accumulated in
+fp32 inside one call instead of in the conv dtype across steps.
+
+Used by the fused CPU path (cells._run_fused) for the direct-conv shapes; every conv output of
+a training sequence reaches the loss, so every step's backward runs and the count completes.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+
+class HiddenPath:
+    """W_h * H for the steps of one sequence; the weight gradient is taken once, at the end."""
+
+    def __init__(self, conv: nn.Conv2d, dtype: torch.dtype) -> None:
+        assert conv.bias is None and conv.stride == (1, 1), "hidden convs: no bias, stride 1"
+        self.weight = conv.weight.to(dtype)  # under autocast: the cast autocast would make
+        self.padding = conv.padding
+        self.calls = 0  # forward calls that record a graph
+        self.pairs: list[tuple[Tensor, Tensor]] = []  # (H_t-1, dL/d output) from backwards
+
+    def __call__(self, h: Tensor) -> Tensor:
+        if torch.is_grad_enabled() and (h.requires_grad or self.weight.requires_grad):
+            return _HiddenConv.apply(h, self.weight, self)
+        return F.conv2d(h, self.weight, padding=self.padding)
+
+    def weight_grad(self) -> Tensor:
+        """sum over the steps of dL/dW_h: one weight gradient over all the pairs."""
+        pairs = self.pairs[::-1]  # backward ran from the last step: now in step order
+        self.pairs = []
+        h, dy = (_joined([p[i] for p in pairs]) for i in (0, 1))
+        return conv_weight_grad(dy, h, self.weight, 1, self.padding[0])
+
+
+def _joined(blocks: list[Tensor]) -> Tensor:
+    """torch.cat(blocks), or without a copy the view over them when they are consecutive
+    blocks of one buffer (the ConvLSTM's gate gradients: fused.SequenceGrad's rows)."""
+    first, size = blocks[0], blocks[0].numel() * blocks[0].element_size()
+    consecutive = all(
+        b.shape == first.shape
+        and b.stride() == first.stride()
+        and b.untyped_storage().data_ptr() == first.untyped_storage().data_ptr()
+        and b.data_ptr() == first.data_ptr() + i * size
+        for i, b in enumerate(blocks)
+    )
+    dense = first.is_contiguous(memory_format=torch.channels_last) or first.is_contiguous()
+    if consecutive and dense:
+        shape = (len(blocks) * first.shape[0], *first.shape[1:])
+        return first.as_strided(shape, first.stride(), first.storage_offset())
+    return torch.cat(blocks)
+
+
+def conv_weight_grad(dy: Tensor, x: Tensor, weight: Tensor, stride: int, pad: int) -> Tensor:
+    """dL/dW of a "same" KxK conv; onto maps of <= SMALL_MAP pixels as patches + one GEMM.
+
+    Why: oneDNN's weight gradient onto a 4x4 map ran at 120-170 GFLOP/s here, a third of its
+    forward; there the patch matrix is small ([N*16, K*K*C]) and one GEMM over it took 3.2
+    instead of 6.9 ms (32 -> 128 channels, 8x8 -> 4x4, 320 frames) and 2.3 instead of 5.2 ms
+    (the batched hidden conv, 4x4, 288 frames), bf16, measured. Larger maps: oneDNN (the patch
+    matrix grows with the map and the GEMM lost, e.g. 39 vs 5 ms on 16x16).
+    """
+    n, c, _, _ = x.shape
+    ho, wo = dy.shape[-2:]
+    if ho * wo > SMALL_MAP:
+        return torch.ops.aten.convolution_backward(
+            dy,
+            x,
+            weight,
+            None,
+            [stride] * 2,
+            [pad] * 2,
+            [1, 1],
+            False,
+            [0, 0],
+            1,
+            [False, True, False],
+        )[1]
+    k = weight.shape[-1]
+    xp = F.pad(x, (pad, pad, pad, pad)).contiguous(memory_format=torch.channels_last)
+    hp, wp = xp.shape[-2:]
+    # patches[n, y, x, ky, kx, c] = xp[n, c, s*y + ky, s*x + kx], as rows of channels_last xp
+    patches = xp.as_strided(
+        (n, ho, wo, k, k, c), (hp * wp * c, stride * wp * c, stride * c, wp * c, c, 1)
+    ).reshape(n * ho * wo, k * k * c)
+    rows = dy.permute(0, 2, 3, 1).reshape(n * ho * wo, -1)
+    return (rows.t() @ patches).view(-1, k, k, c).permute(0, 3, 1, 2)
+
+
+SMALL_MAP = 16  # pixels of the output map (the quick profile's top layer, 4x4)
+
+
+class SmallMapConv(torch.autograd.Function):
+    """A strided input-path conv onto a small map with conv_weight_grad's GEMM gradient."""
+
+    @staticmethod
+    def forward(ctx: Any, x: Tensor, weight: Tensor, bias: Tensor, stride: int) -> Tensor:
+        ctx.save_for_backward(x, weight)
+        ctx.stride = stride
+        return F.conv2d(x, weight, bias, stride, weight.shape[-1] // 2)
+
+    @staticmethod
+    def backward(ctx: Any, dy: Tensor) -> tuple[Tensor | None, Tensor, Tensor, None]:
+        x, weight = ctx.saved_tensors
+        s, pad = ctx.stride, weight.shape[-1] // 2
+        dx = None
+        if ctx.needs_input_grad[0]:
+            dx = torch.ops.aten.convolution_backward(
+                dy,
+                x,
+                weight,
+                None,
+                [s, s],
+                [pad, pad],
+                [1, 1],
+                False,
+                [0, 0],
+                1,
+                [True, False, False],
+            )[0]
+        dw = conv_weight_grad(dy, x, weight, s, pad)
+        return dx, dw, dy.sum((0, 2, 3)), None
+
+
+class _HiddenConv(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx: Any, h: Tensor, weight: Tensor, path: HiddenPath) -> Tensor:
+        ctx.save_for_backward(h, weight)
+        ctx.path = path
+        path.calls += 1
+        return F.conv2d(h, weight, padding=path.padding)
+
+    @staticmethod
+    def backward(ctx: Any, dy: Tensor) -> tuple[Tensor | None, Tensor | None, None]:
+        h, weight = ctx.saved_tensors
+        path: HiddenPath = ctx.path
+        dh = None
+        if ctx.needs_input_grad[0]:
+            dh = torch.ops.aten.convolution_backward(
+                dy,
+                h,
+                weight,
+                None,
+                [1, 1],
+                list(path.padding),
+                [1, 1],
+                False,
+                [0, 0],
+                1,
+                [True, False, False],
+            )[0]
+        dw = None
+        if ctx.needs_input_grad[1]:
+            path.pairs.append((h, dy))
+            if len(path.pairs) == path.calls:  # the last step's backward: all pairs are in
+                dw = path.weight_grad()
+        return dh, dw, None
