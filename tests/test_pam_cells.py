@@ -137,7 +137,7 @@ def test_stride_and_same_padding_shapes() -> None:
         (64, 512, 8, 2, 16),
         (1, 8, 12, 2, 3),
         (2, 8, 12, 2, 3),
-        (8, 16, 8, 2, 5),  # onto 4x4: the weight gradient as one GEMM (hidden.SmallMapConv)
+        (8, 96, 8, 2, 5),  # onto 4x4: the weight gradient as one GEMM (hidden.SmallMapConv)
     ],
 )
 def test_gemm_convolutions_equal_direct_convolution(cin, cout, res, stride, batch) -> None:

@@ -21,16 +21,24 @@ pytestmark = pytest.mark.skipif(gates.library() is None, reason="no C compiler")
 
 
 def _run(
-    monkeypatch, cls, use_fused: bool, bf16: bool, keep_all: bool, init: bool, cin: int, res=8
+    monkeypatch,
+    cls,
+    use_fused: bool,
+    bf16: bool,
+    keep_all: bool,
+    init: bool,
+    cin: int,
+    res: int = 8,
+    ch: int = 16,
 ):
     monkeypatch.setenv("DPM_FUSED", "1" if use_fused else "0")
     torch.manual_seed(0)
-    cell = cls(cin, 16, stride=2)
+    cell = cls(cin, ch, stride=2)
     cl = torch.channels_last
     r = res // 2
     x = torch.randn(4 * 3, cin, res, res).contiguous(memory_format=cl).requires_grad_()
-    h0 = torch.randn(3, 16, r, r).contiguous(memory_format=cl).requires_grad_()
-    c0 = torch.randn(3, 16, r, r).contiguous(memory_format=cl).requires_grad_()
+    h0 = torch.randn(3, ch, r, r).contiguous(memory_format=cl).requires_grad_()
+    c0 = torch.randn(3, ch, r, r).contiguous(memory_format=cl).requires_grad_()
     state = None
     if init:
         state = (h0, c0) if cls is ConvLSTMCell else h0
@@ -50,11 +58,12 @@ def _run(
 @pytest.mark.parametrize("keep_all", [True, False])
 @pytest.mark.parametrize("init", [False, True])
 @pytest.mark.parametrize("cin", [1, 3])  # patch-GEMM and direct-conv input paths
-# hidden maps of 16 and 64 pixels: the two forms of the hidden convs' one weight gradient
-@pytest.mark.parametrize("res", [8, 16])
-def test_fused_equals_torch_ops_fp32(monkeypatch, cls, keep_all, init, cin, res) -> None:
-    a_out, a_state, a_grads = _run(monkeypatch, cls, True, False, keep_all, init, cin, res)
-    b_out, b_state, b_grads = _run(monkeypatch, cls, False, False, keep_all, init, cin, res)
+# hidden maps of 16 pixels, convs >= 96 wide (the GEMM form of the hidden convs' one weight
+# gradient, hidden.small_map; the GRU's h2n stays direct), and of 64 pixels (oneDNN's)
+@pytest.mark.parametrize("res,ch", [(8, 48), (16, 16)])
+def test_fused_equals_torch_ops_fp32(monkeypatch, cls, keep_all, init, cin, res, ch) -> None:
+    a_out, a_state, a_grads = _run(monkeypatch, cls, True, False, keep_all, init, cin, res, ch)
+    b_out, b_state, b_grads = _run(monkeypatch, cls, False, False, keep_all, init, cin, res, ch)
     assert a_state.dtype == torch.float32
     torch.testing.assert_close(a_out, b_out, rtol=1e-5, atol=1e-6)
     torch.testing.assert_close(a_state, b_state, rtol=1e-5, atol=1e-6)

@@ -34,7 +34,7 @@ from dpm.pam import fused
 from dpm.pam.frames import FramesConv, patches_conv
 from dpm.pam.fused import image as _image
 from dpm.pam.fused import rows as _rows
-from dpm.pam.hidden import SMALL_MAP, HiddenPath, SmallMapConv
+from dpm.pam.hidden import HiddenPath, SmallMapConv, small_map
 
 KERNEL = 5  # thesis Fig. 3.5: 5x5 convLSTM everywhere
 PAD = KERNEL // 2  # "same" padding; with stride 2 an even R halves exactly
@@ -75,7 +75,11 @@ def cell_conv(conv: nn.Conv2d, x: Tensor) -> Tensor:
     if conv.in_channels <= 2:
         return _first_layer(conv, x, n, s, ho, wo)
     if not _gemm_shape(conv, n, ho * wo):
-        if torch.is_grad_enabled() and ho * wo <= SMALL_MAP and conv.bias is not None:
+        if (
+            torch.is_grad_enabled()
+            and small_map(ho * wo, conv.out_channels)
+            and conv.bias is not None
+        ):
             return _small_map_conv(conv, x, s)
         return conv(x)
     cols = F.unfold(x, KERNEL, padding=PAD, stride=s).transpose(1, 2).reshape(n * ho * wo, -1)

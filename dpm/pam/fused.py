@@ -68,6 +68,7 @@ class SequenceGrad:
         self.m = n // steps * h * w
         self.buf: Tensor | None = None
         self.written: set[int] = set()
+        self.extras: dict[str, Tensor] = {}
 
     def rows(self, t: int) -> Tensor:
         """Step t's rows [M, G*C] of the buffer, for the caller to fill."""
@@ -76,6 +77,14 @@ class SequenceGrad:
             self.buf = torch.empty(n * h * w, k, dtype=self.dtype)
         self.written.add(t)
         return self.buf[t * self.m : (t + 1) * self.m]
+
+    def extra(self, name: str, t: int, cols: int) -> Tensor:
+        """Step t's rows [M, cols] of another per-sequence gradient buffer (the GRU's hidden
+        conv outputs): consecutive steps' rows are consecutive, so the hidden convs' one
+        weight gradient (hidden.HiddenPath) reads all steps without a concatenation."""
+        if name not in self.extras:
+            self.extras[name] = torch.empty(self.steps * self.m, cols, dtype=self.dtype)
+        return self.extras[name][t * self.m : (t + 1) * self.m]
 
     def image(self) -> Tensor:
         """The whole buffer as the conv output's gradient; rows no step wrote are zero."""
@@ -263,7 +272,7 @@ class GRUReset(torch.autograd.Function):
         z, r, h = ctx.saved_tensors
         grads: SequenceGrad = ctx.grads
         m, c = r.shape
-        d_gh = torch.empty(m, 2 * c, dtype=grads.dtype)
+        d_gh = grads.extra("zr", ctx.t, 2 * c)
         d_h = torch.empty(m, c)
         call(
             "gru_reset_backward",
@@ -338,7 +347,7 @@ class GRUBlend(torch.autograd.Function):
         n, z, h = ctx.saved_tensors
         grads: SequenceGrad = ctx.grads
         m, c = n.shape
-        d_gh, d_z, d_h = torch.empty(m, c, dtype=grads.dtype), torch.empty(m, c), torch.empty(m, c)
+        d_gh, d_z, d_h = grads.extra("n", ctx.t, c), torch.empty(m, c), torch.empty(m, c)
         call(
             "gru_blend_backward",
             grads.dtype,

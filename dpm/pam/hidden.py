@@ -71,11 +71,13 @@ def conv_weight_grad(dy: Tensor, x: Tensor, weight: Tensor, stride: int, pad: in
     forward; there the patch matrix is small ([N*16, K*K*C]) and one GEMM over it took 3.2
     instead of 6.9 ms (32 -> 128 channels, 8x8 -> 4x4, 320 frames) and 2.3 instead of 5.2 ms
     (the batched hidden conv, 4x4, 288 frames), bf16, measured. Larger maps: oneDNN (the patch
-    matrix grows with the map and the GEMM lost, e.g. 39 vs 5 ms on 16x16).
+    matrix grows with the map and the GEMM lost, e.g. 39 vs 5 ms on 16x16), and narrow outputs
+    (the patches cost the same, the GEMM has less to amortise them: 32 -> 32 channels 1.56 vs
+    1.40 ms, 32 -> 64 2.41 vs 2.71, 32 -> 96 2.8 vs 5.4).
     """
     n, c, _, _ = x.shape
     ho, wo = dy.shape[-2:]
-    if ho * wo > SMALL_MAP:
+    if not small_map(ho * wo, weight.shape[0]):
         return torch.ops.aten.convolution_backward(
             dy,
             x,
@@ -101,6 +103,12 @@ def conv_weight_grad(dy: Tensor, x: Tensor, weight: Tensor, stride: int, pad: in
 
 
 SMALL_MAP = 16  # pixels of the output map (the quick profile's top layer, 4x4)
+SMALL_MAP_MIN_OUT = 96  # output channels
+
+
+def small_map(pixels: int, out_channels: int) -> bool:
+    """Whether conv_weight_grad takes the GEMM form for this output map and width."""
+    return pixels <= SMALL_MAP and out_channels >= SMALL_MAP_MIN_OUT
 
 
 class SmallMapConv(torch.autograd.Function):
