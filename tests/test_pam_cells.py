@@ -205,6 +205,9 @@ def test_the_frames_conv_is_fp32_under_bf16_autocast() -> None:
         y = cell_conv(cell.x2h, torch.ones(2, 1, 12, 12))
     inner = y[:, :, 2:-2, 2:-2].float()
     assert torch.equal(inner, torch.full_like(inner, 2**-10))
+    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16):  # inference: fp32 GEMM
+        y_inf = cell_conv(cell.x2h, torch.ones(2, 1, 12, 12))
+    assert y_inf.dtype == torch.bfloat16 and torch.equal(y_inf, y)
 
 
 @pytest.mark.parametrize("cin", [1, 2])

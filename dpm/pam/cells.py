@@ -50,12 +50,19 @@ GEMM_MIN_IN, GEMM_MIN_OUT, GEMM_MIN_BATCH = 64, 256, 16
 
 
 def _first_layer(conv: nn.Conv2d, x: Tensor, n: int, s: int, ho: int, wo: int) -> Tensor:
-    """The 1-2 channel frames' conv (dpm/pam/frames.py): patches + one GEMM; under autocast
-    the hi/lo split that keeps fp32's accuracy (bf16 frames cost test MCC)."""
+    """The 1-2 channel frames' conv (dpm/pam/frames.py): patches + one GEMM, with fp32's
+    accuracy under autocast too (bf16 frames cost test MCC): in training by the hi/lo split,
+    in inference in fp32 (one streamed frame: the split's 77 taps cost 0.6 of a 4.3 ms
+    update, measured), the output in autocast's dtype either way."""
     dev = x.device.type
-    if torch.is_autocast_enabled(dev) and conv.bias is not None:
+    if not torch.is_autocast_enabled(dev):
+        y = patches_conv(conv, x, s, ho, wo)
+    elif torch.is_grad_enabled() and conv.bias is not None:
         return FramesConv.apply(x, conv.weight, conv.bias, s, torch.get_autocast_dtype(dev))
-    y = patches_conv(conv, x, s, ho, wo)
+    else:
+        with torch.autocast(dev, enabled=False):
+            y = patches_conv(conv, x.float(), s, ho, wo)
+        y = y.to(torch.get_autocast_dtype(dev))
     return y.view(n, ho, wo, -1).permute(0, 3, 1, 2)  # NHWC memory = channels_last
 
 
