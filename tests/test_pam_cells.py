@@ -205,15 +205,18 @@ def test_the_frames_conv_is_fp32_under_bf16_autocast() -> None:
         y = cell_conv(cell.x2h, torch.ones(2, 1, 12, 12))
     inner = y[:, :, 2:-2, 2:-2].float()
     assert torch.equal(inner, torch.full_like(inner, 2**-10))
-    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16):  # inference: fp32 GEMM
+    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16):  # inference: the same
         y_inf = cell_conv(cell.x2h, torch.ones(2, 1, 12, 12))
     assert y_inf.dtype == torch.bfloat16 and torch.equal(y_inf, y)
 
 
 @pytest.mark.parametrize("cin", [1, 2])
 def test_the_frames_conv_gradients_under_bf16_autocast(cin: int) -> None:
-    """The weight and bias gradients of the hi/lo frames' conv are those of the fp64 conv to
-    bf16 rounding (the output gradient arrives in bf16, as autocast hands it)."""
+    """Under bf16 autocast the frames' conv's weight and bias gradients are fp32 and those of
+    the fp64 conv (the output gradient arrives in bf16, as autocast hands it). Why it matters:
+    a weight gradient rounded to bf16 (tried: a bf16 GEMM) cost 0.034 test MCC over 14 seeds,
+    and the second case below is the failure mode: a tap's gradient is a large sum, and what
+    tells the taps apart is a difference below bf16's resolution of it."""
     torch.manual_seed(0)
     conv = torch.nn.Conv2d(cin, 8, 5, 2, 2)
     x = torch.randn(6, cin, 12, 12) * 3
@@ -229,7 +232,7 @@ def test_the_frames_conv_gradients_under_bf16_autocast(cin: int) -> None:
     for a, b in ((gw, rw), (gb, rb)):
         assert (a.double() - b).abs().max() <= 2**-8 * b.abs().max()
     # frames bf16 cannot resolve (256 + j/16) under an output gradient of alternating sign:
-    # the 256s cancel, and the weight gradient is what the low parts carry
+    # the 256s cancel inside the image, and the inner taps' gradients are what is left
     x = (256.0 + torch.arange(12.0) / 16).expand(2, cin, 12, 12).contiguous()
     g = (-1.0) ** torch.arange(6.0)
     g = g.expand(2, 8, 6, 6).bfloat16()
@@ -238,5 +241,5 @@ def test_the_frames_conv_gradients_under_bf16_autocast(cin: int) -> None:
     (gw,) = torch.autograd.grad(y, conv.weight, g)
     y64 = torch.nn.functional.conv2d(x.double(), ref.double().weight, ref.bias, 2, 2)
     (rw,) = torch.autograd.grad(y64, ref.weight, g.double())
-    # elementwise: the padding keeps the border taps large, the inner ones are the low parts'
-    torch.testing.assert_close(gw.double(), rw, rtol=2**-8, atol=1e-6)
+    # elementwise: the zero padding keeps the border taps' sums large (~2560), the inner ~4
+    torch.testing.assert_close(gw.double(), rw, rtol=1e-5, atol=1e-6)

@@ -31,7 +31,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from dpm.pam import fused
-from dpm.pam.frames import FramesConv, patches_conv
+from dpm.pam.frames import patches_conv
 from dpm.pam.fused import image as _image
 from dpm.pam.fused import rows as _rows
 from dpm.pam.hidden import HiddenPath, SmallMapConv, small_map
@@ -50,15 +50,11 @@ GEMM_MIN_IN, GEMM_MIN_OUT, GEMM_MIN_BATCH = 64, 256, 16
 
 
 def _first_layer(conv: nn.Conv2d, x: Tensor, n: int, s: int, ho: int, wo: int) -> Tensor:
-    """The 1-2 channel frames' conv (dpm/pam/frames.py): patches + one GEMM, with fp32's
-    accuracy under autocast too (bf16 frames cost test MCC): in training by the hi/lo split,
-    in inference in fp32 (one streamed frame: the split's 77 taps cost 0.6 of a 4.3 ms
-    update, measured), the output in autocast's dtype either way."""
+    """The 1-2 channel frames' conv (dpm/pam/frames.py): patches + one GEMM, in fp32 even
+    under autocast (bf16 frames cost test MCC), the output in autocast's dtype."""
     dev = x.device.type
     if not torch.is_autocast_enabled(dev):
         y = patches_conv(conv, x, s, ho, wo)
-    elif torch.is_grad_enabled() and conv.bias is not None:
-        return FramesConv.apply(x, conv.weight, conv.bias, s, torch.get_autocast_dtype(dev))
     else:
         with torch.autocast(dev, enabled=False):
             y = patches_conv(conv, x.float(), s, ho, wo)

@@ -1,28 +1,25 @@
 """The first layer's input-path conv on the frames (1-2 channels: depth / grayscale), issue 6.
 
-Two forms of the same 5x5 "same" conv, both as patches + one GEMM (oneDNN's direct conv has a
-25-long reduction here and was 3x slower, fwd+bwd, measured):
+As patches + one GEMM (oneDNN's direct conv has a 25-long reduction here and was 3x slower,
+fwd+bwd, measured). The patches are laid out tap-major, one row [N*H'*W'] per kernel tap
+(cin, ky, kx), so every write is contiguous, plus a row of ones that carries the bias into the
+GEMM (addmm's broadcast copy of the bias was a full extra pass over the output). Measured
+(bf16, fwd+bwd, 320 frames of 32x32, one thread): 18.4 ms pixel-major patches, 12.6 ms
+tap-major. With stride 2 the taps come from the frames' four pixel phases (unit-stride
+slices; a stride-2 slice is gathered one element at a time: stacking the taps took 2-3x
+longer, measured).
 
-- fp32 (`patches_conv`): the patches are laid out tap-major, one row [N*H'*W'] per kernel tap
-  (cin, ky, kx), each row one strided slice of the padded frames (so every write is
-  contiguous), plus a row of ones that carries the bias into the GEMM (addmm's broadcast copy
-  of the bias was a full extra pass over the output). Measured (bf16, fwd+bwd, 320 frames of
-  32x32, one thread): 18.4 ms pixel-major patches, 12.6 ms tap-major.
-- under bf16 autocast (`FramesConv`): frames and weights each split into a bf16 high part
-  and a bf16 low part (x = x_hi + x_lo to 16 bits), and one bf16 GEMM over
-  [x_hi | x_lo | 1 | x_hi | 1] x [W_hi | W_hi | b_hi | W_lo | b_lo] = W x + b to about 2^-16
-  (the W_lo x_lo term is below that), rounded once to bf16 as autocast's output would be.
-  Why: with the frames and this layer's weights rounded to bf16 (a plain bf16 conv), test MCC
-  was 0.030 below the fp32 reference over 14 seeds (95 % CI -0.058 .. -0.001); in fp32 this
-  conv cost 6-16 % of a quick step (an fp32 output the size of the first layer's gates, then
-  a cast); the split keeps fp32's accuracy at bf16's memory traffic. The weight gradient is
-  one bf16 GEMM over the [x_hi | x_lo | 1] rows, i.e. against the unrounded frames, rounded to
-  bf16 like every other layer's weight gradient under autocast.
+Under autocast the caller (cells._first_layer) runs it in fp32 and casts the output: with
+bf16 frames and weights test MCC was 0.030 below the fp32 reference over 14 seeds (session 4).
+Tried in session 5 and not kept: one bf16 GEMM over hi/lo splits of frames and weights
+(fp32's accuracy forward, bf16 memory traffic) whose weight gradient, a bf16 GEMM, came out
+rounded to bf16: -0.034 test MCC over the same 14 seeds (5 seeds worse by > 0.05). A frame is
+nearly constant over large regions, so each tap's gradient is a large sum and what tells the
+taps apart (the edges) is a small difference between such sums, below bf16's resolution of
+them; the fp32 GEMM keeps it.
 """
 
 from __future__ import annotations
-
-from typing import Any
 
 import torch
 import torch.nn.functional as F
@@ -68,44 +65,3 @@ def patches_conv(conv: nn.Conv2d, x: Tensor, s: int, ho: int, wo: int) -> Tensor
         taps.append(xp.new_ones(n, ho, wo))
         w = torch.cat([w, conv.bias[:, None]], dim=1)
     return torch.stack(taps).view(len(taps), n * ho * wo).t() @ w.t()
-
-
-def _split(t: Tensor, dtype: torch.dtype) -> tuple[Tensor, Tensor]:
-    """t = hi + lo, both in dtype (hi: t rounded; lo: what the rounding lost, rounded)."""
-    hi = t.to(dtype)
-    return hi, (t - hi.float()).to(dtype)
-
-
-class FramesConv(torch.autograd.Function):
-    """The frames' conv under autocast by the hi/lo split (see the module docstring)."""
-
-    @staticmethod
-    def forward(  # type: ignore[override]
-        ctx: Any, x: Tensor, weight: Tensor, bias: Tensor, s: int, dtype: torch.dtype
-    ) -> Tensor:
-        n, cin = x.shape[:2]
-        ho = (x.shape[-2] + 2 * PAD - KERNEL) // s + 1
-        wo = (x.shape[-1] + 2 * PAD - KERNEL) // s + 1
-        pad = (PAD, PAD, PAD, PAD)
-        x_hi, x_lo = (F.pad(t, pad) for t in _split(x.float(), dtype))
-        hi, lo = _taps(x_hi, cin, s, ho, wo), _taps(x_lo, cin, s, ho, wo)
-        one = x_hi.new_ones(n, ho, wo)
-        # the backward's rows first: [x_hi | x_lo | 1], then the W_lo x_hi and b_lo terms
-        a = torch.stack([*hi, *lo, one, *hi, one]).view(-1, n * ho * wo)
-        w_hi, w_lo = _split(weight.reshape(weight.shape[0], -1).float(), dtype)
-        b_hi, b_lo = _split(bias.float()[:, None], dtype)
-        b = torch.cat([w_hi, w_hi, b_hi, w_lo, b_lo], dim=1)
-        y = a.t() @ b.t()  # [N*H'*W', Cout] in dtype, fp32 accumulation inside the GEMM
-        ctx.save_for_backward(a)
-        ctx.taps, ctx.shape = len(hi), weight.shape
-        return y.view(n, ho, wo, -1).permute(0, 3, 1, 2)  # NHWC memory = channels_last
-
-    @staticmethod
-    def backward(ctx: Any, dy: Tensor) -> tuple[None, Tensor, Tensor, None, None]:
-        (a,) = ctx.saved_tensors
-        k = ctx.taps
-        n, cout, ho, wo = dy.shape
-        rows = dy.permute(0, 2, 3, 1).reshape(n * ho * wo, cout).to(a.dtype)
-        g = (a[: 2 * k + 1] @ rows).float()  # [x_hi | x_lo | 1] rows: the unrounded frames
-        dw = (g[:k] + g[k : 2 * k]).t().reshape(ctx.shape)
-        return None, dw, g[2 * k], None, None
