@@ -46,6 +46,15 @@ class HiddenPath:
         return conv_weight_grad(dy, h, self.weight, 1, self.padding[0])
 
 
+def _conv_backward(dy: Tensor, x: Tensor, w: Tensor, s: int, pad: int, grad: str) -> Tensor:
+    """One of a 5x5 conv's gradients by oneDNN: grad "input" (dL/dx) or "weight" (dL/dW)."""
+    mask = [grad == "input", grad == "weight", False]
+    out = torch.ops.aten.convolution_backward(
+        dy, x, w, None, [s, s], [pad, pad], [1, 1], False, [0, 0], 1, mask
+    )
+    return out[0] if grad == "input" else out[1]
+
+
 def _joined(blocks: list[Tensor]) -> Tensor:
     """torch.cat(blocks), or without a copy the view over them when they are consecutive
     blocks of one buffer (the ConvLSTM's gate gradients: fused.SequenceGrad's rows)."""
@@ -78,19 +87,7 @@ def conv_weight_grad(dy: Tensor, x: Tensor, weight: Tensor, stride: int, pad: in
     n, c, _, _ = x.shape
     ho, wo = dy.shape[-2:]
     if not small_map(ho * wo, weight.shape[0]):
-        return torch.ops.aten.convolution_backward(
-            dy,
-            x,
-            weight,
-            None,
-            [stride] * 2,
-            [pad] * 2,
-            [1, 1],
-            False,
-            [0, 0],
-            1,
-            [False, True, False],
-        )[1]
+        return _conv_backward(dy, x, weight, stride, pad, "weight")
     k = weight.shape[-1]
     xp = F.pad(x, (pad, pad, pad, pad)).contiguous(memory_format=torch.channels_last)
     hp, wp = xp.shape[-2:]
@@ -126,19 +123,7 @@ class SmallMapConv(torch.autograd.Function):
         s, pad = ctx.stride, weight.shape[-1] // 2
         dx = None
         if ctx.needs_input_grad[0]:
-            dx = torch.ops.aten.convolution_backward(
-                dy,
-                x,
-                weight,
-                None,
-                [s, s],
-                [pad, pad],
-                [1, 1],
-                False,
-                [0, 0],
-                1,
-                [True, False, False],
-            )[0]
+            dx = _conv_backward(dy, x, weight, s, pad, "input")
         dw = conv_weight_grad(dy, x, weight, s, pad)
         return dx, dw, dy.sum((0, 2, 3)), None
 
@@ -157,19 +142,7 @@ class _HiddenConv(torch.autograd.Function):
         path: HiddenPath = ctx.path
         dh = None
         if ctx.needs_input_grad[0]:
-            dh = torch.ops.aten.convolution_backward(
-                dy,
-                h,
-                weight,
-                None,
-                [1, 1],
-                list(path.padding),
-                [1, 1],
-                False,
-                [0, 0],
-                1,
-                [True, False, False],
-            )[0]
+            dh = _conv_backward(dy, h, weight, 1, path.padding[0], "input")
         dw = None
         if ctx.needs_input_grad[1]:
             path.pairs.append((h, dy))
