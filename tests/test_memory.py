@@ -3,6 +3,7 @@ fresh pages (the 4-5 % of a quick step it was measured to cost)."""
 
 from __future__ import annotations
 
+import os
 import platform
 import subprocess
 import sys
@@ -49,13 +50,16 @@ print(sorted(faults)[4])
 
 
 def _faults_per_step(keep: bool) -> float:
+    # glibc's default adapts its thresholds as the process runs, so how often it faults
+    # varies (a median of 300-10000 a step was measured); trimming every freed top makes the
+    # control fault on every step, and keep_freed_memory's mallopt must override it
+    env = {**os.environ, "MALLOC_TRIM_THRESHOLD_": "0"}
     cmd = [sys.executable, "-c", STEPS, "1" if keep else "0"]
-    return float(subprocess.run(cmd, capture_output=True, text=True, check=True).stdout)
+    return float(subprocess.run(cmd, capture_output=True, text=True, check=True, env=env).stdout)
 
 
 @pytest.mark.skipif(platform.libc_ver()[0] != "glibc", reason="a glibc malloc setting")
 def test_kept_memory_spares_a_training_step_its_page_faults() -> None:
-    default, kept = _faults_per_step(False), _faults_per_step(True)
-    # measured: a median of ~10000 a step by default (40 MB of fresh pages), 0-3 kept
-    assert default > 1000
-    assert kept < default / 10
+    control, kept = _faults_per_step(False), _faults_per_step(True)
+    assert control > 1000  # the measurement sees the faults (a step touches ~40 MB)
+    assert kept < 100  # measured 0-3
