@@ -31,7 +31,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from dpm.pam import fused
-from dpm.pam.frames import patches_conv
+from dpm.pam.frames import fp32_conv, patches_conv
 from dpm.pam.fused import image as _image
 from dpm.pam.fused import rows as _rows
 from dpm.pam.hidden import HiddenPath, SmallMapConv, small_map
@@ -53,12 +53,10 @@ def _first_layer(conv: nn.Conv2d, x: Tensor, n: int, s: int, ho: int, wo: int) -
     """The 1-2 channel frames' conv (dpm/pam/frames.py): patches + one GEMM, in fp32 even
     under autocast (bf16 frames cost test MCC), the output in autocast's dtype."""
     dev = x.device.type
-    if not torch.is_autocast_enabled(dev):
-        y = patches_conv(conv, x, s, ho, wo)
+    if torch.is_autocast_enabled(dev):
+        y = fp32_conv(conv, x, s, ho, wo, torch.get_autocast_dtype(dev))
     else:
-        with torch.autocast(dev, enabled=False):
-            y = patches_conv(conv, x.float(), s, ho, wo)
-        y = y.to(torch.get_autocast_dtype(dev))
+        y = patches_conv(conv, x, s, ho, wo)
     return y.view(n, ho, wo, -1).permute(0, 3, 1, 2)  # NHWC memory = channels_last
 
 

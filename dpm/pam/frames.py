@@ -9,8 +9,12 @@ tap-major. With stride 2 the taps come from the frames' four pixel phases (unit-
 slices; a stride-2 slice is gathered one element at a time: stacking the taps took 2-3x
 longer, measured).
 
-Under autocast the caller (cells._first_layer) runs it in fp32 and casts the output: with
+Under autocast it runs in fp32 (`FramesConv`), its output cast to autocast's dtype: with
 bf16 frames and weights test MCC was 0.030 below the fp32 reference over 14 seeds (session 4).
+The GEMM writes its fp32 output a cache-sized block of rows at a time and each block is cast
+at once, so the fp32 output never goes to memory whole (the same values as one GEMM and one
+cast: each output is the same K-long dot product; a quick step 3.2 % / 2.1 % faster, ConvLSTM
+/ ConvGRU, interleaved A/B).
 Tried in session 5 and not kept: one bf16 GEMM over hi/lo splits of frames and weights
 (fp32's accuracy forward, bf16 memory traffic) whose weight gradient, a bf16 GEMM, came out
 rounded to bf16: -0.034 test MCC over the same 14 seeds (5 seeds worse by > 0.05). A frame is
@@ -21,11 +25,14 @@ them; the fp32 GEMM keeps it.
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
 KERNEL, PAD = 5, 2
+BLOCK = 1 << 18  # fp32 values of a block of output rows: 1 MB, within L2
 
 
 def _taps(xp: Tensor, cin: int, s: int, ho: int, wo: int) -> list[Tensor]:
@@ -55,8 +62,8 @@ def _taps(xp: Tensor, cin: int, s: int, ho: int, wo: int) -> list[Tensor]:
     ]
 
 
-def patches_conv(conv: nn.Conv2d, x: Tensor, s: int, ho: int, wo: int) -> Tensor:
-    """conv(x) as tap-major patches + one GEMM in x's dtype -> [N*H'*W', Cout] rows."""
+def _patches(conv: nn.Conv2d, x: Tensor, s: int, ho: int, wo: int) -> tuple[Tensor, Tensor]:
+    """The tap-major patches [K, N*H'*W'] of x and the weight [Cout, K] (bias as a column)."""
     n = x.shape[0]
     xp = F.pad(x, (PAD, PAD, PAD, PAD))
     taps = _taps(xp, conv.in_channels, s, ho, wo)
@@ -64,4 +71,40 @@ def patches_conv(conv: nn.Conv2d, x: Tensor, s: int, ho: int, wo: int) -> Tensor
     if conv.bias is not None:
         taps.append(xp.new_ones(n, ho, wo))
         w = torch.cat([w, conv.bias[:, None]], dim=1)
-    return torch.stack(taps).view(len(taps), n * ho * wo).t() @ w.t()
+    return torch.stack(taps).view(len(taps), n * ho * wo), w
+
+
+def patches_conv(conv: nn.Conv2d, x: Tensor, s: int, ho: int, wo: int) -> Tensor:
+    """conv(x) as tap-major patches + one GEMM in x's dtype -> [N*H'*W', Cout] rows."""
+    a, w = _patches(conv, x, s, ho, wo)
+    return a.t() @ w.t()
+
+
+def fp32_conv(conv: nn.Conv2d, x: Tensor, s: int, ho: int, wo: int, dtype: torch.dtype) -> Tensor:
+    """patches_conv in fp32 (autocast off), the [N*H'*W', Cout] rows leaving in dtype."""
+    with torch.autocast(x.device.type, enabled=False):
+        a, w = _patches(conv, x.float(), s, ho, wo)
+        return FramesConv.apply(a, w, dtype)
+
+
+class FramesConv(torch.autograd.Function):
+    """rows = (a.t() @ w.t()).to(dtype), block by block; gradient for w only (a: the frames)."""
+
+    @staticmethod
+    def forward(ctx: Any, a: Tensor, w: Tensor, dtype: torch.dtype) -> Tensor:
+        m, cout = a.shape[1], w.shape[0]
+        rows = max(1, BLOCK // cout)
+        y = torch.empty(m, cout, dtype=dtype, device=a.device)
+        block = torch.empty(min(rows, m), cout, device=a.device)
+        wt = w.t()
+        for r0 in range(0, m, rows):
+            r1 = min(m, r0 + rows)
+            torch.mm(a[:, r0:r1].t(), wt, out=block[: r1 - r0])
+            y[r0:r1].copy_(block[: r1 - r0])
+        ctx.save_for_backward(a)
+        return y
+
+    @staticmethod
+    def backward(ctx: Any, dy: Tensor) -> tuple[None, Tensor, None]:
+        (a,) = ctx.saved_tensors
+        return None, (a @ dy.float()).t(), None  # fp32: see the module docstring
