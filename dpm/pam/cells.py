@@ -63,11 +63,13 @@ def _first_layer(conv: nn.Conv2d, x: Tensor, n: int, s: int, ho: int, wo: int) -
 def cell_conv(conv: nn.Conv2d, x: Tensor) -> Tensor:
     """Any of the cells' 5x5 "same" convs (input or hidden path) -> channels_last output.
 
-    Three forms, the same weights and result up to float rounding, chosen by shape:
+    Four forms, the same weights and result up to float rounding, chosen by shape:
     - 1-2 input channels (the first layer: depth / grayscale): patches + one GEMM, under
       autocast with fp32's accuracy (dpm/pam/frames.py).
     - a wide conv onto a tiny map (see GEMM_*): unfold + one GEMM; there the kernel is 44 %
       padding and the direct conv was up to 2x slower.
+    - in training, a conv onto <= 16 pixels with >= 96 outputs: the direct conv whose weight
+      gradient is one GEMM (hidden.SmallMapConv; oneDNN's was 2-2.5x slower there).
     - otherwise the direct conv.
     """
     n, s = x.shape[0], conv.stride[0]
