@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import torch
 
+from dpm.pam import frames
 from dpm.pam.cells import ConvGRUCell, ConvLSTMCell, cell_conv
 from dpm.pam.reference import gru_step, lstm_step
 
@@ -243,3 +244,24 @@ def test_the_frames_conv_gradients_under_bf16_autocast(cin: int) -> None:
     (rw,) = torch.autograd.grad(y64, ref.weight, g.double())
     # elementwise: the zero padding keeps the border taps' sums large (~2560), the inner ~4
     torch.testing.assert_close(gw.double(), rw, rtol=1e-5, atol=1e-6)
+
+
+def test_the_frames_conv_blocks_equal_one_gemm_and_cast(monkeypatch) -> None:
+    """frames.FramesConv casts the fp32 GEMM's output block by block: with blocks of 8 rows
+    (27 of them and a partial one here) the bf16 output and the weight gradient are those of
+    one fp32 GEMM and one cast, bit for bit."""
+    monkeypatch.setattr(frames, "BLOCK", 8 * 8)  # 8 output channels: 8 rows a block
+    torch.manual_seed(0)
+    conv = torch.nn.Conv2d(1, 8, 5, 2, 2)
+    x = torch.randn(7, 1, 12, 11)  # 7 * 6 * 6 = 252 output rows
+    g = torch.randn(7, 8, 6, 6).bfloat16()
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        y = cell_conv(conv, x)
+    (gw,) = torch.autograd.grad(y, conv.weight, g)
+    one = torch.nn.functional.conv2d(x, conv.weight, conv.bias, 2, 2)
+    assert torch.equal(
+        y, frames.patches_conv(conv, x, 2, 6, 6).bfloat16().view(7, 6, 6, 8).permute(0, 3, 1, 2)
+    )
+    torch.testing.assert_close(y.float(), one, rtol=2**-8, atol=2**-8)
+    (rw,) = torch.autograd.grad(one, conv.weight, g.float())
+    torch.testing.assert_close(gw, rw, rtol=1e-5, atol=1e-5 * rw.abs().max().item())

@@ -109,11 +109,11 @@ def _gemm_shape(conv: nn.Conv2d, n: int, pixels: int) -> bool:
     )
 
 
-def _hidden_conv(conv: nn.Conv2d, dtype: torch.dtype, gx: Tensor, steps: int) -> Any:
-    """W_h * H for a sequence's steps: in training the direct convs take their weight
-    gradient once for all steps (dpm/pam/hidden.py); otherwise cell_conv."""
-    n = gx.shape[0] // steps
-    if torch.is_grad_enabled() and not _gemm_shape(conv, n, gx.shape[-2] * gx.shape[-1]):
+def _hidden_conv(conv: nn.Conv2d, dtype: torch.dtype, gx: Tensor) -> Any:
+    """W_h * H for a sequence's steps (gx: one step's gates, for the shape): in training the
+    direct convs take their weight gradient once for all steps (dpm/pam/hidden.py); otherwise
+    cell_conv."""
+    if torch.is_grad_enabled() and not _gemm_shape(conv, gx.shape[0], gx.shape[-2] * gx.shape[-1]):
         return HiddenPath(conv, dtype)
     return lambda h: cell_conv(conv, h)
 
@@ -289,20 +289,20 @@ def _run_fused(
 
     gx_all: the time-major conv output, or (sliding windows, inference) one tensor per step."""
     if isinstance(gx_all, list):  # step t's gates are their own tensor: "step 0 of 1"
-        grads, low = None, gx_all[0].dtype
+        grads, low, gx0 = None, gx_all[0].dtype, gx_all[0]
 
         def step(t: int) -> tuple[Tensor, int, int]:
             return gx_all[t], 0, 1
     else:
         grads, low = fused.SequenceGrad(gx_all, steps), gx_all.dtype
+        gx0 = gx_all[: gx_all.shape[0] // steps]  # step 0's gates (the hidden convs' shapes)
 
         def step(t: int) -> tuple[Tensor, int, int]:
             return gx_all, t, steps
 
     hs = []  # H goes to the next conv / the dense head in the conv dtype (low)
-    like, per = (gx_all[0], 1) if isinstance(gx_all, list) else (gx_all, steps)
     if isinstance(cell, ConvLSTMCell):
-        h2h = _hidden_conv(cell.h2h, low, like, per)
+        h2h = _hidden_conv(cell.h2h, low, gx0)
         for t in range(steps):
             gh = None if state is None else h2h(state[0].to(low))
             h, c = fused.lstm_step(*step(t), gh, None if state is None else state[1], grads)
@@ -310,7 +310,7 @@ def _run_fused(
             hs.append(h)
     else:
         h_low = None if state is None else state.to(low)
-        h2zr, h2n = (_hidden_conv(conv, low, like, per) for conv in (cell.h2zr, cell.h2n))
+        h2zr, h2n = (_hidden_conv(conv, low, gx0) for conv in (cell.h2zr, cell.h2n))
         for t in range(steps):
             if state is None:
                 state, h_low = fused.gru_first(*step(t), grads)

@@ -31,12 +31,12 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-KERNEL, PAD = 5, 2
 BLOCK = 1 << 18  # fp32 values of a block of output rows: 1 MB, within L2
 
 
-def _taps(xp: Tensor, cin: int, s: int, ho: int, wo: int) -> list[Tensor]:
-    """The kernel taps of padded frames, in the weight's (cin, ky, kx) order: [N, H', W'] each.
+def _taps(xp: Tensor, cin: int, k: int, s: int, ho: int, wo: int) -> list[Tensor]:
+    """The kxk kernel taps of padded frames, in the weight's (cin, ky, kx) order: [N, H', W']
+    each.
 
     With stride 2 the frames are first split into their 4 pixel phases (even / odd rows and
     columns), so that every tap is a unit-stride slice of one phase: the gather of a stride-2
@@ -46,8 +46,8 @@ def _taps(xp: Tensor, cin: int, s: int, ho: int, wo: int) -> list[Tensor]:
         return [
             xp[:, c, ky : ky + ho, kx : kx + wo]
             for c in range(cin)
-            for ky in range(KERNEL)
-            for kx in range(KERNEL)
+            for ky in range(k)
+            for kx in range(k)
         ]
     n, _, hp, wp = xp.shape
     xp = F.pad(xp, (0, -wp % s, 0, -hp % s))  # whole phases (the extra row is never read)
@@ -57,16 +57,16 @@ def _taps(xp: Tensor, cin: int, s: int, ho: int, wo: int) -> list[Tensor]:
     return [
         phases[ky % s, kx % s, :, c, ky // s : ky // s + ho, kx // s : kx // s + wo]
         for c in range(cin)
-        for ky in range(KERNEL)
-        for kx in range(KERNEL)
+        for ky in range(k)
+        for kx in range(k)
     ]
 
 
 def _patches(conv: nn.Conv2d, x: Tensor, s: int, ho: int, wo: int) -> tuple[Tensor, Tensor]:
     """The tap-major patches [K, N*H'*W'] of x and the weight [Cout, K] (bias as a column)."""
-    n = x.shape[0]
-    xp = F.pad(x, (PAD, PAD, PAD, PAD))
-    taps = _taps(xp, conv.in_channels, s, ho, wo)
+    n, (k,), (pad,) = x.shape[0], set(conv.kernel_size), set(conv.padding)  # square kernels
+    xp = F.pad(x, (pad, pad, pad, pad))
+    taps = _taps(xp, conv.in_channels, k, s, ho, wo)
     w = conv.weight.reshape(conv.out_channels, -1)
     if conv.bias is not None:
         taps.append(xp.new_ones(n, ho, wo))

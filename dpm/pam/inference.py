@@ -223,7 +223,7 @@ def stream_copy(model: PAM, prec: str) -> PAM:
         # exactly autocast's casts, done once; the SA encoder stays fp32 (autocast casts it)
         net.cells.to(torch.bfloat16)
         net.head.to(torch.bfloat16)
-        if net.cells[0].x2h.in_channels <= 2:  # the frames' conv runs in fp32 (cells.py)
+        if net.cells[0].x2h.in_channels <= 2:  # the frames' conv runs in fp32 (frames.py)
             net.cells[0].x2h.float()
     for param in net.parameters():
         param.requires_grad_(False)
