@@ -140,6 +140,6 @@ def test_a_tensor_of_another_width_is_refused() -> None:
 
     gx = torch.randn(2, 4 * 16, 4, 4).contiguous(memory_format=torch.channels_last)
     with pytest.raises(ValueError, match="bfloat16"):
-        fused._lstm_forward(gx, gx.bfloat16(), None, 0, 1, save=False)  # fp32 kernel, bf16 gh
-    h, c, _ = fused._lstm_forward(gx, gx, None, 0, 1, save=False)  # consistent: runs
+        fused._lstm_forward(gx, gx.bfloat16(), None, 0, 1, None, save=False)  # fp32 kernel, bf16 gh
+    h, c, _ = fused._lstm_forward(gx, gx, None, 0, 1, None, save=False)  # consistent: runs
     assert h.dtype == torch.float32 and torch.isfinite(c).all()

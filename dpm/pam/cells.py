@@ -31,7 +31,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from dpm.pam import fused
-from dpm.pam.frames import fp32_conv, patches_conv
+from dpm.pam.frames import frames_conv
 from dpm.pam.fused import image as _image
 from dpm.pam.fused import rows as _rows
 from dpm.pam.hidden import HiddenPath, SmallMapConv, small_map
@@ -49,14 +49,18 @@ GEMM_MAX_PIXELS = 16
 GEMM_MIN_IN, GEMM_MIN_OUT, GEMM_MIN_BATCH = 64, 256, 16
 
 
-def _first_layer(conv: nn.Conv2d, x: Tensor, n: int, s: int, ho: int, wo: int) -> Tensor:
-    """The 1-2 channel frames' conv (dpm/pam/frames.py): patches + one GEMM, in fp32 even
-    under autocast (bf16 frames cost test MCC), the output in autocast's dtype."""
+def _first_layer(conv: nn.Conv2d, x: Tensor, n: int, ho: int, wo: int) -> Tensor:
+    """The 1-2 channel frames' conv (dpm/pam/frames.py): patches + GEMM, in fp32 even under
+    autocast (bf16 frames cost test MCC), the output in autocast's dtype."""
     dev = x.device.type
-    if torch.is_autocast_enabled(dev):
-        y = fp32_conv(conv, x, s, ho, wo, torch.get_autocast_dtype(dev))
-    else:
-        y = patches_conv(conv, x, s, ho, wo)
+    if x.requires_grad:  # frames are data; FramesConv has no input gradient
+        return conv(x).contiguous(memory_format=torch.channels_last)
+    dtype = (
+        torch.get_autocast_dtype(dev)
+        if torch.is_autocast_enabled(dev)
+        else torch.promote_types(x.dtype, torch.float32)
+    )
+    y = frames_conv(conv, x, ho, wo, dtype)
     return y.view(n, ho, wo, -1).permute(0, 3, 1, 2)  # NHWC memory = channels_last
 
 
@@ -76,7 +80,7 @@ def cell_conv(conv: nn.Conv2d, x: Tensor) -> Tensor:
     ho = (x.shape[-2] + 2 * PAD - KERNEL) // s + 1
     wo = (x.shape[-1] + 2 * PAD - KERNEL) // s + 1
     if conv.in_channels <= 2:
-        return _first_layer(conv, x, n, s, ho, wo)
+        return _first_layer(conv, x, n, ho, wo)
     if not _gemm_shape(conv, n, ho * wo):
         if (
             torch.is_grad_enabled()
@@ -300,12 +304,15 @@ def _run_fused(
         def step(t: int) -> tuple[Tensor, int, int]:
             return gx_all, t, steps
 
-    hs = []  # H goes to the next conv / the dense head in the conv dtype (low)
+    # H goes to the next conv / the dense head in the conv dtype (low), all steps in one buffer
+    out = fused.StepOutputs(steps, gx0, cell.channels, low)
+    hs = []
     if isinstance(cell, ConvLSTMCell):
         h2h = _hidden_conv(cell.h2h, low, gx0)
         for t in range(steps):
             gh = None if state is None else h2h(state[0].to(low))
-            h, c = fused.lstm_step(*step(t), gh, None if state is None else state[1], grads)
+            c = None if state is None else state[1]
+            h, c = fused.lstm_step(*step(t), gh, c, grads, (out, t))
             state = (h, c)
             hs.append(h)
     else:
@@ -313,14 +320,14 @@ def _run_fused(
         h2zr, h2n = (_hidden_conv(conv, low, gx0) for conv in (cell.h2zr, cell.h2n))
         for t in range(steps):
             if state is None:
-                state, h_low = fused.gru_first(*step(t), grads)
+                state, h_low = fused.gru_first(*step(t), grads, (out, t))
             else:
                 gh_zr = h2zr(h_low)
                 z, rh = fused.gru_reset(*step(t), gh_zr, state, grads)
                 gh_n = h2n(rh)
-                state, h_low = fused.gru_blend(*step(t), gh_n, z, state, grads)
+                state, h_low = fused.gru_blend(*step(t), gh_n, z, state, grads, (out, t))
             hs.append(h_low)
-    return (torch.cat(hs, dim=0) if keep_all else hs[-1]), state
+    return (out.joined(hs) if keep_all else hs[-1]), state
 
 
 CELLS: dict[str, type[nn.Module]] = {"ConvLSTM": ConvLSTMCell, "ConvGRU": ConvGRUCell}

@@ -27,6 +27,7 @@ __all__ = [
     "rows",
     "image",
     "SequenceGrad",
+    "StepOutputs",
     "lstm_step",
     "gru_first",
     "gru_reset",
@@ -95,6 +96,45 @@ class SequenceGrad:
         return self.buf.view(n, h, w, k).permute(0, 3, 1, 2)
 
 
+class StepOutputs:
+    """The H_t (in the conv dtype) of every step of a sequence in one time-major channels_last
+    buffer [T*B, C, H, W], written by the kernels in place of per-step tensors: the next layer's
+    batched input-path conv and the hidden convs' one weight gradient (hidden.HiddenPath) read
+    consecutive steps as one view, so nothing is concatenated (torch.cat of the steps' H was
+    ~2 % of a quick training step, profiled)."""
+
+    def __init__(self, steps: int, gx0: Tensor, channels: int, dtype: torch.dtype) -> None:
+        b, _, h, w = gx0.shape
+        self.b, self.steps = b, steps
+        self.buf = _new(steps * b, h, w, channels, dtype)
+
+    def step(self, t: int) -> Tensor:
+        """Step t's H [B, C, H, W]: a view of the buffer, for a kernel to write."""
+        return self.buf[t * self.b : (t + 1) * self.b]
+
+    def joined(self, hs: list[Tensor]) -> Tensor:
+        """The whole buffer as the sequence's output; in training the gradient of the output
+        reaches each step's H as its block of rows (hs: the steps' H as the kernels returned
+        them, the graph's nodes)."""
+        if torch.is_grad_enabled() and any(h.requires_grad for h in hs):
+            return _Joined.apply(self, *hs)
+        return self.buf
+
+
+Slot = tuple[StepOutputs, int]  # (the buffer, the step whose H a kernel writes)
+
+
+class _Joined(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, out: StepOutputs, *hs: Tensor) -> Tensor:  # type: ignore[override]
+        ctx.steps = len(hs)
+        return out.buf.view_as(out.buf)  # the steps' H are already in place
+
+    @staticmethod
+    def backward(ctx, d: Tensor) -> tuple:  # type: ignore[override]
+        return (None, *d.chunk(ctx.steps))
+
+
 def _gx(gx_all: Tensor, steps: int) -> tuple[int, int, int, int, int]:
     """(B, H, W, M = B*H*W, K = G*C) of one step of a time-major conv output."""
     n, k, h, w = gx_all.shape
@@ -108,20 +148,29 @@ def lstm_step(
     gh: Tensor | None,
     c_prev: Tensor | None,
     grads: SequenceGrad | None,
+    out: Slot | None = None,
 ) -> tuple[Tensor, Tensor]:
-    """Eq. 3.6 for step t: (H in the conv dtype, C fp32), both channels_last [B, C, H, W]."""
+    """Eq. 3.6 for step t: (H in the conv dtype, C fp32), both channels_last [B, C, H, W];
+    H written into the slot `out` when given."""
     if grads is not None and torch.is_grad_enabled():
-        return LSTMStep.apply(gx_all, gh, c_prev, t, steps, grads)
-    h, c, _ = _lstm_forward(gx_all, gh, c_prev, t, steps, save=False)
+        return LSTMStep.apply(gx_all, gh, c_prev, t, steps, grads, out)
+    h, c, _ = _lstm_forward(gx_all, gh, c_prev, t, steps, out, save=False)
     return h, c
 
 
 def _lstm_forward(
-    gx_all: Tensor, gh: Tensor | None, c_prev: Tensor | None, t: int, steps: int, save: bool
+    gx_all: Tensor,
+    gh: Tensor | None,
+    c_prev: Tensor | None,
+    t: int,
+    steps: int,
+    out: Slot | None,
+    save: bool,
 ) -> tuple[Tensor, Tensor, Tensor | None]:
     b, hh, ww, m, k = _gx(gx_all, steps)
     c = k // 4
-    h, c_new = _new(b, hh, ww, c, gx_all.dtype), _new(b, hh, ww, c, torch.float32)
+    h = _h_low(out, b, hh, ww, c, gx_all.dtype)
+    c_new = _new(b, hh, ww, c, torch.float32)
     act = torch.empty(m, 5 * c) if save else None
     call(
         "lstm_forward",
@@ -144,8 +193,8 @@ class LSTMStep(torch.autograd.Function):
     """Autograd of Eq. 3.6 on step t (see lstm_step)."""
 
     @staticmethod
-    def forward(ctx, gx_all, gh, c_prev, t, steps, grads):  # type: ignore[override]
-        h, c_new, act = _lstm_forward(gx_all, gh, c_prev, t, steps, save=True)
+    def forward(ctx, gx_all, gh, c_prev, t, steps, grads, out):  # type: ignore[override]
+        h, c_new, act = _lstm_forward(gx_all, gh, c_prev, t, steps, out, save=True)
         ctx.save_for_backward(act, c_prev)
         ctx.t, ctx.grads, ctx.has_gh = t, grads, gh is not None
         return h, c_new
@@ -173,24 +222,29 @@ class LSTMStep(torch.autograd.Function):
         d_gh = image(mine, dh) if ctx.has_gh else None
         d_cp = None if dcp is None else image(dcp, dh)
         d_all = grads.image() if ctx.t == 0 else None
-        return d_all, d_gh, d_cp, None, None, None
+        return d_all, d_gh, d_cp, None, None, None, None
+
+
+def _h_low(out: Slot | None, b: int, hh: int, ww: int, c: int, dtype: torch.dtype) -> Tensor:
+    """Where a step's H in the conv dtype goes: its slot of a StepOutputs, or a new tensor."""
+    return _new(b, hh, ww, c, dtype) if out is None else out[0].step(out[1])
 
 
 def gru_first(
-    gx_all: Tensor, t: int, steps: int, grads: SequenceGrad | None
+    gx_all: Tensor, t: int, steps: int, grads: SequenceGrad | None, out: Slot | None = None
 ) -> tuple[Tensor, Tensor]:
-    """Eq. 3.7 with H_prev = 0 for step t: (H fp32, H in the conv dtype)."""
+    """Eq. 3.7 with H_prev = 0 for step t: (H fp32, H in the conv dtype, into out if given)."""
     if grads is not None and torch.is_grad_enabled():
-        return GRUFirst.apply(gx_all, t, steps, grads)
-    return _gru_first_forward(gx_all, t, steps, save=False)[:2]
+        return GRUFirst.apply(gx_all, t, steps, grads, out)
+    return _gru_first_forward(gx_all, t, steps, out, save=False)[:2]
 
 
 def _gru_first_forward(
-    gx_all: Tensor, t: int, steps: int, save: bool
+    gx_all: Tensor, t: int, steps: int, out: Slot | None, save: bool
 ) -> tuple[Tensor, Tensor, Tensor | None]:
     b, hh, ww, m, k = _gx(gx_all, steps)
     c = k // 3
-    h, h_low = _new(b, hh, ww, c, torch.float32), _new(b, hh, ww, c, gx_all.dtype)
+    h, h_low = _new(b, hh, ww, c, torch.float32), _h_low(out, b, hh, ww, c, gx_all.dtype)
     act = torch.empty(m, 2 * c) if save else None
     call("gru_first_forward", gx_all.dtype, m, c, (rows(gx_all), t * m * k), k, h, h_low, act)
     return h, h_low, act
@@ -200,8 +254,8 @@ class GRUFirst(torch.autograd.Function):
     """Autograd of Eq. 3.7 at H_prev = 0 (see gru_first)."""
 
     @staticmethod
-    def forward(ctx, gx_all, t, steps, grads):  # type: ignore[override]
-        h, h_low, act = _gru_first_forward(gx_all, t, steps, save=True)
+    def forward(ctx, gx_all, t, steps, grads, out):  # type: ignore[override]
+        h, h_low, act = _gru_first_forward(gx_all, t, steps, out, save=True)
         ctx.save_for_backward(act)
         ctx.t, ctx.grads = t, grads
         return h, h_low
@@ -222,7 +276,7 @@ class GRUFirst(torch.autograd.Function):
             grads.rows(ctx.t),
             3 * c,
         )
-        return (grads.image() if ctx.t == 0 else None), None, None, None
+        return (grads.image() if ctx.t == 0 else None), None, None, None, None
 
 
 def gru_reset(
@@ -301,19 +355,27 @@ def gru_blend(
     z: Tensor,
     h: Tensor,
     grads: SequenceGrad | None,
+    out: Slot | None = None,
 ) -> tuple[Tensor, Tensor]:
-    """Eq. 3.7's update for step t: (H_t fp32, H_t in the conv dtype)."""
+    """Eq. 3.7's update for step t: (H_t fp32, H_t in the conv dtype, into out if given)."""
     if grads is not None and torch.is_grad_enabled():
-        return GRUBlend.apply(gx_all, gh_n, z, h, t, steps, grads)
-    return _gru_blend_forward(gx_all, gh_n, z, h, t, steps, save=False)[:2]
+        return GRUBlend.apply(gx_all, gh_n, z, h, t, steps, grads, out)
+    return _gru_blend_forward(gx_all, gh_n, z, h, t, steps, out, save=False)[:2]
 
 
 def _gru_blend_forward(
-    gx_all: Tensor, gh_n: Tensor, z: Tensor, h: Tensor, t: int, steps: int, save: bool
+    gx_all: Tensor,
+    gh_n: Tensor,
+    z: Tensor,
+    h: Tensor,
+    t: int,
+    steps: int,
+    out: Slot | None,
+    save: bool,
 ) -> tuple[Tensor, Tensor, Tensor | None]:
     b, hh, ww, m, k = _gx(gx_all, steps)
     c = k // 3
-    h_new, h_low = _new(b, hh, ww, c, torch.float32), _new(b, hh, ww, c, gx_all.dtype)
+    h_new, h_low = _new(b, hh, ww, c, torch.float32), _h_low(out, b, hh, ww, c, gx_all.dtype)
     n = torch.empty(m, c) if save else None
     call(
         "gru_blend_forward",
@@ -336,8 +398,8 @@ class GRUBlend(torch.autograd.Function):
     """Autograd of Eq. 3.7's update H_t (see gru_blend)."""
 
     @staticmethod
-    def forward(ctx, gx_all, gh_n, z, h, t, steps, grads):  # type: ignore[override]
-        h_new, h_low, n = _gru_blend_forward(gx_all, gh_n, z, h, t, steps, save=True)
+    def forward(ctx, gx_all, gh_n, z, h, t, steps, grads, out):  # type: ignore[override]
+        h_new, h_low, n = _gru_blend_forward(gx_all, gh_n, z, h, t, steps, out, save=True)
         ctx.save_for_backward(n, z, h)
         ctx.t, ctx.grads = t, grads
         return h_new, h_low
@@ -364,4 +426,4 @@ class GRUBlend(torch.autograd.Function):
             d_z,
             d_h,
         )
-        return None, image(d_gh, h), image(d_z, h), image(d_h, h), None, None, None
+        return None, image(d_gh, h), image(d_z, h), image(d_h, h), None, None, None, None
