@@ -11,7 +11,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from torch import Tensor
 
 from dpm.pam import frames
 from dpm.pam.cells import ConvGRUCell, ConvLSTMCell, cell_conv
@@ -149,16 +148,14 @@ def test_gemm_convolutions_equal_direct_convolution(cin, cout, res, stride, batc
     torch.manual_seed(0)
     conv = torch.nn.Conv2d(cin, cout, 5, stride, 2).double()
     x = torch.randn(batch, cin, res, res, dtype=torch.float64)
-    # the frames (1-2 channels) are data: their conv takes no input gradient
-    x = x.contiguous(memory_format=torch.channels_last).requires_grad_(cin > 2)
-    wrt = (x, conv.weight, conv.bias) if cin > 2 else (conv.weight, conv.bias)
+    x = x.contiguous(memory_format=torch.channels_last).requires_grad_()
     fast = cell_conv(conv, x)
     assert fast.is_contiguous(memory_format=torch.channels_last)
     g = torch.randn_like(fast)
-    grads = torch.autograd.grad((fast * g).sum(), wrt)
+    gx, gw, gb = torch.autograd.grad((fast * g).sum(), (x, conv.weight, conv.bias))
     ref = torch.nn.functional.conv2d(x, conv.weight, conv.bias, stride, 2)
-    refs = torch.autograd.grad((ref * g).sum(), wrt)
-    for a, b in ((fast, ref), *zip(grads, refs, strict=True)):
+    rx, rw, rb = torch.autograd.grad((ref * g).sum(), (x, conv.weight, conv.bias))
+    for a, b in ((fast, ref), (gx, rx), (gw, rw), (gb, rb)):
         torch.testing.assert_close(a, b, rtol=1e-9, atol=1e-9)
     small = x[:2].detach()  # a streamed frame (batch < 16) takes the direct conv
     if cin > 2:
@@ -249,28 +246,22 @@ def test_the_frames_conv_gradients_under_bf16_autocast(cin: int) -> None:
     torch.testing.assert_close(gw.double(), rw, rtol=1e-5, atol=1e-6)
 
 
-@pytest.mark.parametrize("per", [1, 3])
-def test_the_frames_conv_by_blocks_of_frames(monkeypatch, per: int) -> None:
-    """frames.FramesConv works a block of whole frames at a time (here 1 or 3 of 7 frames a
-    block, the last one partial): the bf16 output is that of one block for all frames, bit for
-    bit (each output is the same dot product), and the weight and bias gradients, summed block
-    by block in fp32, those of the direct conv."""
+def test_the_frames_conv_blocks_equal_one_gemm_and_cast(monkeypatch) -> None:
+    """frames.FramesConv casts the fp32 GEMM's output block by block: with blocks of 8 rows
+    (27 of them and a partial one here) the bf16 output and the weight gradient are those of
+    one fp32 GEMM and one cast, bit for bit."""
+    monkeypatch.setattr(frames, "BLOCK", 8 * 8)  # 8 output channels: 8 rows a block
     torch.manual_seed(0)
     conv = torch.nn.Conv2d(1, 8, 5, 2, 2)
-    x = torch.randn(7, 1, 12, 11)  # 7 frames of 6 x 6 outputs
+    x = torch.randn(7, 1, 12, 11)  # 7 * 6 * 6 = 252 output rows
     g = torch.randn(7, 8, 6, 6).bfloat16()
-
-    def run() -> tuple[Tensor, ...]:
-        with torch.autocast("cpu", dtype=torch.bfloat16):
-            y = cell_conv(conv, x)
-        return (y, *torch.autograd.grad(y, (conv.weight, conv.bias), g))
-
-    whole = run()
-    monkeypatch.setattr(frames, "BLOCK", per * 8 * 36)
-    y, gw, gb = run()
-    assert torch.equal(y, whole[0])
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        y = cell_conv(conv, x)
+    (gw,) = torch.autograd.grad(y, conv.weight, g)
     one = torch.nn.functional.conv2d(x, conv.weight, conv.bias, 2, 2)
+    assert torch.equal(
+        y, frames.patches_conv(conv, x, 2, 6, 6).bfloat16().view(7, 6, 6, 8).permute(0, 3, 1, 2)
+    )
     torch.testing.assert_close(y.float(), one, rtol=2**-8, atol=2**-8)
-    rw, rb = torch.autograd.grad(one, (conv.weight, conv.bias), g.float())
-    for a, b in ((gw, rw), (gb, rb)):
-        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5 * b.abs().max().item())
+    (rw,) = torch.autograd.grad(one, conv.weight, g.float())
+    torch.testing.assert_close(gw, rw, rtol=1e-5, atol=1e-5 * rw.abs().max().item())

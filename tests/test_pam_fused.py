@@ -135,7 +135,8 @@ def test_kernel_is_built_once_per_cache(tmp_path, monkeypatch) -> None:
 
 def test_a_tensor_of_another_width_is_refused() -> None:
     """The bf16 variant reads 2-byte gate inputs: an fp64 (or, for the fp32 variant, a bf16)
-    buffer would be read past its end, so `call` refuses it before the kernel runs."""
+    buffer would be read past its end, so `call` refuses it before the kernel runs; so too a
+    tensor whose memory is not the rows the kernel reads."""
     from dpm.pam import fused
 
     gx = torch.randn(2, 4 * 16, 4, 4).contiguous(memory_format=torch.channels_last)
@@ -143,3 +144,7 @@ def test_a_tensor_of_another_width_is_refused() -> None:
         fused._lstm_forward(gx, gx.bfloat16(), None, 0, 1, None, save=False)  # fp32 kernel, bf16 gh
     h, c, _ = fused._lstm_forward(gx, gx, None, 0, 1, None, save=False)  # consistent: runs
     assert h.dtype == torch.float32 and torch.isfinite(c).all()
+    # a tensor laid out otherwise than rows of K (here NCHW) would be read as garbage: refused
+    m, k = 2 * 4 * 4, 4 * 16
+    with pytest.raises(ValueError, match="not rows"):
+        gates.call("lstm_forward", torch.float32, m, 16, gx.contiguous(), k, None, k, None, c, h)

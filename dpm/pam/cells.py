@@ -31,7 +31,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from dpm.pam import fused
-from dpm.pam.frames import frames_conv
+from dpm.pam.frames import fp32_conv, patches_conv
 from dpm.pam.fused import image as _image
 from dpm.pam.fused import rows as _rows
 from dpm.pam.hidden import HiddenPath, SmallMapConv, small_map
@@ -49,18 +49,14 @@ GEMM_MAX_PIXELS = 16
 GEMM_MIN_IN, GEMM_MIN_OUT, GEMM_MIN_BATCH = 64, 256, 16
 
 
-def _first_layer(conv: nn.Conv2d, x: Tensor, n: int, ho: int, wo: int) -> Tensor:
-    """The 1-2 channel frames' conv (dpm/pam/frames.py): patches + GEMM, in fp32 even under
-    autocast (bf16 frames cost test MCC), the output in autocast's dtype."""
+def _first_layer(conv: nn.Conv2d, x: Tensor, n: int, s: int, ho: int, wo: int) -> Tensor:
+    """The 1-2 channel frames' conv (dpm/pam/frames.py): patches + one GEMM, in fp32 even
+    under autocast (bf16 frames cost test MCC), the output in autocast's dtype."""
     dev = x.device.type
-    if x.requires_grad:  # frames are data; FramesConv has no input gradient
-        return conv(x).contiguous(memory_format=torch.channels_last)
-    dtype = (
-        torch.get_autocast_dtype(dev)
-        if torch.is_autocast_enabled(dev)
-        else torch.promote_types(x.dtype, torch.float32)
-    )
-    y = frames_conv(conv, x, ho, wo, dtype)
+    if torch.is_autocast_enabled(dev):
+        y = fp32_conv(conv, x, s, ho, wo, torch.get_autocast_dtype(dev))
+    else:
+        y = patches_conv(conv, x, s, ho, wo)
     return y.view(n, ho, wo, -1).permute(0, 3, 1, 2)  # NHWC memory = channels_last
 
 
@@ -80,7 +76,7 @@ def cell_conv(conv: nn.Conv2d, x: Tensor) -> Tensor:
     ho = (x.shape[-2] + 2 * PAD - KERNEL) // s + 1
     wo = (x.shape[-1] + 2 * PAD - KERNEL) // s + 1
     if conv.in_channels <= 2:
-        return _first_layer(conv, x, n, ho, wo)
+        return _first_layer(conv, x, n, s, ho, wo)
     if not _gemm_shape(conv, n, ho * wo):
         if (
             torch.is_grad_enabled()

@@ -49,6 +49,15 @@ def _new(b: int, h: int, w: int, channels: int, dtype: torch.dtype) -> Tensor:
     return torch.empty(b, h, w, channels, dtype=dtype).permute(0, 3, 1, 2)
 
 
+def dense(t: Tensor) -> Tensor:
+    """t laid out as gates.c reads it (rows of K: a channels_last [N, K, H, W] or a contiguous
+    [M, K]); a copy only when it is not (a gradient autograd hands over in another layout)."""
+    if t.dim() == 4:
+        cl = torch.channels_last
+        return t if t.is_contiguous(memory_format=cl) else t.contiguous(memory_format=cl)
+    return t if t.is_contiguous() else t.contiguous()
+
+
 def image(rows: Tensor, like: Tensor) -> Tensor:
     """[B*H*W, K] rows -> the channels_last [B, K, H, W] tensor over the same memory."""
     b, _, h, w = like.shape
@@ -177,11 +186,11 @@ def _lstm_forward(
         gx_all.dtype,
         m,
         c,
-        (rows(gx_all), t * m * k),
+        (dense(gx_all), t * m * k),
         k,
-        None if gh is None else rows(gh),
+        None if gh is None else dense(gh),
         k,
-        None if c_prev is None else rows(c_prev),
+        None if c_prev is None else dense(c_prev),
         c_new,
         h,
         act,
@@ -212,9 +221,9 @@ class LSTMStep(torch.autograd.Function):
             m,
             c,
             act,
-            None if c_prev is None else rows(c_prev),
-            rows(dh.to(grads.dtype)),
-            rows(dc.float()),
+            None if c_prev is None else dense(c_prev),
+            dense(dh.to(grads.dtype)),
+            dense(dc.float()),
             mine,
             4 * c,
             dcp,
@@ -246,7 +255,7 @@ def _gru_first_forward(
     c = k // 3
     h, h_low = _new(b, hh, ww, c, torch.float32), _h_low(out, b, hh, ww, c, gx_all.dtype)
     act = torch.empty(m, 2 * c) if save else None
-    call("gru_first_forward", gx_all.dtype, m, c, (rows(gx_all), t * m * k), k, h, h_low, act)
+    call("gru_first_forward", gx_all.dtype, m, c, (dense(gx_all), t * m * k), k, h, h_low, act)
     return h, h_low, act
 
 
@@ -271,8 +280,8 @@ class GRUFirst(torch.autograd.Function):
             m,
             c,
             act,
-            rows(dh.float()),
-            rows(dh_low.to(grads.dtype)),
+            dense(dh.float()),
+            dense(dh_low.to(grads.dtype)),
             grads.rows(ctx.t),
             3 * c,
         )
@@ -300,10 +309,10 @@ def _gru_reset_forward(
         gx_all.dtype,
         m,
         c,
-        (rows(gx_all), t * m * k),
+        (dense(gx_all), t * m * k),
         k,
-        rows(gh_zr.to(gx_all.dtype)),
-        rows(h.float()),
+        dense(gh_zr.to(gx_all.dtype)),
+        dense(h.float()),
         z,
         rh,
         r,
@@ -335,9 +344,9 @@ class GRUReset(torch.autograd.Function):
             c,
             z,
             r,
-            rows(h.float()),
-            rows(dz.float()),
-            rows(drh.to(grads.dtype)),
+            dense(h.float()),
+            dense(dz.float()),
+            dense(drh.to(grads.dtype)),
             grads.rows(ctx.t),
             3 * c,
             d_gh,
@@ -382,11 +391,11 @@ def _gru_blend_forward(
         gx_all.dtype,
         m,
         c,
-        (rows(gx_all), t * m * k + 2 * c),
+        (dense(gx_all), t * m * k + 2 * c),
         k,
-        rows(gh_n.to(gx_all.dtype)),
-        rows(z),
-        rows(h.float()),
+        dense(gh_n.to(gx_all.dtype)),
+        dense(z),
+        dense(h.float()),
         h_new,
         h_low,
         n,
@@ -416,10 +425,10 @@ class GRUBlend(torch.autograd.Function):
             m,
             c,
             n,
-            rows(z),
-            rows(h.float()),
-            rows(dh.float()),
-            rows(dh_low.to(grads.dtype)),
+            dense(z),
+            dense(h.float()),
+            dense(dh.float()),
+            dense(dh_low.to(grads.dtype)),
             (grads.rows(ctx.t), 2 * c),
             3 * c,
             d_gh,

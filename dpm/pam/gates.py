@@ -99,21 +99,34 @@ def usable(gx: Tensor) -> bool:
     return gx.device.type == "cpu" and gx.dtype in SUFFIX and library() is not None
 
 
+_functions: dict[str, Any] = {}  # symbol -> the library's function, argument types set
+
+
 def call(name: str, dtype: torch.dtype, *args: Any) -> None:
     """gates.c's `name`_f32/_bf16 on args: ints, tensors (their address), (tensor, offset in
-    elements) or None (NULL). The tensors are referenced until the call returns: a temporary's
-    memory must not be freed (and reused) between taking its address and the call."""
+    elements) or None (NULL). A tensor must be laid out as the kernel reads it: a contiguous
+    [M, K] or an [N, K, H, W] in channels_last memory (both: rows of K). The tensors are
+    referenced until the call returns: a temporary's memory must not be freed (and reused)
+    between taking its address and the call."""
+    symbol = f"{name}_{SUFFIX[dtype]}"
     keep, cargs = [], []
     for arg in args:
-        if arg is None:
-            cargs.append(ctypes.c_void_p(0))
-        elif isinstance(arg, int):
-            cargs.append(ctypes.c_long(arg))
-        else:
-            t, offset = arg if isinstance(arg, tuple) else (arg, 0)
-            if t.dtype not in (torch.float32, dtype):  # a wrong width would read past the end
-                raise ValueError(f"gates {name}_{SUFFIX[dtype]}: got a {t.dtype} tensor")
-            keep.append(t)
-            cargs.append(ctypes.c_void_p(t.data_ptr() + offset * t.element_size()))
-    getattr(library(), f"{name}_{SUFFIX[dtype]}")(*cargs)
+        if arg is None or isinstance(arg, int):
+            cargs.append(arg)
+            continue
+        t, offset = arg if isinstance(arg, tuple) else (arg, 0)
+        if t.dtype not in (torch.float32, dtype):  # a wrong width would read past the end
+            raise ValueError(f"gates {symbol}: got a {t.dtype} tensor")
+        cl = t.dim() == 4
+        if not (t.is_contiguous(memory_format=torch.channels_last) if cl else t.is_contiguous()):
+            raise ValueError(f"gates {symbol}: a tensor of strides {t.stride()} is not rows")
+        keep.append(t)
+        cargs.append(t.data_ptr() + offset * t.element_size())
+    fn = _functions.get(symbol)
+    if fn is None:  # argument types from the first call: ints are longs, the rest pointers
+        fn = getattr(library(), symbol)
+        fn.argtypes = [ctypes.c_long if isinstance(a, int) else ctypes.c_void_p for a in args]
+        fn.restype = None
+        _functions[symbol] = fn
+    fn(*cargs)
     del keep
