@@ -79,6 +79,8 @@ class SequenceGrad:
         self.buf: Tensor | None = None
         self.written: set[int] = set()
         self.extras: dict[str, Tensor] = {}
+        # the GRU blend's gradient of H_t-1 by step, for the reset of the same step to add
+        self.blend_dh: dict[int, Tensor] = {}
 
     def rows(self, t: int) -> Tensor:
         """Step t's rows [M, G*C] of the buffer, for the caller to fill."""
@@ -351,6 +353,7 @@ class GRUReset(torch.autograd.Function):
             3 * c,
             d_gh,
             d_h,
+            grads.blend_dh.pop(ctx.t, None),
         )
         d_all = grads.image() if ctx.t == 0 else None
         return d_all, image(d_gh, h), image(d_h, h), None, None, None
@@ -404,7 +407,8 @@ def _gru_blend_forward(
 
 
 class GRUBlend(torch.autograd.Function):
-    """Autograd of Eq. 3.7's update H_t (see gru_blend)."""
+    """Autograd of Eq. 3.7's update H_t (see gru_blend). The gradient of H_t-1 is handed to
+    the same step's GRUReset (same H_t-1, backward after this one), which returns the sum."""
 
     @staticmethod
     def forward(ctx, gx_all, gh_n, z, h, t, steps, grads, out):  # type: ignore[override]
@@ -435,4 +439,7 @@ class GRUBlend(torch.autograd.Function):
             d_z,
             d_h,
         )
-        return None, image(d_gh, h), image(d_z, h), image(d_h, h), None, None, None, None
+        # H_t-1's gradient through (1 - Z) ⊙ H_t-1 goes to this step's reset, which adds it to
+        # its own (autograd would add the two in a separate pass; the reset runs after this)
+        grads.blend_dh[ctx.t] = d_h
+        return None, image(d_gh, h), image(d_z, h), None, None, None, None, None

@@ -151,10 +151,12 @@ static inline float sigmoid(float x) {
         }                                                                                        \
     }                                                                                            \
     /* -> dpre [m, 2c] (rows dsx apart, Z's and R's pre-activations), dgh [m, 2c] (the same,    \
-     * contiguous, for W_h's conv) and dh_out = the gradient of H through R*H */                 \
+     * contiguous, for W_h's conv) and dh_out = the gradient of H through R*H, plus dh_blend     \
+     * (the gradient through the blend's (1-Z)*H, or NULL) added after rounding, in its own     \
+     * pass: the sum autograd would form, to the bit (no multiply-add contraction) */           \
     void gru_reset_backward_##S(long m, long c, const float *z, const float *r_act,              \
                                 const float *h, const float *dz, const T *drh, T *dpre,          \
-                                long dsx, T *dgh, float *dh_out) {                               \
+                                long dsx, T *dgh, float *dh_out, const float *dh_blend) {        \
         for (long r = 0; r < m; r++) {                                                           \
             const float *zr = z + r * c, *rr = r_act + r * c, *hr = h + r * c;                   \
             const float *dzr = dz + r * c;                                                       \
@@ -170,6 +172,10 @@ static inline float sigmoid(float x) {
                 e[k] = pz;                                                                       \
                 e[c + k] = pr;                                                                   \
                 dho[k] = gv * rv;                                                                \
+            }                                                                                    \
+            if (dh_blend) {                                                                      \
+                const float *bl = dh_blend + r * c;                                              \
+                _Pragma("omp simd") for (long k = 0; k < c; k++) dho[k] = bl[k] + dho[k];        \
             }                                                                                    \
         }                                                                                        \
     }                                                                                            \
