@@ -34,6 +34,10 @@ from dpm.pam.train import model_config, settings, train
 
 THESIS = {"resolution": 64, "channels": [32, 64, 64, 128], "dense": 256, "sa_hidden": 64}
 QUICK = {"resolution": 32, "channels": [16, 32, 32], "dense": 128, "sa_hidden": 32}
+# A quick step is ~10x shorter than a thesis one, so at equal rounds its ratio rests on ~1 s of
+# steps a variant and moved by +-5 % between runs minutes apart (8 rounds: ConvLSTM 2.64x and
+# 2.82x); at 5x the rounds (40) repeated runs agreed within 1 % (2.79x, 2.79x).
+ROUNDS_FACTOR = {"thesis": 1, "quick": 5}
 
 # name -> pam keys that differ from the profile's (same seed, data, epochs, everything else)
 VARIANTS: dict[str, dict[str, Any]] = {
@@ -50,6 +54,8 @@ VARIANTS: dict[str, dict[str, Any]] = {
 
 
 def speed(arch: dict[str, Any], cell: str = "ConvLSTM", rounds: int = 3) -> dict[str, Any]:
+    """Interleaved training steps at `arch`: `rounds` per variant (x ROUNDS_FACTOR)."""
+    rounds *= ROUNDS_FACTOR["quick" if arch == QUICK else "thesis"]
     args = argparse.Namespace(
         resolution=arch["resolution"],
         channels=arch["channels"],
@@ -65,7 +71,7 @@ def speed(arch: dict[str, Any], cell: str = "ConvLSTM", rounds: int = 3) -> dict
     rates = speed_measure(args)
     ref = rates["reference fp32"]
     return {
-        "architecture": {**arch, "cell": cell, "batch_size": 32, "threads": 1},
+        "architecture": {**arch, "cell": cell, "batch_size": 32, "threads": 1, "rounds": rounds},
         "samples_per_s": rates,
         "speedup_cpu": {k: v["cpu"] / ref["cpu"] for k, v in rates.items()},
         "speedup_wall": {k: v["wall"] / ref["wall"] for k, v in rates.items()},
