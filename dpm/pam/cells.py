@@ -300,15 +300,21 @@ def _run_fused(
         def step(t: int) -> tuple[Tensor, int, int]:
             return gx_all, t, steps
 
-    # H goes to the next conv / the dense head in the conv dtype (low), all steps in one buffer
-    out = fused.StepOutputs(steps, gx0, cell.channels, low)
+    # H goes to the next conv / the dense head in the conv dtype (low): all steps in one buffer
+    # where they are all read (the layer's output, or the hidden convs' weight gradient)
+    keep = keep_all or torch.is_grad_enabled()
+    out = fused.StepOutputs(steps, gx0, cell.channels, low) if keep else None
+
+    def slot(t: int) -> fused.Slot | None:
+        return None if out is None else (out, t)
+
     hs = []
     if isinstance(cell, ConvLSTMCell):
         h2h = _hidden_conv(cell.h2h, low, gx0)
         for t in range(steps):
             gh = None if state is None else h2h(state[0].to(low))
             c = None if state is None else state[1]
-            h, c = fused.lstm_step(*step(t), gh, c, grads, (out, t))
+            h, c = fused.lstm_step(*step(t), gh, c, grads, slot(t))
             state = (h, c)
             hs.append(h)
     else:
@@ -316,14 +322,17 @@ def _run_fused(
         h2zr, h2n = (_hidden_conv(conv, low, gx0) for conv in (cell.h2zr, cell.h2n))
         for t in range(steps):
             if state is None:
-                state, h_low = fused.gru_first(*step(t), grads, (out, t))
+                state, h_low = fused.gru_first(*step(t), grads, slot(t))
             else:
                 gh_zr = h2zr(h_low)
                 z, rh = fused.gru_reset(*step(t), gh_zr, state, grads)
                 gh_n = h2n(rh)
-                state, h_low = fused.gru_blend(*step(t), gh_n, z, state, grads, (out, t))
+                state, h_low = fused.gru_blend(*step(t), gh_n, z, state, grads, slot(t))
             hs.append(h_low)
-    return (out.joined(hs) if keep_all else hs[-1]), state
+    if keep_all:
+        assert out is not None  # keep_all implies the buffer
+        return out.joined(hs), state
+    return hs[-1], state
 
 
 CELLS: dict[str, type[nn.Module]] = {"ConvLSTM": ConvLSTMCell, "ConvGRU": ConvGRUCell}

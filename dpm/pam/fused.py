@@ -28,6 +28,7 @@ __all__ = [
     "image",
     "SequenceGrad",
     "StepOutputs",
+    "Slot",
     "lstm_step",
     "gru_first",
     "gru_reset",
