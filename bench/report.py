@@ -83,19 +83,85 @@ def ddm(res: dict[str, Any]) -> str:
     return step + "\n" + _table(title, ["rows", *kinds], mc)
 
 
+# two-sided 95 % Student t quantiles by degrees of freedom (beyond 30: the normal's 1.96)
+T95 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306,
+       9: 2.262, 10: 2.228, 11: 2.201, 12: 2.179, 13: 2.160, 14: 2.145, 15: 2.131, 16: 2.120,
+       17: 2.110, 18: 2.101, 19: 2.093, 20: 2.086, 21: 2.080, 22: 2.074, 23: 2.069, 24: 2.064,
+       25: 2.060, 26: 2.056, 27: 2.052, 28: 2.048, 29: 2.045, 30: 2.042}  # fmt: skip
+BASELINE = "reference fp32 window"
+WITHIN = 0.02  # issue 6: test MCC within 0.02 of the reference
+
+
+def paired(runs: list[dict[str, Any]], key: str = "mcc") -> list[dict[str, Any]]:
+    """Each variant against BASELINE over the seeds both ran: the per-seed differences of
+    `key`, their mean, standard error, 95 % t interval and median, and how many seeds lie
+    within WITHIN, below or above it. One run per (variant, seed): the last one given."""
+    by: dict[str, dict[int, float]] = {}
+    for r in runs:
+        if r.get(key) is not None:
+            by.setdefault(r["variant"], {})[r["seed"]] = r[key]
+    base = by.get(BASELINE, {})
+    out = []
+    for variant, scores in by.items():
+        seeds = sorted(set(scores) & set(base))
+        if variant == BASELINE or not seeds:
+            continue
+        d = [scores[s] - base[s] for s in seeds]
+        n, mean = len(d), sum(d) / len(d)
+        se = (sum((x - mean) ** 2 for x in d) / (n - 1)) ** 0.5 / n**0.5 if n > 1 else None
+        half = None if se is None else T95.get(n - 1, 1.96) * se
+        ranked = sorted(d)
+        out.append(
+            {
+                "variant": variant,
+                "seeds": seeds,
+                "mean_variant": sum(scores[s] for s in seeds) / n,
+                "mean_baseline": sum(base[s] for s in seeds) / n,
+                "mean_diff": mean,
+                "se": se,
+                "ci95": None if half is None else (mean - half, mean + half),
+                "median_diff": (ranked[(n - 1) // 2] + ranked[n // 2]) / 2,
+                "within": sum(abs(x) <= WITHIN for x in d),
+                "worse": sum(x < -WITHIN for x in d),
+                "better": sum(x > WITHIN for x in d),
+            }
+        )
+    return out
+
+
+def _paired_table(runs: list[dict[str, Any]], key: str) -> str:
+    rows = []
+    for p in paired(runs, key):
+        lo, hi = p["ci95"] or (float("nan"), float("nan"))
+        rows.append(
+            [p["variant"], len(p["seeds"]), f"{p['mean_variant']:.3f}", f"{p['mean_baseline']:.3f}"]
+            + [f"{p['mean_diff']:+.3f}", "n/a" if p["se"] is None else f"{p['se']:.3f}"]
+            + [f"[{lo:+.3f}, {hi:+.3f}]", f"{p['median_diff']:+.3f}"]
+            + [f"{p['within']} / {p['worse']} / {p['better']}"]
+        )
+    cols = ["variant", "seeds", "mean", "reference mean", "paired diff", "SE", "95 % CI"]
+    cols += ["median diff", f"within {WITHIN} / worse / better"]
+    return _table(f"{key}: paired against the {BASELINE} run of the same seed", cols, rows)
+
+
 def mcc(res: dict[str, Any]) -> str:
+    def num(r: dict[str, Any], key: str, digits: int) -> str:
+        return "n/a" if r.get(key) is None else f"{r[key]:.{digits}f}"
+
     rows = [
-        [r["variant"], r["seed"], f"{r['epochs_run']} ({r['best_epoch']})"]
-        + [f"{r[k]:.0f}" for k in ("train_cpu_s", "train_wall_s", "train_samples_per_s_wall")]
-        + [f"{r[k]:.3f}" for k in ("mcc", "mcc_val_threshold", "mcc_contact", "auc")]
+        [r["variant"], r["seed"], f"{r.get('epochs_run', 'n/a')} ({r.get('best_epoch', 'n/a')})"]
+        + [num(r, k, 0) for k in ("train_cpu_s", "train_wall_s", "train_samples_per_s_wall")]
+        + [num(r, k, 3) for k in ("mcc", "mcc_val_threshold", "mcc_contact", "auc")]
         for r in res["runs"]
     ]
     cols = ["variant", "seed", "epochs (best)", "train CPU s", "train wall s", "samples/s wall"]
-    return _table(
+    runs = _table(
         f"test MCC, {res['config']} on the quick bar1_cw data (same seed and data)",
         [*cols, "MCC (test thr.)", "MCC (val thr.)", "MCC vs contact", "AUC"],
         rows,
     )
+    keys = [k for k in ("mcc", "mcc_val_threshold") if paired(res["runs"], k)]
+    return runs + "".join("\n" + _paired_table(res["runs"], k) for k in keys)
 
 
 def e2e(res: dict[str, Any]) -> str:

@@ -4,6 +4,8 @@
     python -m bench.run --only train streaming # a subset
     python -m bench.run --quick-data DIR       # MCC of reference vs fast on DIR's quick data
     python -m bench.run --e2e-from DIR         # read a finished run's benchmarks/*.tsv only
+    python -m bench.run --mcc-from A.json B.json  # merge MCC runs (e.g. reference and fast
+                                               # run apart), with the paired differences
 
 Every benchmark writes bench/results/<name>.json (machine, date, command, numbers; ignored by
 git) and a Markdown summary table to stdout and bench/results/summary.md; docs/performance.md
@@ -64,6 +66,33 @@ def _save(name: str, result: dict[str, Any], meta: dict[str, Any]) -> None:
     (RESULTS / f"{name}.json").write_text(json.dumps({"machine": meta, **result}, indent=1))
 
 
+def _merged_mcc(paths: list[Path]) -> dict[str, Any]:
+    """The runs of several saved MCC comparisons (bench/results/train_mcc.json or
+    bench.train.mcc's output) as one, in the order given; they must share their data (and
+    their config, where they name it)."""
+    runs: list[dict[str, Any]] = []
+    data, config = None, None
+    for path in paths:
+        try:
+            res = json.loads(path.read_text())
+            data = res["data"] if data is None else data
+            config = res.get("config") if config is None else config
+            if res["data"] != data or res.get("config", config) != config:
+                _bad(f"{path}: another config or data than the files before it")
+            if not all({"variant", "seed", "mcc"} <= set(r) for r in res["runs"]):
+                _bad(f"{path}: a run without its variant, seed or mcc")
+            runs += res["runs"]
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            _bad(f"{path}: not a saved MCC comparison ({err!r})")
+    return {"config": config, "data": data, "runs": runs}
+
+
+def _bad(message: str) -> None:
+    """Bad input: one line naming it, exit code 2."""
+    print(f"bench: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
 def _has_quick(d: Path) -> bool:
     return all(
         (d / "results" / kind / "bar1_cw" / f"{s}.npz").is_file()
@@ -81,13 +110,20 @@ def main(argv: list[str] | None = None) -> int:
         "--variants", nargs="+", help="MCC comparison variants (default: all of bench/train.py)"
     )
     ap.add_argument("--e2e-from", type=Path, help="read a finished run's benchmarks; run nothing")
+    ap.add_argument(
+        "--mcc-from", type=Path, nargs="+", help="merge saved MCC runs (JSON); run nothing"
+    )
     ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds per measurement")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     keep_freed_memory()  # as every dpm stage runs (dpm/memory.py)
     meta = machine()
     sections: list[str] = []
-    if args.e2e_from is not None:
+    if args.mcc_from is not None:
+        res = _merged_mcc(args.mcc_from)
+        _save("train_mcc_merged", res, meta)
+        sections.append(report.mcc(res))
+    elif args.e2e_from is not None:
         from bench import e2e
 
         res = e2e.read(args.e2e_from)
