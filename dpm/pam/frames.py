@@ -50,8 +50,9 @@ def _taps(xp: Tensor, cin: int, k: int, s: int, ho: int, wo: int) -> list[Tensor
             for kx in range(k)
         ]
     n, _, hp, wp = xp.shape
-    xp = F.pad(xp, (0, -wp % s, 0, -hp % s))  # whole phases (the extra row is never read)
-    hp, wp = xp.shape[-2:]
+    if hp % s or wp % s:  # whole phases (the extra row is never read)
+        xp = F.pad(xp, (0, -wp % s, 0, -hp % s))
+        hp, wp = xp.shape[-2:]
     # phases[py, px, n, c, y, x] = xp[n, c, s*y + py, s*x + px]
     phases = xp.view(n, cin, hp // s, s, wp // s, s).permute(3, 5, 0, 1, 2, 4).contiguous()
     return [
