@@ -7,7 +7,8 @@ the concatenations autograd does to reassemble per-step gradients (a quarter to 
 quick-profile step, profiled). gates.c does one cell step's gates in one pass forward and one
 pass backward, straight on the channels_last rows of the conv outputs, in fp32 (bf16 in, as
 autocast hands it, fp32 carried state), and the per-step gradients of the batched input-path
-conv are written into one buffer instead of being concatenated.
+conv are written into one buffer instead of being concatenated (SequenceGrad), as are the steps'
+H (StepOutputs).
 
 How the kernel is built and called: dpm/pam/gates.py. Without a compiler, on a GPU, in float64
 (the equation tests) or with DPM_FUSED=0, the cells use the same arithmetic in torch ops
