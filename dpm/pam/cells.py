@@ -31,9 +31,10 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from dpm.pam import fused
+from dpm.pam.buffers import SequenceGrad, Slot, StepOutputs
+from dpm.pam.buffers import image as _image
+from dpm.pam.buffers import rows as _rows
 from dpm.pam.frames import fp32_conv, patches_conv
-from dpm.pam.fused import image as _image
-from dpm.pam.fused import rows as _rows
 from dpm.pam.hidden import HiddenPath, SmallMapConv, small_map
 
 KERNEL = 5  # thesis Fig. 3.5: 5x5 convLSTM everywhere
@@ -294,7 +295,7 @@ def _run_fused(
         def step(t: int) -> tuple[Tensor, int, int]:
             return gx_all[t], 0, 1
     else:
-        grads, low = fused.SequenceGrad(gx_all, steps), gx_all.dtype
+        grads, low = SequenceGrad(gx_all, steps), gx_all.dtype
         gx0 = gx_all[: gx_all.shape[0] // steps]  # step 0's gates (the hidden convs' shapes)
 
         def step(t: int) -> tuple[Tensor, int, int]:
@@ -303,9 +304,9 @@ def _run_fused(
     # H goes to the next conv / the dense head in the conv dtype (low): all steps in one buffer
     # where they are all read (the layer's output, or the hidden convs' weight gradient)
     keep = keep_all or torch.is_grad_enabled()
-    out = fused.StepOutputs(steps, gx0, cell.channels, low) if keep else None
+    out = StepOutputs(steps, gx0, cell.channels, low) if keep else None
 
-    def slot(t: int) -> fused.Slot | None:
+    def slot(t: int) -> Slot | None:
         return None if out is None else (out, t)
 
     hs = []

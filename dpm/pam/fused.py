@@ -7,8 +7,8 @@ the concatenations autograd does to reassemble per-step gradients (a quarter to 
 quick-profile step, profiled). gates.c does one cell step's gates in one pass forward and one
 pass backward, straight on the channels_last rows of the conv outputs, in fp32 (bf16 in, as
 autocast hands it, fp32 carried state), and the per-step gradients of the batched input-path
-conv are written into one buffer instead of being concatenated (SequenceGrad), as are the steps'
-H (StepOutputs).
+conv are written into one buffer instead of being concatenated, as are the steps' H
+(dpm/pam/buffers.py).
 
 How the kernel is built and called: dpm/pam/gates.py. Without a compiler, on a GPU, in float64
 (the equation tests) or with DPM_FUSED=0, the cells use the same arithmetic in torch ops
@@ -21,131 +21,16 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+from dpm.pam.buffers import SequenceGrad, Slot, dense, empty_image, image
 from dpm.pam.gates import call, usable
 
 __all__ = [
     "usable",
-    "rows",
-    "image",
-    "SequenceGrad",
-    "StepOutputs",
-    "Slot",
     "lstm_step",
     "gru_first",
     "gru_reset",
     "gru_blend",
 ]
-
-
-def rows(t: Tensor) -> Tensor:
-    """[N, K, H, W] -> its [N*H*W, K] rows (a view when t is channels_last, else a copy)."""
-    n, k, h, w = t.shape
-    r = t.permute(0, 2, 3, 1)
-    if not r.is_contiguous():
-        r = r.contiguous()
-    return r.view(n * h * w, k)
-
-
-def _new(b: int, h: int, w: int, channels: int, dtype: torch.dtype) -> Tensor:
-    """An uninitialised channels_last [b, channels, h, w] tensor."""
-    return torch.empty(b, h, w, channels, dtype=dtype).permute(0, 3, 1, 2)
-
-
-def dense(t: Tensor) -> Tensor:
-    """t laid out as gates.c reads it (rows of K: a channels_last [N, K, H, W] or a contiguous
-    [M, K]); a copy only when it is not (a gradient autograd hands over in another layout)."""
-    if t.dim() == 4:
-        cl = torch.channels_last
-        return t if t.is_contiguous(memory_format=cl) else t.contiguous(memory_format=cl)
-    return t if t.is_contiguous() else t.contiguous()
-
-
-def image(rows: Tensor, like: Tensor) -> Tensor:
-    """[B*H*W, K] rows -> the channels_last [B, K, H, W] tensor over the same memory."""
-    b, _, h, w = like.shape
-    return rows.view(b, h, w, rows.shape[1]).permute(0, 3, 1, 2)
-
-
-class SequenceGrad:
-    """One [T*M, G*C] gradient buffer for the batched input-path conv of a whole sequence.
-
-    Every step's backward writes its gate gradients into its own rows; the first step's
-    backward runs last (every later step depends on it) and hands the whole buffer to the conv,
-    so autograd never concatenates per-step gradients.
-    """
-
-    def __init__(self, gx_all: Tensor, steps: int) -> None:
-        n, k, h, w = gx_all.shape
-        self.shape, self.steps, self.dtype = (n, k, h, w), steps, gx_all.dtype
-        self.m = n // steps * h * w
-        self.buf: Tensor | None = None
-        self.written: set[int] = set()
-        self.extras: dict[str, Tensor] = {}
-        # the GRU blend's gradient of H_t-1 by step, for the reset of the same step to add
-        self.blend_dh: dict[int, Tensor] = {}
-
-    def rows(self, t: int) -> Tensor:
-        """Step t's rows [M, G*C] of the buffer, for the caller to fill."""
-        if self.buf is None:
-            n, k, h, w = self.shape
-            self.buf = torch.empty(n * h * w, k, dtype=self.dtype)
-        self.written.add(t)
-        return self.buf[t * self.m : (t + 1) * self.m]
-
-    def extra(self, name: str, t: int, cols: int) -> Tensor:
-        """Step t's rows [M, cols] of another per-sequence gradient buffer (the GRU's hidden
-        conv outputs): consecutive steps' rows are consecutive, so the hidden convs' one
-        weight gradient (hidden.HiddenPath) reads all steps without a concatenation."""
-        if name not in self.extras:
-            self.extras[name] = torch.empty(self.steps * self.m, cols, dtype=self.dtype)
-        return self.extras[name][t * self.m : (t + 1) * self.m]
-
-    def image(self) -> Tensor:
-        """The whole buffer as the conv output's gradient; rows no step wrote are zero."""
-        assert self.buf is not None
-        for t in set(range(self.steps)) - self.written:
-            self.buf[t * self.m : (t + 1) * self.m].zero_()
-        n, k, h, w = self.shape
-        return self.buf.view(n, h, w, k).permute(0, 3, 1, 2)
-
-
-class StepOutputs:
-    """The H_t (in the conv dtype) of every step of a sequence in one time-major channels_last
-    buffer [T*B, C, H, W], written by the kernels in place of per-step tensors: the next layer's
-    batched input-path conv and the hidden convs' one weight gradient (hidden.HiddenPath) read
-    consecutive steps as one view, so nothing is concatenated (torch.cat of the steps' H was
-    ~2 % of a quick training step, profiled)."""
-
-    def __init__(self, steps: int, gx0: Tensor, channels: int, dtype: torch.dtype) -> None:
-        b, _, h, w = gx0.shape
-        self.b, self.steps = b, steps
-        self.buf = _new(steps * b, h, w, channels, dtype)
-
-    def step(self, t: int) -> Tensor:
-        """Step t's H [B, C, H, W]: a view of the buffer, for a kernel to write."""
-        return self.buf[t * self.b : (t + 1) * self.b]
-
-    def joined(self, hs: list[Tensor]) -> Tensor:
-        """The whole buffer as the sequence's output; in training the gradient of the output
-        reaches each step's H as its block of rows (hs: the steps' H as the kernels returned
-        them, the graph's nodes)."""
-        if torch.is_grad_enabled() and any(h.requires_grad for h in hs):
-            return _Joined.apply(self, *hs)
-        return self.buf
-
-
-Slot = tuple[StepOutputs, int]  # (the buffer, the step whose H a kernel writes)
-
-
-class _Joined(torch.autograd.Function):
-    @staticmethod
-    def forward(ctx, out: StepOutputs, *hs: Tensor) -> Tensor:  # type: ignore[override]
-        ctx.steps = len(hs)
-        return out.buf.view_as(out.buf)  # the steps' H are already in place
-
-    @staticmethod
-    def backward(ctx, d: Tensor) -> tuple:  # type: ignore[override]
-        return (None, *d.chunk(ctx.steps))
 
 
 def _gx(gx_all: Tensor, steps: int) -> tuple[int, int, int, int, int]:
@@ -183,7 +68,7 @@ def _lstm_forward(
     b, hh, ww, m, k = _gx(gx_all, steps)
     c = k // 4
     h = _h_low(out, b, hh, ww, c, gx_all.dtype)
-    c_new = _new(b, hh, ww, c, torch.float32)
+    c_new = empty_image(b, hh, ww, c, torch.float32)
     act = torch.empty(m, 5 * c) if save else None
     call(
         "lstm_forward",
@@ -240,7 +125,7 @@ class LSTMStep(torch.autograd.Function):
 
 def _h_low(out: Slot | None, b: int, hh: int, ww: int, c: int, dtype: torch.dtype) -> Tensor:
     """Where a step's H in the conv dtype goes: its slot of a StepOutputs, or a new tensor."""
-    return _new(b, hh, ww, c, dtype) if out is None else out[0].step(out[1])
+    return empty_image(b, hh, ww, c, dtype) if out is None else out[0].step(out[1])
 
 
 def gru_first(
@@ -257,7 +142,7 @@ def _gru_first_forward(
 ) -> tuple[Tensor, Tensor, Tensor | None]:
     b, hh, ww, m, k = _gx(gx_all, steps)
     c = k // 3
-    h, h_low = _new(b, hh, ww, c, torch.float32), _h_low(out, b, hh, ww, c, gx_all.dtype)
+    h, h_low = empty_image(b, hh, ww, c, torch.float32), _h_low(out, b, hh, ww, c, gx_all.dtype)
     act = torch.empty(m, 2 * c) if save else None
     call("gru_first_forward", gx_all.dtype, m, c, (dense(gx_all), t * m * k), k, h, h_low, act)
     return h, h_low, act
@@ -306,7 +191,7 @@ def _gru_reset_forward(
 ) -> tuple[Tensor, Tensor, Tensor | None]:
     b, hh, ww, m, k = _gx(gx_all, steps)
     c = k // 3
-    z, rh = _new(b, hh, ww, c, torch.float32), _new(b, hh, ww, c, gx_all.dtype)
+    z, rh = empty_image(b, hh, ww, c, torch.float32), empty_image(b, hh, ww, c, gx_all.dtype)
     r = torch.empty(m, c) if save else None
     call(
         "gru_reset_forward",
@@ -389,7 +274,7 @@ def _gru_blend_forward(
 ) -> tuple[Tensor, Tensor, Tensor | None]:
     b, hh, ww, m, k = _gx(gx_all, steps)
     c = k // 3
-    h_new, h_low = _new(b, hh, ww, c, torch.float32), _h_low(out, b, hh, ww, c, gx_all.dtype)
+    h_new, h_low = empty_image(b, hh, ww, c, torch.float32), _h_low(out, b, hh, ww, c, gx_all.dtype)
     n = torch.empty(m, c) if save else None
     call(
         "gru_blend_forward",

@@ -57,7 +57,7 @@ def _conv_backward(dy: Tensor, x: Tensor, w: Tensor, s: int, pad: int, grad: str
 
 def _joined(blocks: list[Tensor]) -> Tensor:
     """torch.cat(blocks), or without a copy the view over them when they are consecutive
-    blocks of one buffer (the ConvLSTM's gate gradients: fused.SequenceGrad's rows)."""
+    blocks of one buffer (the ConvLSTM's gate gradients: buffers.SequenceGrad's rows)."""
     first, size = blocks[0], blocks[0].numel() * blocks[0].element_size()
     consecutive = all(
         b.shape == first.shape
