@@ -265,3 +265,21 @@ def test_the_frames_conv_blocks_equal_one_gemm_and_cast(monkeypatch) -> None:
     torch.testing.assert_close(y.float(), one, rtol=2**-8, atol=2**-8)
     (rw,) = torch.autograd.grad(one, conv.weight, g.float())
     torch.testing.assert_close(gw, rw, rtol=1e-5, atol=1e-5 * rw.abs().max().item())
+
+
+@pytest.mark.parametrize("grad_rows", [16, 40, 10_000])
+def test_the_frames_weight_gradient_sums_every_block_of_rows(monkeypatch, grad_rows) -> None:
+    """FramesConv.backward sums the weight gradient GRAD_ROWS rows at a time, the tail joined
+    to the last block (here 15 blocks and a tail, 6 and a tail, one block): every row counts
+    once, with fp32's accuracy; one block is the one GEMM exactly."""
+    monkeypatch.setattr(frames, "GRAD_ROWS", grad_rows)
+    torch.manual_seed(0)
+    a = torch.randn(26, 263)
+    w = torch.randn(8, 26, requires_grad=True)
+    y = frames.FramesConv.apply(a, w, torch.bfloat16)
+    dy = torch.randn(263, 8).bfloat16()
+    (gw,) = torch.autograd.grad(y, w, dy)
+    exact = (a.double() @ dy.double()).t()
+    torch.testing.assert_close(gw.double(), exact, rtol=1e-5, atol=1e-5)
+    if grad_rows >= 263:
+        assert torch.equal(gw, (a @ dy.float()).t())

@@ -32,6 +32,11 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 BLOCK = 1 << 18  # fp32 values of a block of output rows: 1 MB, within L2
+# Rows of the output gradient per block of the weight gradient's GEMM. A multiple of the
+# reduction block of MKL's sgemm here (768 on this machine: measured, a sum over blocks of 768k
+# rows, the last one taking the tail, gives the one-GEMM's bits), so that on this machine the
+# training is bit for bit the one-GEMM form's; elsewhere the same sum in another order.
+GRAD_ROWS = 4 * 768
 
 
 def _taps(xp: Tensor, cin: int, k: int, s: int, ho: int, wo: int) -> list[Tensor]:
@@ -107,5 +112,20 @@ class FramesConv(torch.autograd.Function):
 
     @staticmethod
     def backward(ctx: Any, dy: Tensor) -> tuple[None, Tensor, None]:
+        """dw = a @ dy.float() (fp32: see the module docstring), a block of rows at a time:
+        each block of dy is cast into one cache-sized fp32 buffer, so the whole fp32 copy of
+        dy (21 MB a quick step, 168 MB at thesis scale) is never written and read back."""
         (a,) = ctx.saved_tensors
-        return None, (a @ dy.float()).t(), None  # fp32: see the module docstring
+        m = dy.shape[0]
+        buf = torch.empty(min(m, 2 * GRAD_ROWS), dy.shape[1], device=dy.device)
+        dw, r0 = None, 0
+        while r0 < m:
+            r1 = m if m - r0 < 2 * GRAD_ROWS else r0 + GRAD_ROWS  # the tail joins the last block
+            b = buf[: r1 - r0]
+            b.copy_(dy[r0:r1])
+            if dw is None:
+                dw = torch.mm(a[:, r0:r1], b)
+            else:
+                dw.addmm_(a[:, r0:r1], b)
+            r0 = r1
+        return None, dw.t(), None
