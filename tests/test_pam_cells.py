@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import torch
 
-from dpm.pam import frames
+from dpm.pam import frames, gates
 from dpm.pam.cells import ConvGRUCell, ConvLSTMCell, cell_conv
 from dpm.pam.reference import gru_step, lstm_step
 
@@ -246,11 +246,16 @@ def test_the_frames_conv_gradients_under_bf16_autocast(cin: int) -> None:
     torch.testing.assert_close(gw.double(), rw, rtol=1e-5, atol=1e-6)
 
 
-def test_the_frames_conv_blocks_equal_one_gemm_and_cast(monkeypatch) -> None:
-    """frames.FramesConv casts the fp32 GEMM's output block by block: with blocks of 8 rows
-    (27 of them and a partial one here) the bf16 output and the weight gradient are those of
-    one fp32 GEMM and one cast, bit for bit."""
+@pytest.mark.parametrize("kernel", [True, False])
+def test_the_frames_conv_blocks_equal_one_gemm_and_cast(monkeypatch, kernel) -> None:
+    """frames.FramesConv's output is one fp32 GEMM's, cast once, bit for bit: from frames.c
+    (kernel) or, without it, cast block by block (here blocks of 8 rows, 27 of them and a
+    partial one)."""
     monkeypatch.setattr(frames, "BLOCK", 8 * 8)  # 8 output channels: 8 rows a block
+    if not kernel:
+        monkeypatch.setattr(frames.gates, "library", lambda: None)
+    elif frames.gates.library() is None:
+        pytest.skip("no C compiler")
     torch.manual_seed(0)
     conv = torch.nn.Conv2d(1, 8, 5, 2, 2)
     x = torch.randn(7, 1, 12, 11)  # 7 * 6 * 6 = 252 output rows
@@ -283,3 +288,21 @@ def test_the_frames_weight_gradient_sums_every_block_of_rows(monkeypatch, grad_r
     torch.testing.assert_close(gw.double(), exact, rtol=1e-5, atol=1e-5)
     if grad_rows >= 263:
         assert torch.equal(gw, (a @ dy.float()).t())
+
+
+@pytest.mark.skipif(gates.library() is None, reason="no C compiler")
+@pytest.mark.parametrize("cin,cout,rows", [(1, 64, 4097), (2, 128, 130), (1, 48, 3), (1, 40, 9)])
+def test_the_frames_kernel_is_the_gemm_and_the_cast(cin, cout, rows) -> None:
+    """frames.c's forward: each output the fp32 dot product, rounded to nearest even bf16 (half
+    a bf16 step of the exact value, plus fp32's error); and the very bits of torch.mm + cast
+    (MKL sums a reduction this short tap by tap with fused multiply-adds, as the kernel does),
+    for 16-wide output blocks with a tail of rows (4097, 130, 3) and the scalar form (40)."""
+    torch.manual_seed(0)
+    k = cin * 25 + 1
+    a, w = torch.randn(k, rows) * 3, torch.randn(cout, k)
+    a[-1] = 1.0  # the bias row
+    y = torch.empty(rows, cout, dtype=torch.bfloat16)
+    gates.call("frames_forward", torch.bfloat16, rows, k, cout, a, w.t().contiguous(), y)
+    exact = a.double().t() @ w.double().t()
+    assert ((y.double() - exact).abs() <= exact.abs() * 2**-8 + 1e-4).all()
+    assert torch.equal(y, (a.t() @ w.t()).bfloat16())

@@ -11,10 +11,12 @@ longer, measured).
 
 Under autocast it runs in fp32 (`FramesConv`), its output cast to autocast's dtype: with
 bf16 frames and weights test MCC was 0.030 below the fp32 reference over 14 seeds (session 4).
-The GEMM writes its fp32 output a cache-sized block of rows at a time and each block is cast
-at once, so the fp32 output never goes to memory whole (the same values as one GEMM and one
-cast: each output is the same K-long dot product; a quick step 3.2 % / 2.1 % faster, ConvLSTM
-/ ConvGRU, interleaved A/B).
+With bf16 the GEMM and the cast are one pass of dpm/pam/frames.c (the same bits as torch.mm
+and the cast: MKL sums a K this short tap by tap with fused multiply-adds, as the kernel does;
+a quick step 2.4 % / 1.6 % faster, ConvLSTM / ConvGRU, interleaved A/B); without the kernel
+the GEMM writes its fp32 output a cache-sized block of rows at a time and each block is cast
+at once, so the fp32 output never goes to memory whole. The weight gradient's GEMM likewise
+takes the output gradient a block of rows at a time (GRAD_ROWS), never its whole fp32 copy.
 Tried in session 5 and not kept: one bf16 GEMM over hi/lo splits of frames and weights
 (fp32's accuracy forward, bf16 memory traffic) whose weight gradient, a bf16 GEMM, came out
 rounded to bf16: -0.034 test MCC over the same 14 seeds (5 seeds worse by > 0.05). A frame is
@@ -30,6 +32,8 @@ from typing import Any
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
+
+from dpm.pam import gates
 
 BLOCK = 1 << 18  # fp32 values of a block of output rows: 1 MB, within L2
 # Rows of the output gradient per block of the weight gradient's GEMM. A multiple of the
@@ -99,6 +103,12 @@ class FramesConv(torch.autograd.Function):
     @staticmethod
     def forward(ctx: Any, a: Tensor, w: Tensor, dtype: torch.dtype) -> Tensor:
         m, cout = a.shape[1], w.shape[0]
+        ctx.save_for_backward(a)
+        if dtype == torch.bfloat16 and a.device.type == "cpu" and gates.library() is not None:
+            # frames.c: the same sums and rounding in one pass (its header says why they agree)
+            y = torch.empty(m, cout, dtype=dtype)
+            gates.call("frames_forward", dtype, m, a.shape[0], cout, a, w.t().contiguous(), y)
+            return y
         rows = max(1, BLOCK // cout)
         y = torch.empty(m, cout, dtype=dtype, device=a.device)
         block = torch.empty(min(rows, m), cout, device=a.device)
@@ -107,7 +117,6 @@ class FramesConv(torch.autograd.Function):
             r1 = min(m, r0 + rows)
             torch.mm(a[:, r0:r1].t(), wt, out=block[: r1 - r0])
             y[r0:r1].copy_(block[: r1 - r0])
-        ctx.save_for_backward(a)
         return y
 
     @staticmethod

@@ -1,4 +1,5 @@
-"""Building and calling dpm/pam/gates.c, the fused gate kernels (issue 6; used by fused.py).
+"""Building and calling dpm/pam/gates.c, the fused gate kernels (issue 6; used by fused.py),
+and dpm/pam/frames.c, the frames' conv forward (used by frames.py): one library.
 
 Built once per machine with the system C compiler (`cc`, or $CC; -O3 -march=native; about a
 second), cached under $DPM_CACHE or ~/.cache/dpm keyed by the source, the flags, the compiler and
@@ -24,7 +25,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-SOURCE = Path(__file__).with_name("gates.c")
+SOURCES = (Path(__file__).with_name("gates.c"), Path(__file__).with_name("frames.c"))
 FLAGS = ["-O3", "-march=native", "-ffast-math", "-fopenmp-simd", "-mprefer-vector-width=512"]
 # -ffast-math lets gcc call glibc's vectorised expf / tanhf (libmvec); the kernel has no
 # reductions, so it changes rounding only, not the order of any sum.
@@ -51,7 +52,12 @@ def build() -> Path:
     version = subprocess.run([cc, "--version"], capture_output=True, text=True, check=True).stdout
     key = hashlib.sha256(
         b"\0".join(
-            [SOURCE.read_bytes(), " ".join(FLAGS).encode(), version.encode(), _cpu_key().encode()]
+            [
+                *(source.read_bytes() for source in SOURCES),
+                " ".join(FLAGS).encode(),
+                version.encode(),
+                _cpu_key().encode(),
+            ]
         )
     ).hexdigest()[:16]
     cache = Path(os.environ.get("DPM_CACHE", Path.home() / ".cache" / "dpm")) / "kernels"
@@ -62,7 +68,7 @@ def build() -> Path:
     fd, tmp = tempfile.mkstemp(dir=cache, prefix=".gates-", suffix=".so")
     os.close(fd)
     try:
-        cmd = [cc, *FLAGS, "-fPIC", "-shared", "-o", tmp, str(SOURCE), "-lm"]
+        cmd = [cc, *FLAGS, "-fPIC", "-shared", "-o", tmp, *map(str, SOURCES), "-lm"]
         subprocess.run(cmd, capture_output=True, text=True, check=True)
         os.replace(tmp, lib)  # atomic: parallel jobs may build it at the same time
     finally:
@@ -83,8 +89,9 @@ def library() -> Any:
         except (OSError, subprocess.CalledProcessError, FileNotFoundError) as err:
             detail = getattr(err, "stderr", "") or err
             print(
-                f"dpm: could not build {SOURCE.name} ({str(detail).strip()[:200]}); "
-                "using torch ops for the gate arithmetic (slower, same equations)",
+                f"dpm: could not build {SOURCES[0].name} ({str(detail).strip()[:200]}); "
+                "using torch ops for the gate arithmetic and the frames' conv (slower, same "
+                "equations)",
                 file=sys.stderr,
             )
             _lib = None
