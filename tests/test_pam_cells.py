@@ -291,18 +291,38 @@ def test_the_frames_weight_gradient_sums_every_block_of_rows(monkeypatch, grad_r
 
 
 @pytest.mark.skipif(gates.library() is None, reason="no C compiler")
-@pytest.mark.parametrize("cin,cout,rows", [(1, 64, 4097), (2, 128, 130), (1, 48, 3), (1, 40, 9)])
-def test_the_frames_kernel_is_the_gemm_and_the_cast(cin, cout, rows) -> None:
-    """frames.c's forward: each output the fp32 dot product, rounded to nearest even bf16 (half
-    a bf16 step of the exact value, plus fp32's error); and the very bits of torch.mm + cast
-    (MKL sums a reduction this short tap by tap with fused multiply-adds, as the kernel does),
-    for 16-wide output blocks with a tail of rows (4097, 130, 3) and the scalar form (40)."""
+@pytest.mark.parametrize(
+    "cin,cout,size,stride,bias,grad_rows",
+    [
+        (1, 64, 32, 2, True, 3072),
+        (2, 128, 13, 2, True, 16),
+        (1, 48, 9, 1, False, 40),
+        (1, 40, 10, 2, True, 7),
+    ],
+)
+def test_the_frames_kernel_gives_the_patches_gemms_bits(
+    monkeypatch, cin, cout, size, stride, bias, grad_rows
+) -> None:
+    """frames.c's conv straight from the padded frames (KernelFramesConv) against the patches
+    + GEMM (FramesConv): the very bits of the output and of the weight gradient (MKL sums a
+    reduction this short tap by tap with fused multiply-adds, as the kernel does; the gradient's
+    patches are built a block of GRAD_ROWS rows at a time), and each output within half a bf16
+    step of the exact sum. Shapes: 16-wide output blocks with rows of 4 and a tail of rows
+    (13 -> 7), stride 1, no bias, and the scalar form (40 outputs)."""
+    monkeypatch.setattr(frames, "GRAD_ROWS", grad_rows)
     torch.manual_seed(0)
-    k = cin * 25 + 1
-    a, w = torch.randn(k, rows) * 3, torch.randn(cout, k)
-    a[-1] = 1.0  # the bias row
-    y = torch.empty(rows, cout, dtype=torch.bfloat16)
-    gates.call("frames_forward", torch.bfloat16, rows, k, cout, a, w.t().contiguous(), y)
+    conv = torch.nn.Conv2d(cin, cout, 5, stride, 2, bias=bias)
+    x = torch.randn(3, cin, size, size) * 3
+    ho = (size - 1) // stride + 1
+    y = frames.fp32_conv(conv, x, stride, ho, ho, torch.bfloat16)
+    a, w = frames._patches(conv, x, stride, ho, ho)
+    w = w.detach().requires_grad_()
+    ref = frames.FramesConv.apply(a, w, torch.bfloat16)
+    assert torch.equal(y, ref)
     exact = a.double().t() @ w.double().t()
     assert ((y.double() - exact).abs() <= exact.abs() * 2**-8 + 1e-4).all()
-    assert torch.equal(y, (a.t() @ w.t()).bfloat16())
+    dy = torch.randn(y.shape).bfloat16()
+    params = [conv.weight] + ([conv.bias] if bias else [])
+    grads = torch.autograd.grad(y, params, dy)
+    (rw,) = torch.autograd.grad(ref, w, dy)
+    assert torch.equal(torch.cat([g.reshape(cout, -1) for g in grads], dim=1), rw)

@@ -27,7 +27,8 @@ them; the fp32 GEMM keeps it.
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import torch
 import torch.nn.functional as F
@@ -72,16 +73,20 @@ def _taps(xp: Tensor, cin: int, k: int, s: int, ho: int, wo: int) -> list[Tensor
     ]
 
 
+def _weight(conv: nn.Conv2d) -> Tensor:
+    """The weight [Cout, K]: (cin, ky, kx) taps, the bias as a last column."""
+    w = conv.weight.reshape(conv.out_channels, -1)
+    return w if conv.bias is None else torch.cat([w, conv.bias[:, None]], dim=1)
+
+
 def _patches(conv: nn.Conv2d, x: Tensor, s: int, ho: int, wo: int) -> tuple[Tensor, Tensor]:
     """The tap-major patches [K, N*H'*W'] of x and the weight [Cout, K] (bias as a column)."""
     n, (k,), (pad,) = x.shape[0], set(conv.kernel_size), set(conv.padding)  # square kernels
     xp = F.pad(x, (pad, pad, pad, pad))
     taps = _taps(xp, conv.in_channels, k, s, ho, wo)
-    w = conv.weight.reshape(conv.out_channels, -1)
     if conv.bias is not None:
         taps.append(xp.new_ones(n, ho, wo))
-        w = torch.cat([w, conv.bias[:, None]], dim=1)
-    return torch.stack(taps).view(len(taps), n * ho * wo), w
+    return torch.stack(taps).view(len(taps), n * ho * wo), _weight(conv)
 
 
 def patches_conv(conv: nn.Conv2d, x: Tensor, s: int, ho: int, wo: int) -> Tensor:
@@ -93,8 +98,33 @@ def patches_conv(conv: nn.Conv2d, x: Tensor, s: int, ho: int, wo: int) -> Tensor
 def fp32_conv(conv: nn.Conv2d, x: Tensor, s: int, ho: int, wo: int, dtype: torch.dtype) -> Tensor:
     """patches_conv in fp32 (autocast off), the [N*H'*W', Cout] rows leaving in dtype."""
     with torch.autocast(x.device.type, enabled=False):
+        if dtype == torch.bfloat16 and x.device.type == "cpu" and gates.library() is not None:
+            (k,), (pad,) = set(conv.kernel_size), set(conv.padding)
+            xp = F.pad(x.float(), (pad, pad, pad, pad)).contiguous()  # NCHW: the kernel reads
+            return KernelFramesConv.apply(xp, _weight(conv), Geometry(k, s, ho, wo))
         a, w = _patches(conv, x.float(), s, ho, wo)
         return FramesConv.apply(a, w, dtype)
+
+
+def _weight_grad(patches: Callable[[int, int], Tensor], dy: Tensor) -> Tensor:
+    """dw [Cout, K] = a @ dy.float() (fp32: see the module docstring), a block of rows at a
+    time: `patches(r0, r1)` gives a's columns r0..r1-1, [K, r1 - r0], and each block of dy is
+    cast into one cache-sized fp32 buffer, so the whole fp32 copy of dy (21 MB a quick step,
+    168 MB at thesis scale) is never written and read back."""
+    m = dy.shape[0]
+    buf = torch.empty(min(m, 2 * GRAD_ROWS), dy.shape[1], device=dy.device)
+    dw, r0 = None, 0
+    while r0 < m:
+        r1 = m if m - r0 < 2 * GRAD_ROWS else r0 + GRAD_ROWS  # the tail joins the last block
+        b = buf[: r1 - r0]
+        b.copy_(dy[r0:r1])
+        if dw is None:
+            dw = torch.mm(patches(r0, r1), b)
+        else:
+            dw.addmm_(patches(r0, r1), b)
+        r0 = r1
+    assert dw is not None  # m > 0
+    return dw.t()
 
 
 class FramesConv(torch.autograd.Function):
@@ -104,11 +134,6 @@ class FramesConv(torch.autograd.Function):
     def forward(ctx: Any, a: Tensor, w: Tensor, dtype: torch.dtype) -> Tensor:
         m, cout = a.shape[1], w.shape[0]
         ctx.save_for_backward(a)
-        if dtype == torch.bfloat16 and a.device.type == "cpu" and gates.library() is not None:
-            # frames.c: the same sums and rounding in one pass (its header says why they agree)
-            y = torch.empty(m, cout, dtype=dtype)
-            gates.call("frames_forward", dtype, m, a.shape[0], cout, a, w.t().contiguous(), y)
-            return y
         rows = max(1, BLOCK // cout)
         y = torch.empty(m, cout, dtype=dtype, device=a.device)
         block = torch.empty(min(rows, m), cout, device=a.device)
@@ -121,20 +146,49 @@ class FramesConv(torch.autograd.Function):
 
     @staticmethod
     def backward(ctx: Any, dy: Tensor) -> tuple[None, Tensor, None]:
-        """dw = a @ dy.float() (fp32: see the module docstring), a block of rows at a time:
-        each block of dy is cast into one cache-sized fp32 buffer, so the whole fp32 copy of
-        dy (21 MB a quick step, 168 MB at thesis scale) is never written and read back."""
         (a,) = ctx.saved_tensors
-        m = dy.shape[0]
-        buf = torch.empty(min(m, 2 * GRAD_ROWS), dy.shape[1], device=dy.device)
-        dw, r0 = None, 0
-        while r0 < m:
-            r1 = m if m - r0 < 2 * GRAD_ROWS else r0 + GRAD_ROWS  # the tail joins the last block
-            b = buf[: r1 - r0]
-            b.copy_(dy[r0:r1])
-            if dw is None:
-                dw = torch.mm(a[:, r0:r1], b)
-            else:
-                dw.addmm_(a[:, r0:r1], b)
-            r0 = r1
-        return None, dw.t(), None
+        return None, _weight_grad(lambda r0, r1: a[:, r0:r1], dy), None
+
+
+class Geometry(NamedTuple):
+    """A square kernel's size, the stride and the output map (H', W')."""
+
+    k: int
+    s: int
+    ho: int
+    wo: int
+
+
+class KernelFramesConv(torch.autograd.Function):
+    """FramesConv's rows in bf16 by dpm/pam/frames.c, straight from the padded frames xp
+    [N, cin, Hp, Wp]: the patches are never built whole, only a block at a time for the weight
+    gradient. The same bits as FramesConv (see frames.c's header; tested)."""
+
+    @staticmethod
+    def forward(ctx: Any, xp: Tensor, w: Tensor, g: Geometry) -> Tensor:
+        n, cin, hp, wp = xp.shape
+        bias = int(w.shape[1] > cin * g.k * g.k)
+        y = torch.empty(n * g.ho * g.wo, w.shape[0], dtype=torch.bfloat16)
+        flat = xp.view(n * cin * hp, wp)
+        args = (n, cin, hp, wp, g.k, g.s, g.ho, g.wo, bias, w.shape[0], flat, w.t().contiguous())
+        gates.call("frames_forward", torch.bfloat16, *args, y)
+        ctx.save_for_backward(xp)
+        ctx.g, ctx.bias = g, bias
+        return y
+
+    @staticmethod
+    def backward(ctx: Any, dy: Tensor) -> tuple[None, Tensor, None]:
+        (xp,) = ctx.saved_tensors
+        g: Geometry = ctx.g
+        n, cin, hp, wp = xp.shape
+        taps = cin * g.k * g.k + ctx.bias
+        buf = torch.empty(taps * min(dy.shape[0], 2 * GRAD_ROWS))
+        flat = xp.view(n * cin * hp, wp)
+
+        def patches(r0: int, r1: int) -> Tensor:
+            a = buf[: taps * (r1 - r0)].view(taps, r1 - r0)
+            geometry = (cin, hp, wp, g.k, g.s, g.ho, g.wo, ctx.bias)
+            gates.call("frames_patches", torch.float32, *geometry, r0, r1, flat, a)
+            return a
+
+        return None, _weight_grad(patches, dy), None
