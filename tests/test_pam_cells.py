@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import torch
 
-from dpm.pam import frames, gates
+from dpm.pam import frames, gates, hidden
 from dpm.pam.cells import ConvGRUCell, ConvLSTMCell, cell_conv
 from dpm.pam.reference import gru_step, lstm_step
 
@@ -326,3 +326,32 @@ def test_the_frames_kernel_gives_the_patches_gemms_bits(
     grads = torch.autograd.grad(y, params, dy)
     (rw,) = torch.autograd.grad(ref, w, dy)
     assert torch.equal(torch.cat([g.reshape(cout, -1) for g in grads], dim=1), rw)
+
+
+@pytest.mark.skipif(gates.library() is None, reason="no C compiler")
+@pytest.mark.parametrize("dtype", [torch.bfloat16, torch.float32])
+@pytest.mark.parametrize("size,stride,channels_last", [(8, 2, True), (4, 1, True), (5, 2, False)])
+def test_the_small_map_patches_kernel_gives_the_same_weight_gradient(
+    monkeypatch, dtype, size, stride, channels_last
+) -> None:
+    """hidden.conv_weight_grad onto a small map builds its GEMM's patches with patches.c: the
+    weight gradient is the one of the padded copy's strided view, bit for bit (the same
+    patches, zero padding included, 8x8 -> 4x4 stride 2, 4x4 stride 1, an odd 5x5 input in
+    NCHW), and a 5x5 conv's within fp32 / bf16 rounding of the fp64 one."""
+    torch.manual_seed(0)
+    x = torch.randn(6, 32, size, size).to(dtype)
+    if channels_last:
+        x = x.contiguous(memory_format=torch.channels_last)
+    w = torch.randn(96, 32, 5, 5).to(dtype)
+    ho = (size - 1) // stride + 1
+    dy = torch.randn(6, 96, ho, ho).to(dtype).contiguous(memory_format=torch.channels_last)
+    assert hidden.small_map(ho * ho, 96)
+    dw = hidden.conv_weight_grad(dy, x, w, stride, 2)
+    monkeypatch.setattr(hidden.gates, "usable", lambda t: False)
+    assert torch.equal(dw, hidden.conv_weight_grad(dy, x, w, stride, 2))
+    x64 = x.double().requires_grad_()
+    w64 = w.double().requires_grad_()
+    y = torch.nn.functional.conv2d(x64, w64, None, stride, 2)
+    (rw,) = torch.autograd.grad(y, w64, dy.double())
+    tol = 2**-6 if dtype == torch.bfloat16 else 1e-5
+    assert (dw.double() - rw).abs().max() <= tol * rw.abs().max()

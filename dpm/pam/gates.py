@@ -1,5 +1,6 @@
 """Building and calling dpm/pam/gates.c, the fused gate kernels (issue 6; used by fused.py),
-and dpm/pam/frames.c, the frames' conv forward (used by frames.py): one library.
+dpm/pam/frames.c, the frames' conv (frames.py), and dpm/pam/patches.c, the small maps' conv
+patches (hidden.py): one library.
 
 Built once per machine with the system C compiler (`cc`, or $CC; -O3 -march=native; about a
 second), cached under $DPM_CACHE or ~/.cache/dpm keyed by the source, the flags, the compiler and
@@ -25,7 +26,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-SOURCES = (Path(__file__).with_name("gates.c"), Path(__file__).with_name("frames.c"))
+SOURCES = tuple(Path(__file__).with_name(f) for f in ("gates.c", "frames.c", "patches.c"))
 FLAGS = ["-O3", "-march=native", "-ffast-math", "-fopenmp-simd", "-mprefer-vector-width=512"]
 # -ffast-math lets gcc call glibc's vectorised expf / tanhf (libmvec); the kernel has no
 # reductions, so it changes rounding only, not the order of any sum.

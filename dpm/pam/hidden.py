@@ -22,6 +22,9 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from dpm.pam import gates
+from dpm.pam.buffers import dense
+
 
 class HiddenPath:
     """W_h * H for the steps of one sequence; the weight gradient is taken once, at the end."""
@@ -89,12 +92,17 @@ def conv_weight_grad(dy: Tensor, x: Tensor, weight: Tensor, stride: int, pad: in
     if not small_map(ho * wo, weight.shape[0]):
         return _conv_backward(dy, x, weight, stride, pad, "weight")
     k = weight.shape[-1]
-    xp = F.pad(x, (pad, pad, pad, pad)).contiguous(memory_format=torch.channels_last)
-    hp, wp = xp.shape[-2:]
-    # patches[n, y, x, ky, kx, c] = xp[n, c, s*y + ky, s*x + kx], as rows of channels_last xp
-    patches = xp.as_strided(
-        (n, ho, wo, k, k, c), (hp * wp * c, stride * wp * c, stride * c, wp * c, c, 1)
-    ).reshape(n * ho * wo, k * k * c)
+    if gates.usable(x):  # patches.c: the same rows in one pass, without the padded copy
+        patches = torch.empty(n * ho * wo, k * k * c, dtype=x.dtype)
+        h, w = x.shape[-2:]
+        gates.call("conv_patches", x.dtype, n, h, w, c, k, stride, pad, ho, wo, dense(x), patches)
+    else:
+        xp = F.pad(x, (pad, pad, pad, pad)).contiguous(memory_format=torch.channels_last)
+        hp, wp = xp.shape[-2:]
+        # patches[n, y, x, ky, kx, c] = xp[n, c, s*y + ky, s*x + kx], as rows of channels_last xp
+        patches = xp.as_strided(
+            (n, ho, wo, k, k, c), (hp * wp * c, stride * wp * c, stride * c, wp * c, c, 1)
+        ).reshape(n * ho * wo, k * k * c)
     rows = dy.permute(0, 2, 3, 1).reshape(n * ho * wo, -1)
     return (rows.t() @ patches).view(-1, k, k, c).permute(0, 3, 1, 2)
 
