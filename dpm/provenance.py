@@ -47,7 +47,7 @@ def _source_files(entries: Iterable[str]) -> list[Path]:
     for entry in entries:
         for candidate in (PACKAGE_DIR / entry, PACKAGE_DIR / f"{entry}.py"):
             if candidate.is_dir():
-                files += [p for p in candidate.rglob("*") if p.suffix in (".py", ".xml", ".c")]
+                files += [p for p in candidate.rglob("*") if p.suffix in (".py", ".xml", ".c", ".h")]
             elif candidate.is_file():
                 files.append(candidate)
     return sorted(set(files))

@@ -9,24 +9,15 @@
  * from 0 with one fused multiply-add a tap: the order in which MKL's sgemm sums a reduction
  * this short (measured: the same bits as torch.mm over the patches for K = 26 and 51), so the
  * forward gives the patches GEMM's and the cast's bits without either going to memory.
- * Rounded to bf16 to nearest even, as torch's cast (and gates.c's f32_to_bf16).
+ * Rounded to bf16 to nearest even, as torch's cast (bf16.h; the vector form the same).
  */
 #include <math.h>
 #include <stdint.h>
-#include <string.h>
 #ifdef __AVX512F__
 #include <immintrin.h>
 #endif
 
-typedef uint16_t bf16;
-
-static inline bf16 round_bf16(float f) {
-    uint32_t u;
-    memcpy(&u, &f, 4);
-    if ((u & 0x7fffffffu) > 0x7f800000u) return (bf16)((u >> 16) | 0x40u);
-    u += 0x7fffu + ((u >> 16) & 1u);
-    return (bf16)(u >> 16);
-}
+#include "bf16.h"
 
 /* the offset in xp of each pixel tap from its row's top-left pixel */
 static void tap_offsets(long cin, long k, long hp, long wp, long *off) {
@@ -48,12 +39,12 @@ static void row_scalar(const float *xp, const long *off, long taps, long bias, l
         float acc = 0.0f;
         for (long k = 0; k < taps; k++) acc = fmaf(xp[pix + off[k]], wt[k * cout + o], acc);
         if (bias) acc = fmaf(1.0f, wt[taps * cout + o], acc);
-        yr[o] = round_bf16(acc);
+        yr[o] = f32_to_bf16(acc);
     }
 }
 
 #ifdef __AVX512F__
-static inline __m256i round_bf16_x16(__m512 v) {
+static inline __m256i f32_to_bf16_x16(__m512 v) {
     __m512i u = _mm512_castps_si512(v);
     __m512i odd = _mm512_and_si512(_mm512_srli_epi32(u, 16), _mm512_set1_epi32(1));
     __m512i up = _mm512_add_epi32(u, _mm512_add_epi32(odd, _mm512_set1_epi32(0x7fff)));
@@ -84,7 +75,7 @@ static inline __m256i round_bf16_x16(__m512 v) {
         for (int i = 0; i < R; i++)                                                           \
             for (int j = 0; j < NB; j++)                                                      \
                 _mm256_storeu_si256((__m256i *)(yr + i * cout + o0 + 16 * j),                 \
-                                    round_bf16_x16(acc[i][j]));                               \
+                                    f32_to_bf16_x16(acc[i][j]));                               \
     }
 ROWS_BLOCKS(4, 1)
 ROWS_BLOCKS(4, 2)

@@ -27,6 +27,7 @@ import torch
 from torch import Tensor
 
 SOURCES = tuple(Path(__file__).with_name(f) for f in ("gates.c", "frames.c", "patches.c"))
+HEADERS = (Path(__file__).with_name("bf16.h"),)  # in the build key, not on the command line
 FLAGS = ["-O3", "-march=native", "-ffast-math", "-fopenmp-simd", "-mprefer-vector-width=512"]
 # -ffast-math lets gcc call glibc's vectorised expf / tanhf (libmvec); the kernel has no
 # reductions, so it changes rounding only, not the order of any sum.
@@ -54,7 +55,7 @@ def build() -> Path:
     key = hashlib.sha256(
         b"\0".join(
             [
-                *(source.read_bytes() for source in SOURCES),
+                *(source.read_bytes() for source in SOURCES + HEADERS),
                 " ".join(FLAGS).encode(),
                 version.encode(),
                 _cpu_key().encode(),
