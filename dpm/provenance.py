@@ -42,12 +42,15 @@ STAGE_SOURCES: dict[str, tuple[str, ...]] = {
 }
 
 
+SOURCE_SUFFIXES = (".py", ".xml", ".c", ".h")  # what a stage's code hash covers
+
+
 def _source_files(entries: Iterable[str]) -> list[Path]:
     files: list[Path] = []
     for entry in entries:
         for candidate in (PACKAGE_DIR / entry, PACKAGE_DIR / f"{entry}.py"):
             if candidate.is_dir():
-                files += [p for p in candidate.rglob("*") if p.suffix in (".py", ".xml", ".c", ".h")]
+                files += [p for p in candidate.rglob("*") if p.suffix in SOURCE_SUFFIXES]
             elif candidate.is_file():
                 files.append(candidate)
     return sorted(set(files))
