@@ -32,15 +32,17 @@ static inline long row_pixel(long r, long cin, long hp, long wp, long s, long ho
     return n * cin * hp * wp + s * y * wp + s * x;
 }
 
-/* one output row, any cout: the scalar form (and the tail of the vector one) */
+/* one output row, any cout: the portable form. The taps are the outer loop, so no loop is a
+ * reduction that -ffast-math would let gcc reorder: each output's sum keeps the tap order */
 static void row_scalar(const float *xp, const long *off, long taps, long bias, long pix,
                        long cout, const float *wt, bf16 *yr) {
-    for (long o = 0; o < cout; o++) {
-        float acc = 0.0f;
-        for (long k = 0; k < taps; k++) acc = fmaf(xp[pix + off[k]], wt[k * cout + o], acc);
-        if (bias) acc = fmaf(1.0f, wt[taps * cout + o], acc);
-        yr[o] = f32_to_bf16(acc);
+    float acc[cout];
+    for (long o = 0; o < cout; o++) acc[o] = 0.0f;
+    for (long k = 0; k < taps + bias; k++) {
+        float p = k < taps ? xp[pix + off[k]] : 1.0f;
+        for (long o = 0; o < cout; o++) acc[o] = fmaf(p, wt[k * cout + o], acc[o]);
     }
+    for (long o = 0; o < cout; o++) yr[o] = f32_to_bf16(acc[o]);
 }
 
 #ifdef __AVX512F__

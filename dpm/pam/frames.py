@@ -11,12 +11,14 @@ longer, measured).
 
 Under autocast it runs in fp32 (`FramesConv`), its output cast to autocast's dtype: with
 bf16 frames and weights test MCC was 0.030 below the fp32 reference over 14 seeds (session 4).
-With bf16 the GEMM and the cast are one pass of dpm/pam/frames.c (the same bits as torch.mm
-and the cast: MKL sums a K this short tap by tap with fused multiply-adds, as the kernel does;
-a quick step 2.4 % / 1.6 % faster, ConvLSTM / ConvGRU, interleaved A/B); without the kernel
-the GEMM writes its fp32 output a cache-sized block of rows at a time and each block is cast
-at once, so the fp32 output never goes to memory whole. The weight gradient's GEMM likewise
-takes the output gradient a block of rows at a time (GRAD_ROWS), never its whole fp32 copy.
+With bf16 on the CPU, dpm/pam/frames.c computes the conv straight from the padded frames
+into bf16 rows (`KernelFramesConv`), and the weight gradient builds the patches of one block
+of GRAD_ROWS rows at a time, in cache: neither the patches nor an fp32 output go to memory
+whole, and the bits are the patches GEMM's (frames.c's header says why). Without the kernel
+(`FramesConv`) the GEMM writes its fp32 output a cache-sized block of rows at a time and each
+block is cast at once. Either way the weight gradient takes the output gradient a block of
+rows at a time, never its whole fp32 copy. A quick step 1.081x / 1.036x faster (ConvLSTM /
+ConvGRU, interleaved A/B against session 6's code, docs/performance.md).
 Tried in session 5 and not kept: one bf16 GEMM over hi/lo splits of frames and weights
 (fp32's accuracy forward, bf16 memory traffic) whose weight gradient, a bf16 GEMM, came out
 rounded to bf16: -0.034 test MCC over the same 14 seeds (5 seeds worse by > 0.05). A frame is

@@ -29,8 +29,9 @@ from torch import Tensor
 SOURCES = tuple(Path(__file__).with_name(f) for f in ("gates.c", "frames.c", "patches.c"))
 HEADERS = (Path(__file__).with_name("bf16.h"),)  # in the build key, not on the command line
 FLAGS = ["-O3", "-march=native", "-ffast-math", "-fopenmp-simd", "-mprefer-vector-width=512"]
-# -ffast-math lets gcc call glibc's vectorised expf / tanhf (libmvec); the kernel has no
-# reductions, so it changes rounding only, not the order of any sum.
+# -ffast-math lets gcc call glibc's vectorised expf / tanhf (libmvec). The gate kernels have
+# no reductions, and frames.c's dot products are explicit fused multiply-adds in tap order with
+# the taps as the outer loop, so it changes no order of any sum (frames.c's bits are tested).
 
 _lib: Any = None
 _tried = False
