@@ -248,9 +248,9 @@ def test_the_frames_conv_gradients_under_bf16_autocast(cin: int) -> None:
 
 @pytest.mark.parametrize("kernel", [True, False])
 def test_the_frames_conv_blocks_equal_one_gemm_and_cast(monkeypatch, kernel) -> None:
-    """frames.FramesConv's output is one fp32 GEMM's, cast once, bit for bit: from frames.c
-    (kernel) or, without it, cast block by block (here blocks of 8 rows, 27 of them and a
-    partial one)."""
+    """The frames' conv under bf16 gives one fp32 GEMM's output, cast once, bit for bit: from
+    frames.c (kernel) or, without it, FramesConv casting block by block (here blocks of 8 rows,
+    27 of them and a partial one)."""
     monkeypatch.setattr(frames, "BLOCK", 8 * 8)  # 8 output channels: 8 rows a block
     if not kernel:
         monkeypatch.setattr(frames.gates, "library", lambda: None)

@@ -186,10 +186,10 @@ class KernelFramesConv(torch.autograd.Function):
         taps = cin * g.k * g.k + ctx.bias
         buf = torch.empty(taps * min(dy.shape[0], 2 * GRAD_ROWS))
         flat = xp.view(n * cin * hp, wp)
+        geometry = (cin, hp, wp, g.k, g.s, g.ho, g.wo, ctx.bias)
 
         def patches(r0: int, r1: int) -> Tensor:
             a = buf[: taps * (r1 - r0)].view(taps, r1 - r0)
-            geometry = (cin, hp, wp, g.k, g.s, g.ho, g.wo, ctx.bias)
             gates.call("frames_patches", torch.float32, *geometry, r0, r1, flat, a)
             return a
 

@@ -115,11 +115,11 @@ _functions: dict[str, Any] = {}  # symbol -> the library's function, argument ty
 def call(name: str, dtype: torch.dtype, *args: Any) -> None:
     """gates.c's `name`_f32/_bf16 on args: ints, tensors (their address), (tensor, offset in
     elements) or None (NULL). A tensor must be laid out as the kernel reads it: a contiguous
-    [M, K] or an [N, K, H, W] in channels_last memory (both: rows of K). The tensors are
-    referenced until the call returns: a temporary's memory must not be freed (and reused)
-    between taking its address and the call."""
+    [M, K] or an [N, K, H, W] in channels_last memory (both: rows of K). `args` references
+    every tensor until the call returns, so a temporary passed in (e.g. `dense(x)`) is not
+    freed between taking its address and the call."""
     symbol = f"{name}_{SUFFIX[dtype]}"
-    keep, cargs = [], []
+    cargs = []
     for arg in args:
         if arg is None or isinstance(arg, int):
             cargs.append(arg)
@@ -130,7 +130,6 @@ def call(name: str, dtype: torch.dtype, *args: Any) -> None:
         cl = t.dim() == 4
         if not (t.is_contiguous(memory_format=torch.channels_last) if cl else t.is_contiguous()):
             raise ValueError(f"gates {symbol}: a tensor of strides {t.stride()} is not rows")
-        keep.append(t)
         cargs.append(t.data_ptr() + offset * t.element_size())
     fn = _functions.get(symbol)
     if fn is None:  # argument types from the first call: ints are longs, the rest pointers
@@ -139,4 +138,3 @@ def call(name: str, dtype: torch.dtype, *args: Any) -> None:
         fn.restype = None
         _functions[symbol] = fn
     fn(*cargs)
-    del keep
