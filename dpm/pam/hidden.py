@@ -16,6 +16,7 @@ a training sequence reaches the loss, so every step's backward runs and the coun
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import torch
@@ -35,11 +36,25 @@ class HiddenPath:
         self.padding = conv.padding
         self.calls = 0  # forward calls that record a graph
         self.pairs: list[tuple[Tensor, Tensor]] = []  # (H_t-1, dL/d output) from backwards
+        self.packed: PackedConv | None = None  # made at the first call (it needs H's shape)
 
     def __call__(self, h: Tensor) -> Tensor:
         if torch.is_grad_enabled() and (h.requires_grad or self.weight.requires_grad):
+            if self.calls == 0 and PackedConv.usable(self.weight, self.padding):
+                self.packed = PackedConv(self.weight, h.shape)
             return _HiddenConv.apply(h, self.weight, self)
         return F.conv2d(h, self.weight, padding=self.padding)
+
+    def conv(self, h: Tensor) -> Tensor:
+        if self.packed is not None:
+            return self.packed(h)
+        return F.conv2d(h, self.weight, padding=self.padding)
+
+    def input_grad(self, dy: Tensor, h: Tensor) -> Tensor:
+        """dL/dH_t-1 of one step from dL/d(W_h * H_t-1)."""
+        if self.packed is not None:
+            return self.packed.input_grad(dy)
+        return _conv_backward(dy, h, self.weight, 1, self.padding[0], "input")
 
     def weight_grad(self) -> Tensor:
         """sum over the steps of dL/dW_h: one weight gradient over all the pairs."""
@@ -47,6 +62,70 @@ class HiddenPath:
         self.pairs = []
         h, dy = (_joined([p[i] for p in pairs]) for i in (0, 1))
         return conv_weight_grad(dy, h, self.weight, 1, self.padding[0])
+
+
+class PackedConv:
+    """A stride-1 5x5 "same" bf16 conv with its weight in oneDNN's blocked layout, made once
+    per sequence, for the forward W_h * H and the input gradient dL/dH.
+
+    Why: each of a sequence's steps calls the same weight, and torch's conv re-derives the
+    blocked copy of it on every call: 10-35 us of a 50-400 us call at the quick profile's
+    shapes, up to 1 ms at the thesis' 128 -> 512 on 4x4 (measured, one thread, bf16, batch
+    32). The input gradient of a stride-1 conv is the forward conv of dL/dy with W flipped in
+    space and its in/out channels swapped (padding K-1-p), so it takes a packed weight too.
+    The same oneDNN kernels run, so the result is bit for bit torch's conv forward and
+    convolution_backward's input gradient (tested; 23 shapes of both scales measured equal on
+    this CPU, AMX). Without torch's mkldnn ops (e.g. another build), HiddenPath keeps torch's.
+    """
+
+    def __init__(self, weight: Tensor, input_shape: torch.Size) -> None:
+        k = weight.shape[-1]
+        self.padding = [k // 2, k // 2]
+        self.back_padding = [k - 1 - k // 2] * 2
+        with torch.no_grad():
+            w = weight.detach()
+            flipped = w.flip(2, 3).transpose(0, 1).contiguous(memory_format=torch.channels_last)
+            out_shape = [input_shape[0], w.shape[0], *input_shape[2:]]
+            self.w = _ONEDNN._reorder_convolution_weight(
+                w, self.padding, **_UNIT, input_size=list(input_shape)
+            )
+            self.w_t = _ONEDNN._reorder_convolution_weight(
+                flipped, self.back_padding, **_UNIT, input_size=out_shape
+            )
+
+    @staticmethod
+    def usable(weight: Tensor, padding: tuple[int, ...]) -> bool:
+        k = weight.shape[-1]
+        return (
+            _packing_available()
+            and weight.device.type == "cpu"
+            and weight.dtype == torch.bfloat16
+            and weight.shape[-2] == k
+            and k % 2 == 1
+            and tuple(padding) == (k // 2, k // 2)
+        )
+
+    def __call__(self, h: Tensor) -> Tensor:
+        return _ONEDNN._convolution_pointwise(h, self.w, None, self.padding, *_UNIT_ARGS)
+
+    def input_grad(self, dy: Tensor) -> Tensor:
+        return _ONEDNN._convolution_pointwise(dy, self.w_t, None, self.back_padding, *_UNIT_ARGS)
+
+
+_ONEDNN = torch.ops.mkldnn
+_UNIT = {"stride": [1, 1], "dilation": [1, 1], "groups": 1}
+_UNIT_ARGS = ([1, 1], [1, 1], 1, "none", [], "")  # stride, dilation, groups, no fused op
+
+
+@functools.cache
+def _packing_available() -> bool:
+    """torch built with oneDNN's bf16 convs and the ops inductor uses for packed weights."""
+    return (
+        torch.backends.mkldnn.is_available()
+        and hasattr(_ONEDNN, "_convolution_pointwise")
+        and hasattr(_ONEDNN, "_reorder_convolution_weight")
+        and bool(_ONEDNN._is_mkldnn_bf16_supported())
+    )
 
 
 def _conv_backward(dy: Tensor, x: Tensor, w: Tensor, s: int, pad: int, grad: str) -> Tensor:
@@ -142,7 +221,7 @@ class _HiddenConv(torch.autograd.Function):
         ctx.save_for_backward(h, weight)
         ctx.path = path
         path.calls += 1
-        return F.conv2d(h, weight, padding=path.padding)
+        return path.conv(h)
 
     @staticmethod
     def backward(ctx: Any, dy: Tensor) -> tuple[Tensor | None, Tensor | None, None]:
@@ -150,7 +229,7 @@ class _HiddenConv(torch.autograd.Function):
         path: HiddenPath = ctx.path
         dh = None
         if ctx.needs_input_grad[0]:
-            dh = _conv_backward(dy, h, weight, 1, path.padding[0], "input")
+            dh = path.input_grad(dy, h)
         dw = None
         if ctx.needs_input_grad[1]:
             path.pairs.append((h, dy))
