@@ -77,3 +77,29 @@ def test_a_sequences_gradients_do_not_change_with_packing(monkeypatch, cls) -> N
     monkeypatch.setattr(hidden.PackedConv, "usable", staticmethod(lambda w, p: False))
     without = run()
     assert all(torch.equal(a, b) for a, b in zip(with_packing, without, strict=True))
+
+
+@pytest.mark.skipif(gates.library() is None, reason="no C compiler")
+@pytest.mark.parametrize("cls", [ConvLSTMCell, ConvGRUCell])
+def test_the_hidden_weight_gradient_reads_the_steps_in_place(cls) -> None:
+    """HiddenPath's one weight gradient reads every step's (H_t-1, dL/dy) as views of
+    per-sequence buffers (the steps' H, the GRU's R ⊙ H_t-1, the gate gradients): a training
+    sequence's forward and backward concatenate no per-step maps."""
+    from torch.utils._python_dispatch import TorchDispatchMode
+
+    cats = []
+
+    class Cats(TorchDispatchMode):
+        def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+            if func is torch.ops.aten.cat.default and args[0][0].dim() == 4:
+                cats.append([tuple(t.shape) for t in args[0]])
+            return func(*args, **(kwargs or {}))
+
+    torch.manual_seed(0)
+    cell = cls(8, 16, stride=2).to(memory_format=CL)
+    x = torch.randn(5 * 4, 8, 16, 16).contiguous(memory_format=CL).requires_grad_()
+    with Cats(), torch.autocast("cpu", dtype=torch.bfloat16):
+        out, _ = cell.forward_sequence(x, 5, None, keep_all=True)
+        out.float().sum().backward()
+    assert cats == []
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in cell.parameters())

@@ -321,12 +321,16 @@ def _run_fused(
     else:
         h_low = None if state is None else state.to(low)
         h2zr, h2n = (_hidden_conv(conv, low, gx0) for conv in (cell.h2zr, cell.h2n))
+        # in training the steps' R ⊙ H_t-1 (h2n's inputs) go into one buffer too, for h2n's
+        # one weight gradient to read as a view (hidden.HiddenPath)
+        rhs = StepOutputs(steps, gx0, cell.channels, low) if torch.is_grad_enabled() else None
         for t in range(steps):
             if state is None:
                 state, h_low = fused.gru_first(*step(t), grads, slot(t))
             else:
                 gh_zr = h2zr(h_low)
-                z, rh = fused.gru_reset(*step(t), gh_zr, state, grads)
+                rh_slot = None if rhs is None else (rhs, t)
+                z, rh = fused.gru_reset(*step(t), gh_zr, state, grads, rh_slot)
                 gh_n = h2n(rh)
                 state, h_low = fused.gru_blend(*step(t), gh_n, z, state, grads, slot(t))
             hs.append(h_low)

@@ -178,20 +178,27 @@ class GRUFirst(torch.autograd.Function):
 
 
 def gru_reset(
-    gx_all: Tensor, t: int, steps: int, gh_zr: Tensor, h: Tensor, grads: SequenceGrad | None
+    gx_all: Tensor,
+    t: int,
+    steps: int,
+    gh_zr: Tensor,
+    h: Tensor,
+    grads: SequenceGrad | None,
+    out: Slot | None = None,
 ) -> tuple[Tensor, Tensor]:
-    """Eq. 3.7's gates for step t: (Z fp32, R ⊙ H_prev in the conv dtype)."""
+    """Eq. 3.7's gates for step t: (Z fp32, R ⊙ H_prev in the conv dtype, into out if given:
+    the h2n conv's inputs of all steps in one buffer, which its one weight gradient reads)."""
     if grads is not None and torch.is_grad_enabled():
-        return GRUReset.apply(gx_all, gh_zr, h, t, steps, grads)
-    return _gru_reset_forward(gx_all, gh_zr, h, t, steps, save=False)[:2]
+        return GRUReset.apply(gx_all, gh_zr, h, t, steps, grads, out)
+    return _gru_reset_forward(gx_all, gh_zr, h, t, steps, out, save=False)[:2]
 
 
 def _gru_reset_forward(
-    gx_all: Tensor, gh_zr: Tensor, h: Tensor, t: int, steps: int, save: bool
+    gx_all: Tensor, gh_zr: Tensor, h: Tensor, t: int, steps: int, out: Slot | None, save: bool
 ) -> tuple[Tensor, Tensor, Tensor | None]:
     b, hh, ww, m, k = _gx(gx_all, steps)
     c = k // 3
-    z, rh = empty_image(b, hh, ww, c, torch.float32), empty_image(b, hh, ww, c, gx_all.dtype)
+    z, rh = empty_image(b, hh, ww, c, torch.float32), _h_low(out, b, hh, ww, c, gx_all.dtype)
     r = torch.empty(m, c) if save else None
     call(
         "gru_reset_forward",
@@ -213,8 +220,8 @@ class GRUReset(torch.autograd.Function):
     """Autograd of Eq. 3.7's Z and R (see gru_reset)."""
 
     @staticmethod
-    def forward(ctx, gx_all, gh_zr, h, t, steps, grads):  # type: ignore[override]
-        z, rh, r = _gru_reset_forward(gx_all, gh_zr, h, t, steps, save=True)
+    def forward(ctx, gx_all, gh_zr, h, t, steps, grads, out):  # type: ignore[override]
+        z, rh, r = _gru_reset_forward(gx_all, gh_zr, h, t, steps, out, save=True)
         ctx.save_for_backward(z, r, h)
         ctx.t, ctx.grads = t, grads
         return z, rh
@@ -243,7 +250,7 @@ class GRUReset(torch.autograd.Function):
             grads.blend_dh.pop(ctx.t, None),
         )
         d_all = grads.image() if ctx.t == 0 else None
-        return d_all, image(d_gh, h), image(d_h, h), None, None, None
+        return d_all, image(d_gh, h), image(d_h, h), None, None, None, None
 
 
 def gru_blend(
