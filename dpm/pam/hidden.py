@@ -16,14 +16,13 @@ a training sequence reaches the loss, so every step's backward runs and the coun
 
 from __future__ import annotations
 
-import functools
 from typing import Any
 
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from dpm.pam import gates
+from dpm.pam import gates, onednn
 from dpm.pam.buffers import dense
 
 
@@ -65,8 +64,8 @@ class HiddenPath:
 
 
 class PackedConv:
-    """A stride-1 5x5 "same" bf16 conv with its weight in oneDNN's blocked layout, made once
-    per sequence, for the forward W_h * H and the input gradient dL/dH.
+    """A stride-1 "same" bf16 conv with its weight packed for oneDNN once per sequence
+    (dpm/pam/onednn.py), for the forward W_h * H and the input gradient dL/dH.
 
     Why: each of a sequence's steps calls the same weight, and torch's conv re-derives the
     blocked copy of it on every call: 10-35 us of a 50-400 us call at the quick profile's
@@ -75,57 +74,36 @@ class PackedConv:
     space and its in/out channels swapped (padding K-1-p), so it takes a packed weight too.
     The same oneDNN kernels run, so the result is bit for bit torch's conv forward and
     convolution_backward's input gradient (tested; 23 shapes of both scales measured equal on
-    this CPU, AMX). Without torch's mkldnn ops (e.g. another build), HiddenPath keeps torch's.
+    this CPU, AMX). Without the ops (e.g. another build), HiddenPath keeps torch's conv.
     """
 
     def __init__(self, weight: Tensor, input_shape: torch.Size) -> None:
         k = weight.shape[-1]
         self.padding = [k // 2, k // 2]
         self.back_padding = [k - 1 - k // 2] * 2
-        with torch.no_grad():
-            w = weight.detach()
-            flipped = w.flip(2, 3).transpose(0, 1).contiguous(memory_format=torch.channels_last)
-            out_shape = [input_shape[0], w.shape[0], *input_shape[2:]]
-            self.w = _ONEDNN._reorder_convolution_weight(
-                w, self.padding, **_UNIT, input_size=list(input_shape)
-            )
-            self.w_t = _ONEDNN._reorder_convolution_weight(
-                flipped, self.back_padding, **_UNIT, input_size=out_shape
-            )
+        w = weight.detach()
+        flipped = w.flip(2, 3).transpose(0, 1).contiguous(memory_format=torch.channels_last)
+        out_shape = [input_shape[0], w.shape[0], *input_shape[2:]]
+        self.w = onednn.pack(w, self.padding, [1, 1], list(input_shape))
+        self.w_t = onednn.pack(flipped, self.back_padding, [1, 1], out_shape)
 
     @staticmethod
     def usable(weight: Tensor, padding: tuple[int, ...]) -> bool:
         k = weight.shape[-1]
         return (
-            _packing_available()
+            weight.dtype == torch.bfloat16
+            and onednn.available(weight.dtype)
             and weight.device.type == "cpu"
-            and weight.dtype == torch.bfloat16
             and weight.shape[-2] == k
             and k % 2 == 1
             and tuple(padding) == (k // 2, k // 2)
         )
 
     def __call__(self, h: Tensor) -> Tensor:
-        return _ONEDNN._convolution_pointwise(h, self.w, None, self.padding, *_UNIT_ARGS)
+        return onednn.conv(h, self.w, None, self.padding, [1, 1])
 
     def input_grad(self, dy: Tensor) -> Tensor:
-        return _ONEDNN._convolution_pointwise(dy, self.w_t, None, self.back_padding, *_UNIT_ARGS)
-
-
-_ONEDNN = torch.ops.mkldnn
-_UNIT = {"stride": [1, 1], "dilation": [1, 1], "groups": 1}
-_UNIT_ARGS = ([1, 1], [1, 1], 1, "none", [], "")  # stride, dilation, groups, no fused op
-
-
-@functools.cache
-def _packing_available() -> bool:
-    """torch built with oneDNN's bf16 convs and the ops inductor uses for packed weights."""
-    return (
-        torch.backends.mkldnn.is_available()
-        and hasattr(_ONEDNN, "_convolution_pointwise")
-        and hasattr(_ONEDNN, "_reorder_convolution_weight")
-        and bool(_ONEDNN._is_mkldnn_bf16_supported())
-    )
+        return onednn.conv(dy, self.w_t, None, self.back_padding, [1, 1])
 
 
 def _conv_backward(dy: Tensor, x: Tensor, w: Tensor, s: int, pad: int, grad: str) -> Tensor:

@@ -21,11 +21,13 @@ from typing import Any
 
 import numpy as np
 import torch
+from torch import nn
 
 from dpm.errors import InputError
 from dpm.io import load_safetensors
 from dpm.pam.data import Samples, scale_frames, scale_sa
 from dpm.pam.model import PAM, PAMConfig, device, precision
+from dpm.pam.onednn import PackedConv2d
 
 HEADER_KEYS = ("name", "cell", "conditioning", "modality", "window", "horizons", "channels")
 
@@ -182,7 +184,9 @@ class StreamingPAM:
     oneDNN copies every weight on every call: ~30 % of an fp32 step) and, for a bf16 model, the
     conv / dense weights cast to bf16 once (autocast re-casts them on every call, which was half
     of a bf16 step). The values are those autocast would use, so outputs do not change.
-    The copy is taken at construction: build a new StreamingPAM after changing the weights.
+    Its cell convs' weights are packed for oneDNN at their first call (dpm/pam/onednn.py),
+    the same kernels and bits. The copy is taken at construction: build a new StreamingPAM
+    after changing the weights.
     """
 
     def __init__(self, model: PAM, header: dict[str, Any]) -> None:
@@ -227,4 +231,11 @@ def stream_copy(model: PAM, prec: str) -> PAM:
             net.cells[0].x2h.float()
     for param in net.parameters():
         param.requires_grad_(False)
+    # every cell conv but the frames' (frames.py) with its weight packed for oneDNN once
+    # (onednn.py): the same kernels without the per-call reorder, 3.3 -> 2.4 ms a thesis-scale
+    # bf16 update (measured)
+    for cell in net.cells:
+        for name, conv in list(cell.named_children()):
+            if isinstance(conv, nn.Conv2d) and conv.in_channels > 2 and PackedConv2d.usable(conv):
+                setattr(cell, name, PackedConv2d.from_conv(conv))
     return net

@@ -1,21 +1,28 @@
-"""dpm/pam/hidden.py's packed hidden convs: the same bits as torch's conv and its gradient.
+"""Convs with the weight packed for oneDNN once (dpm/pam/onednn.py): torch's bits.
 
-PackedConv hands oneDNN a weight laid out once per sequence instead of on every call (issue
-6); the result must be torch's forward conv and convolution_backward's input gradient bit for
-bit, so that a training's parameters do not change with it.
+hidden.PackedConv (a training sequence's hidden convs) and onednn.PackedConv2d (the streaming
+copy's convs) hand oneDNN a weight laid out once instead of on every call (issue 6); the
+results must be torch's forward conv and convolution_backward's input gradient bit for bit,
+so that neither a training's parameters nor a stream's predictions change with them.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 import torch.nn.functional as F
 
-from dpm.pam import gates, hidden
+from dpm.pam import gates, hidden, onednn
 from dpm.pam.cells import ConvGRUCell, ConvLSTMCell
+from dpm.pam.data import normalisation
+from dpm.pam.inference import StreamingPAM
+from dpm.pam.model import PAM, parse_name
+from dpm.pam.synthetic import synthetic_episodes
+from dpm.pam.train import model_config, settings
 
 packing = pytest.mark.skipif(
-    not hidden._packing_available(), reason="torch without oneDNN's packed bf16 convs"
+    not onednn.available(torch.bfloat16), reason="torch without oneDNN's packed bf16 convs"
 )
 CL = torch.channels_last
 
@@ -43,11 +50,58 @@ def test_the_packed_conv_gives_torchs_bits(batch, cin, cout, size) -> None:
     assert torch.equal(packed(x[:3]), F.conv2d(x[:3], w, padding=2))
 
 
-def test_packing_is_only_for_bf16_same_convs() -> None:
+def test_training_packs_only_bf16_same_convs() -> None:
     w = torch.zeros(8, 4, 5, 5)
-    assert not hidden.PackedConv.usable(w, (2, 2))  # fp32: torch's conv as before
+    assert not hidden.PackedConv.usable(w, (2, 2))  # fp32 training: torch's conv as before
     assert not hidden.PackedConv.usable(w.bfloat16(), (1, 1))  # not "same"
-    assert hidden.PackedConv.usable(w.bfloat16(), (2, 2)) == hidden._packing_available()
+    assert hidden.PackedConv.usable(w.bfloat16(), (2, 2)) == onednn.available(torch.bfloat16)
+
+
+@pytest.mark.skipif(not onednn.available(torch.float32), reason="torch without oneDNN")
+@pytest.mark.parametrize("name", ["ConvLSTM-SA-D", "ConvGRU-F"])
+@pytest.mark.parametrize("prec", ["fp32", "bf16"])
+def test_the_streams_packed_convs_predict_torchs_bits(monkeypatch, name, prec) -> None:
+    """StreamingPAM's copy packs every cell conv but the frames' (fp32, frames.py), and its
+    predictions over 12 frames are bit for bit those of the same copy with torch's convs."""
+    if prec == "bf16" and not onednn.available(torch.bfloat16):
+        pytest.skip("no oneDNN bf16 convs")
+    cell, cond, mod = parse_name(name)
+    data, _ = synthetic_episodes(1, 12, 32, seed=0)
+    p = settings({"window": 3, "horizons": 4, "channels": [8, 16, 16], "dense": [32]})
+    torch.manual_seed(0)
+    model = PAM(model_config(p, cell, cond, mod, 32)).eval()
+    header = {
+        "modality": mod,
+        "conditioning": cond,
+        "window": 3,
+        "horizons": 4,
+        "normalisation": normalisation(data),
+        "precision": prec,
+        "mode": "window",
+    }
+
+    def run() -> tuple[StreamingPAM, np.ndarray]:
+        stream = StreamingPAM(model, header)
+        probs = [
+            stream.step(
+                data["states"][0, t],
+                data["actions"][0, t],
+                depth=data["depth"][0, t],
+                frame=data["frame"][0, t],
+            )
+            for t in range(12)
+        ]
+        return stream, np.stack(probs)
+
+    stream, packed = run()
+    convs = [m for m in stream.net.cells.modules() if isinstance(m, torch.nn.Conv2d)]
+    kinds = [isinstance(m, onednn.PackedConv2d) for m in convs]
+    assert kinds.count(False) == 1 and not kinds[0]  # the frames' conv only
+    assert all(m.packed is not None for m in convs[1:])  # each was called, packed
+    monkeypatch.setattr(onednn.PackedConv2d, "usable", staticmethod(lambda conv: False))
+    plain_stream, plain = run()
+    assert not any(isinstance(m, onednn.PackedConv2d) for m in plain_stream.net.modules())
+    assert np.array_equal(packed, plain)
 
 
 @packing
