@@ -157,3 +157,39 @@ def test_the_hidden_weight_gradient_reads_the_steps_in_place(cls) -> None:
         out.float().sum().backward()
     assert cats == []
     assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in cell.parameters())
+
+
+@packing
+@pytest.mark.skipif(gates.library() is None, reason="no C compiler")
+@pytest.mark.parametrize("name", ["ConvLSTM-SA-D", "ConvGRU-F"])
+def test_bf16_predictions_do_not_change_with_packing(monkeypatch, name) -> None:
+    """predict (batched windows, no gradient, bf16) packs each hidden conv once a sequence
+    and gives the same probabilities, bit for bit, as with torch's convs."""
+    from dpm.pam.inference import predict
+
+    cell, cond, mod = parse_name(name)
+    data, _ = synthetic_episodes(2, 30, 32, seed=1)
+    p = settings({"window": 5, "horizons": 4, "channels": [8, 16, 16], "dense": [32]})
+    torch.manual_seed(0)
+    model = PAM(model_config(p, cell, cond, mod, 32)).eval()
+    header = {
+        "modality": mod,
+        "conditioning": cond,
+        "window": 5,
+        "horizons": 4,
+        "normalisation": normalisation(data),
+        "precision": "bf16",
+        "mode": "window",
+    }
+    made = []
+    init = hidden.PackedConv.__init__
+
+    def counted(self, *args, **kwargs) -> None:
+        made.append(kwargs.get("backward", True))
+        init(self, *args, **kwargs)
+
+    monkeypatch.setattr(hidden.PackedConv, "__init__", counted)
+    packed = predict(model, header, data, batch_size=16)["prob"]
+    assert made and not any(made)  # forward-only packs, one a hidden conv and batch
+    monkeypatch.setattr(hidden.PackedConv, "usable", staticmethod(lambda w, p: False))
+    assert np.array_equal(packed, predict(model, header, data, batch_size=16)["prob"])

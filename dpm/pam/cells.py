@@ -35,7 +35,7 @@ from dpm.pam.buffers import SequenceGrad, Slot, StepOutputs
 from dpm.pam.buffers import image as _image
 from dpm.pam.buffers import rows as _rows
 from dpm.pam.frames import fp32_conv, patches_conv
-from dpm.pam.hidden import HiddenPath, SmallMapConv, small_map
+from dpm.pam.hidden import HiddenPath, PackedConv, SmallMapConv, small_map
 
 KERNEL = 5  # thesis Fig. 3.5: 5x5 convLSTM everywhere
 PAD = KERNEL // 2  # "same" padding; with stride 2 an even R halves exactly
@@ -110,12 +110,19 @@ def _gemm_shape(conv: nn.Conv2d, n: int, pixels: int) -> bool:
     )
 
 
-def _hidden_conv(conv: nn.Conv2d, dtype: torch.dtype, gx: Tensor) -> Any:
+def _hidden_conv(conv: nn.Conv2d, dtype: torch.dtype, gx: Tensor, steps: int) -> Any:
     """W_h * H for a sequence's steps (gx: one step's gates, for the shape): in training the
-    direct convs take their weight gradient once for all steps (dpm/pam/hidden.py); otherwise
-    cell_conv."""
-    if torch.is_grad_enabled() and not _gemm_shape(conv, gx.shape[0], gx.shape[-2] * gx.shape[-1]):
+    direct convs take their weight gradient once for all steps (dpm/pam/hidden.py); in bf16
+    inference over several steps, the direct conv with its weight packed once
+    (hidden.PackedConv: autocast's cast of it, torch's bits); otherwise cell_conv."""
+    direct = not _gemm_shape(conv, gx.shape[0], gx.shape[-2] * gx.shape[-1])
+    if torch.is_grad_enabled() and direct:
         return HiddenPath(conv, dtype)
+    if direct and steps > 2 and conv.weight.dtype != dtype:  # not the stream's own bf16 copy
+        w = conv.weight.to(dtype)
+        if PackedConv.usable(w, conv.padding):
+            b, _, hh, ww = gx.shape
+            return PackedConv(w, torch.Size([b, conv.in_channels, hh, ww]), backward=False)
     return lambda h: cell_conv(conv, h)
 
 
@@ -311,7 +318,7 @@ def _run_fused(
 
     hs = []
     if isinstance(cell, ConvLSTMCell):
-        h2h = _hidden_conv(cell.h2h, low, gx0)
+        h2h = _hidden_conv(cell.h2h, low, gx0, steps)
         for t in range(steps):
             gh = None if state is None else h2h(state[0].to(low))
             c = None if state is None else state[1]
@@ -320,7 +327,7 @@ def _run_fused(
             hs.append(h)
     else:
         h_low = None if state is None else state.to(low)
-        h2zr, h2n = (_hidden_conv(conv, low, gx0) for conv in (cell.h2zr, cell.h2n))
+        h2zr, h2n = (_hidden_conv(conv, low, gx0, steps) for conv in (cell.h2zr, cell.h2n))
         # in training the steps' R ⊙ H_t-1 (h2n's inputs) go into one buffer too, for h2n's
         # one weight gradient to read as a view (hidden.HiddenPath)
         rhs = StepOutputs(steps, gx0, cell.channels, low) if torch.is_grad_enabled() else None

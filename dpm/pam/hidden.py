@@ -77,15 +77,17 @@ class PackedConv:
     this CPU, AMX). Without the ops (e.g. another build), HiddenPath keeps torch's conv.
     """
 
-    def __init__(self, weight: Tensor, input_shape: torch.Size) -> None:
+    def __init__(self, weight: Tensor, input_shape: torch.Size, backward: bool = True) -> None:
         k = weight.shape[-1]
         self.padding = [k // 2, k // 2]
         self.back_padding = [k - 1 - k // 2] * 2
         w = weight.detach()
-        flipped = w.flip(2, 3).transpose(0, 1).contiguous(memory_format=torch.channels_last)
-        out_shape = [input_shape[0], w.shape[0], *input_shape[2:]]
         self.w = onednn.pack(w, self.padding, [1, 1], list(input_shape))
-        self.w_t = onednn.pack(flipped, self.back_padding, [1, 1], out_shape)
+        self.w_t: Tensor | None = None  # for input_grad (training only)
+        if backward:
+            flipped = w.flip(2, 3).transpose(0, 1).contiguous(memory_format=torch.channels_last)
+            out_shape = [input_shape[0], w.shape[0], *input_shape[2:]]
+            self.w_t = onednn.pack(flipped, self.back_padding, [1, 1], out_shape)
 
     @staticmethod
     def usable(weight: Tensor, padding: tuple[int, ...]) -> bool:
@@ -103,6 +105,7 @@ class PackedConv:
         return onednn.conv(h, self.w, None, self.padding, [1, 1])
 
     def input_grad(self, dy: Tensor) -> Tensor:
+        assert self.w_t is not None, "packed without backward"
         return onednn.conv(dy, self.w_t, None, self.back_padding, [1, 1])
 
 
