@@ -27,6 +27,27 @@ packing = pytest.mark.skipif(
 CL = torch.channels_last
 
 
+def _model(
+    name: str, window: int, episodes: int, steps: int, seed: int, prec: str
+) -> tuple[PAM, dict, dict]:
+    """A small untrained PAM of this name, its inference header and synthetic episodes."""
+    cell, cond, mod = parse_name(name)
+    data, _ = synthetic_episodes(episodes, steps, 32, seed=seed)
+    p = settings({"window": window, "horizons": 4, "channels": [8, 16, 16], "dense": [32]})
+    torch.manual_seed(0)
+    model = PAM(model_config(p, cell, cond, mod, 32)).eval()
+    header = {
+        "modality": mod,
+        "conditioning": cond,
+        "window": window,
+        "horizons": 4,
+        "normalisation": normalisation(data),
+        "precision": prec,
+        "mode": "window",
+    }
+    return model, header, data
+
+
 @packing
 @pytest.mark.parametrize(
     "batch,cin,cout,size",
@@ -65,20 +86,7 @@ def test_the_streams_packed_convs_predict_torchs_bits(monkeypatch, name, prec) -
     predictions over 12 frames are bit for bit those of the same copy with torch's convs."""
     if prec == "bf16" and not onednn.available(torch.bfloat16):
         pytest.skip("no oneDNN bf16 convs")
-    cell, cond, mod = parse_name(name)
-    data, _ = synthetic_episodes(1, 12, 32, seed=0)
-    p = settings({"window": 3, "horizons": 4, "channels": [8, 16, 16], "dense": [32]})
-    torch.manual_seed(0)
-    model = PAM(model_config(p, cell, cond, mod, 32)).eval()
-    header = {
-        "modality": mod,
-        "conditioning": cond,
-        "window": 3,
-        "horizons": 4,
-        "normalisation": normalisation(data),
-        "precision": prec,
-        "mode": "window",
-    }
+    model, header, data = _model(name, window=3, episodes=1, steps=12, seed=0, prec=prec)
 
     def run() -> tuple[StreamingPAM, np.ndarray]:
         stream = StreamingPAM(model, header)
@@ -167,20 +175,7 @@ def test_bf16_predictions_do_not_change_with_packing(monkeypatch, name) -> None:
     and gives the same probabilities, bit for bit, as with torch's convs."""
     from dpm.pam.inference import predict
 
-    cell, cond, mod = parse_name(name)
-    data, _ = synthetic_episodes(2, 30, 32, seed=1)
-    p = settings({"window": 5, "horizons": 4, "channels": [8, 16, 16], "dense": [32]})
-    torch.manual_seed(0)
-    model = PAM(model_config(p, cell, cond, mod, 32)).eval()
-    header = {
-        "modality": mod,
-        "conditioning": cond,
-        "window": 5,
-        "horizons": 4,
-        "normalisation": normalisation(data),
-        "precision": "bf16",
-        "mode": "window",
-    }
+    model, header, data = _model(name, window=5, episodes=2, steps=30, seed=1, prec="bf16")
     made = []
     init = hidden.PackedConv.__init__
 

@@ -6,7 +6,7 @@ streaming copy), packing it once saves that reorder on each: 10-35 us of a 50-40
 the quick profile's training shapes, 0.19 -> 0.08 ms for a batch-1 64 -> 256 conv on 8x8
 (measured, one thread). The ops are the ones torch's inductor uses for the same purpose
 (`mkldnn._reorder_convolution_weight`, `mkldnn._convolution_pointwise`); the same oneDNN
-kernels run, so the result is bit for bit torch's conv (tests/test_pam_hidden.py). Without
+kernels run, so the result is bit for bit torch's conv (tests/test_pam_packed.py). Without
 them (a torch built without oneDNN) callers keep torch's conv.
 """
 
