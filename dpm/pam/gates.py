@@ -91,8 +91,9 @@ def library() -> Any:
             _lib = ctypes.CDLL(str(build()))
         except (OSError, subprocess.CalledProcessError, FileNotFoundError) as err:
             detail = getattr(err, "stderr", "") or err
+            names = ", ".join(source.name for source in SOURCES)
             print(
-                f"dpm: could not build {SOURCES[0].name} ({str(detail).strip()[:200]}); "
+                f"dpm: could not build {names} ({str(detail).strip()[:200]}); "
                 "using torch ops for the gate arithmetic and the frames' conv (slower, same "
                 "equations)",
                 file=sys.stderr,

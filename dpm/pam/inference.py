@@ -232,8 +232,8 @@ def stream_copy(model: PAM, prec: str) -> PAM:
     for param in net.parameters():
         param.requires_grad_(False)
     # every cell conv but the frames' (frames.py) with its weight packed for oneDNN once
-    # (onednn.py): the same kernels without the per-call reorder, 3.3 -> 2.4 ms a thesis-scale
-    # bf16 update (measured)
+    # (onednn.py): the same kernels without the per-call reorder; a thesis-scale bf16 update
+    # 3.4 -> 2.4 ms (ConvLSTM-SA-D), 3.3 -> 2.5 (ConvGRU-SA-D), measured (docs/performance.md)
     for cell in net.cells:
         for name, conv in list(cell.named_children()):
             if isinstance(conv, nn.Conv2d) and conv.in_channels > 2 and PackedConv2d.usable(conv):
