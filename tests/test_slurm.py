@@ -1,4 +1,4 @@
-"""The tiny profile through a real one-node Slurm cluster on localhost (issue 7).
+"""The tiny profile through a real one-node Slurm cluster on localhost.
 
 Starts munged, slurmctld and slurmd (tests/slurm_cluster.py), checks a plain sbatch job, then
 runs the whole tiny DAG with `--workflow-profile profiles/slurm` in a throwaway copy of the
@@ -24,7 +24,14 @@ from pathlib import Path
 import pytest
 import yaml
 from slurm_cluster import Cluster, ensure_slurm
-from workflow_helpers import TINY, artifacts, copy_project, env_for, job_stats
+from workflow_helpers import (
+    TINY,
+    artifacts,
+    copy_project,
+    env_for,
+    job_stats,
+    workflow_rules,
+)
 
 # The quick checks (cluster up, one sbatch job, two DAG jobs through the profile: about a minute)
 # also run inside `make test` where CI=true and we are root (docs/cluster.md): there they lose
@@ -196,8 +203,8 @@ def test_profile_runs_first_jobs_through_slurm(cluster, tmp_path):
 @pytest.mark.slurm
 def test_tiny_profile_through_slurm_matches_local(cluster, tmp_path):
     """The whole tiny DAG: about 6 minutes on 2 cores (make test-slurm only)."""
-    report = slurm_then_local(cluster, copy_project(tmp_path / "project"), [])
-    # every rule of the workflow (but the local target `all`) went through sbatch
-    rules = {"babble", "simulate", "simulate_test", "train_ddm", "label", "label_report"}
-    rules |= {"train_pam", "evaluate", "tables", "figures"}
-    assert set(report["per_rule"]) == rules, report["per_rule"]
+    project = copy_project(tmp_path / "project")
+    report = slurm_then_local(cluster, project, [])
+    # every rule the workflow defines (but the local target `all`) went through sbatch
+    rules = workflow_rules(project)
+    assert set(report["per_rule"]) == rules, (report["per_rule"], sorted(rules))

@@ -60,6 +60,12 @@ def planned_jobs(project: Path, overlays: tuple[str, ...] = ()) -> dict[str, int
     return job_stats(snakemake(project, "-n", overlays=overlays).stdout)
 
 
+def workflow_rules(project: Path) -> set[str]:
+    """Every rule the workflow defines (`snakemake --list-rules`), without the target `all`."""
+    out = snakemake(project, "--list-rules").stdout
+    return {w for w in out.split() if w.isidentifier()} - {"all"}
+
+
 def job_stats(stdout: str) -> dict[str, int]:
     """Parse snakemake's 'Job stats:' table into {rule: jobs}, without `all` and the total."""
     lines = stdout.splitlines()
