@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import shutil
 import subprocess
 import sys
@@ -20,24 +21,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from dpm.config import load_config
 from dpm.errors import InputError
 from dpm.io import load_json, sha256
-from dpm.provenance import STAGE_SOURCES, code_hash, params_hash, sidecar_path
+from dpm.provenance import SECTION_OF, STAGE_SOURCES, code_hash, params_hash, sidecar_path
+from dpm.recover import matching_profiles, rebuild_hint, snakemake_command
 
-# The config section each stage records as its params.
-SECTION_OF: dict[str, str] = {
-    "babble": "babble",
-    "simulate": "simulate",
-    "train_ddm": "ddm",
-    "label_threshold": "label",
-    "label": "label",
-    "label_report": "label",
-    "train_pam": "pam",
-    "evaluate": "evaluate",
-    "render": "evaluate",
-}
+__all__ = ["SECTION_OF", "main", "render_tree", "reproduce", "walk"]
 
 
 @dataclass
@@ -49,28 +39,7 @@ class Node:
     versions: dict[str, str] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
     inputs: list[str] = field(default_factory=list)
-
-
-def load_config(configfiles: list[str]) -> dict[str, Any] | None:
-    """config.yaml overlaid with --configfile files, merged recursively as snakemake does."""
-    base = Path("config.yaml")
-    if not base.is_file():
-        return None
-    config: dict[str, Any] = yaml.safe_load(base.read_text()) or {}
-    for extra in configfiles:
-        p = Path(extra)
-        if not p.is_file():
-            raise InputError(f"{p}: config file not found")
-        _merge(config, yaml.safe_load(p.read_text()) or {})
-    return config
-
-
-def _merge(into: dict[str, Any], new: dict[str, Any]) -> None:
-    for key, value in new.items():
-        if isinstance(value, dict) and isinstance(into.get(key), dict):
-            _merge(into[key], value)
-        else:
-            into[key] = value
+    record: dict[str, Any] = field(default_factory=dict, repr=False)
 
 
 def walk(path: str, config: dict[str, Any] | None) -> dict[str, Node]:
@@ -94,6 +63,7 @@ def walk(path: str, config: dict[str, Any] | None) -> dict[str, Node]:
         except InputError as exc:
             node.problems.append(str(exc))
             continue
+        node.record = record
         node.stage = record.get("stage")
         node.params_hash = record.get("params_hash")
         node.code_hash = record.get("code_hash")
@@ -163,8 +133,7 @@ def reproduce(path: str) -> list[str]:
             dst = Path(scratch, inp)
             dst.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(inp, dst)
-        argv = list(record["argv"])
-        argv[0] = shutil.which("dpm") or argv[0]
+        argv = [sys.executable, "-m", "dpm", *record["argv"][1:]]
         res = subprocess.run(argv, cwd=scratch, capture_output=True, text=True)
         if res.returncode != 0:
             return [f"reproduce: the recorded command failed: {res.stderr.strip()[-300:]}"]
@@ -175,26 +144,108 @@ def reproduce(path: str) -> list[str]:
         ]
 
 
+def assumed_config(configfiles: list[str], config: dict[str, Any] | None) -> str:
+    if config is None:
+        return "config: none (no config.yaml in this folder): params and seeds not checked"
+    if not configfiles:
+        return "config: config.yaml (no --configfile overlay)"
+    return "config: config.yaml + " + " + ".join(configfiles)
+
+
+def profile_note(nodes: dict[str, Node], configfiles: list[str]) -> str | None:
+    """When the artifacts were made under another profile than the assumed one, name it."""
+    drift = any(
+        "params than configured" in p or "made with seed" in p
+        for n in nodes.values()
+        for p in n.problems
+    )
+    if not drift or not Path("Snakefile").is_file():
+        return None
+    records = [n.record for n in nodes.values() if n.record]
+    found = [o for o in matching_profiles(records, Path.cwd()) if list(o) != configfiles]
+    if not found:
+        return None
+    flag = f"--configfile {' '.join(found[0])}" if found[0] else "no --configfile"
+    return f"note: every artifact matches the params of the run with {flag}; audit with that"
+
+
+def fix_command(root: str, nodes: dict[str, Node], configfiles: list[str]) -> list[str] | None:
+    """Rebuild the root with every present but bad artifact forced to rerun (Snakemake makes the
+    missing ones by itself, and reruns whatever depends on a rebuilt file)."""
+    bad = [p for p, n in nodes.items() if n.problems]
+    if not bad:
+        return None
+    force = [p for p in bad if Path(p).is_file()]
+    return snakemake_command([root], force=force, overlays=configfiles)
+
+
+def _check(path: str, configfiles: list[str]) -> tuple[dict[str, Node], list[str]]:
+    nodes = walk(path, load_config(configfiles))
+    return nodes, [f"{p}: {msg}" for p, n in nodes.items() for msg in n.problems]
+
+
+def summary(nodes: dict[str, Node], problems: list[str]) -> str:
+    if not problems:
+        return f"{len(nodes)} artifacts checked: all match"
+    bad = sum(1 for n in nodes.values() if n.problems)
+    return f"{len(nodes)} artifacts checked: {len(problems)} problems in {bad} artifacts"
+
+
 def main(args: argparse.Namespace) -> int:
     path = os.path.normpath(args.path)
     if not Path(path).is_file():
-        raise InputError(f"{path}: file not found")
+        raise InputError(f"{path}: file not found{rebuild_hint(path)}")
     config = load_config(args.configfile)
-    nodes = walk(path, config)
-    problems = [f"{p}: {msg}" for p, n in nodes.items() for msg in n.problems]
+    nodes, problems = _check(path, args.configfile)
+    reproduced = None
     if args.reproduce:
-        problems += reproduce(path)
+        differ = reproduce(path)
+        reproduced = not differ
+        problems += differ
+    fix = fix_command(path, nodes, args.configfile)
+    note = profile_note(nodes, args.configfile)
+    rc = 0 if not problems else 1
     if args.json:
         out = {
             "root": path,
             "ok": not problems,
+            "config": ["config.yaml", *args.configfile] if config is not None else [],
             "problems": problems,
-            "artifacts": {p: vars(n) for p, n in nodes.items()},
+            "reproduced": reproduced,
+            "fix": shlex.join(fix) if fix else None,
+            "artifacts": {
+                p: {k: v for k, v in vars(n).items() if k != "record"} for p, n in nodes.items()
+            },
         }
         print(json.dumps(out, indent=2))
     else:
+        print(assumed_config(args.configfile, config))
         print("\n".join(render_tree(path, nodes)))
-        print(f"\n{len(nodes)} artifacts checked: " + ("all match" if not problems else ""))
+        print(f"\n{summary(nodes, problems)}")
         for line in problems:
-            print(f"  {line}", file=sys.stdout)
+            print(f"  {line}")
+        if reproduced:
+            print("reproduced: bytes identical")
+        if note:
+            print(note)
+        if fix and (args.fix or args.run):
+            print(f"fix: {shlex.join(fix)}")
+    if fix and args.run:
+        return run_fix(path, fix, args.configfile)
+    return rc
+
+
+def run_fix(path: str, fix: list[str], configfiles: list[str]) -> int:
+    """Run the fix through the Snakemake of this Python, then audit again."""
+    if not Path("Snakefile").is_file():
+        raise InputError("--run: no Snakefile in the current folder; run it from the project root")
+    sys.stdout.flush()
+    res = subprocess.run([sys.executable, "-m", "snakemake", *fix[1:]], stdout=sys.stderr)
+    if res.returncode != 0:
+        print(f"fix: snakemake exited with {res.returncode} (its output is above)")
+        return 1
+    nodes, problems = _check(path, configfiles)
+    print(f"after the fix: {summary(nodes, problems)}")
+    for line in problems:
+        print(f"  {line}")
     return 0 if not problems else 1

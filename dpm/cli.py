@@ -8,14 +8,27 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
+from dpm.config import fill_from_configfile
 from dpm.errors import InputError
 from dpm.memory import keep_freed_memory
 
 # subcommand -> (module whose main(args) runs it, help, [(flags, argparse kwargs), ...])
-_PARAMS = (("--params",), {"required": True, "help": "the stage's config section, as JSON"})
-_SEED = (("--seed",), {"type": int, "required": True, "help": "the config's global seed"})
+_PARAMS = (("--params",), {"help": "the stage's config section, as JSON"})
+_SEED = (
+    ("--seed",),
+    {"type": int, "help": "the config's global seed (default with --configfile: its seed)"},
+)
+_CONFIGFILE = (
+    ("--configfile",),
+    {
+        "nargs": "+",
+        "metavar": "YAML",
+        "help": "instead of --params: the stage's section of config.yaml overlaid with these files",
+    },
+)
 _THREADS = (("--threads",), {"type": int, "default": 1, "help": "torch threads"})
 
 
@@ -154,6 +167,8 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             (("--json",), {"action": "store_true", "help": "machine-readable output"}),
             (("--configfile",), {"nargs": "*", "default": [], "help": "config overlays in use"}),
             (("--reproduce",), {"action": "store_true", "help": "rerun and compare bytes"}),
+            (("--fix",), {"action": "store_true", "help": "print the command that rebuilds"}),
+            (("--run",), {"action": "store_true", "help": "with --fix: run that command"}),
         ],
     ),
 }
@@ -165,8 +180,27 @@ def build_parser() -> argparse.ArgumentParser:
     for name, (_module, help_, arguments) in COMMANDS.items():
         p = sub.add_parser(name, help=help_, description=help_)
         for flags, kwargs in arguments:
-            p.add_argument(*flags, **kwargs)
+            if (flags, kwargs) == _PARAMS:  # the section as JSON, or from the config's YAML
+                group = p.add_mutually_exclusive_group(required=True)
+                for opt_flags, opt_kwargs in (_PARAMS, _CONFIGFILE):
+                    group.add_argument(*opt_flags, **opt_kwargs)
+            else:
+                p.add_argument(*flags, **kwargs)
     return parser
+
+
+def without_configfile(words: list[str]) -> list[str]:
+    """The command line without its --configfile option and the file names after it."""
+    out, skipping = [], False
+    for word in words:
+        if word == "--configfile" or word.startswith("--configfile="):
+            skipping = word == "--configfile"
+            continue
+        if skipping and not word.startswith("-"):
+            continue
+        skipping = False
+        out.append(word)
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -174,10 +208,21 @@ def main(argv: list[str] | None = None) -> int:
     keep_freed_memory()  # every stage: see dpm/memory.py
     module = importlib.import_module(COMMANDS[args.command][0])
     try:
+        if getattr(args, "params", "") is None:
+            words = fill_from_configfile(args, args.command)
+            if argv is None:  # record the command as --params JSON: it then stands alone
+                sys.argv[1:] = without_configfile(sys.argv[1:]) + words
+        if getattr(args, "seed", 0) is None:
+            raise InputError("--seed: required with --params (or give --configfile)")
         rc = module.main(args)
+        sys.stdout.flush()
     except InputError as exc:
         print(f"dpm {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # The reader went away (`dpm audit --json | head`): stop quietly, as a shell tool does.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     return int(rc or 0)
 
 

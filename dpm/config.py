@@ -6,6 +6,7 @@ each `dpm <stage>` validates its own section again, so a stage run by hand refus
 
 from __future__ import annotations
 
+import difflib
 import functools
 import hashlib
 import json
@@ -25,31 +26,113 @@ def schema() -> dict[str, Any]:
 
 
 def _first_error(instance: Any, sub_schema: dict[str, Any], prefix: str) -> str | None:
+    """One line: every unknown or missing key at once (an unknown one with the nearest valid
+    name), else the first other violation."""
     import jsonschema
 
     validator = jsonschema.Draft202012Validator(sub_schema)
     errors = sorted(validator.iter_errors(instance), key=lambda e: list(e.absolute_path))
     if not errors:
         return None
+    keys = [msg for err in errors for msg in _key_messages(err, prefix)]
+    if keys:
+        return "; ".join(keys)
     err = errors[0]
     key = ".".join(filter(None, [prefix, *map(str, err.absolute_path)]))
-    if err.validator == "additionalProperties":
-        # jsonschema phrases this as "Additional properties are not allowed ('x' was unexpected)"
-        extra = sorted(set(err.instance) - set(err.schema.get("properties", {})))
-        key = ".".join(filter(None, [key, extra[0] if extra else ""]))
-        return f"config key '{key}': unknown key"
-    if err.validator == "required":
-        missing = err.message.split("'")[1] if "'" in err.message else err.message
-        key = ".".join(filter(None, [key, missing]))
-        return f"config key '{key}': missing"
     return f"config key '{key or '<root>'}': {err.message}"
 
 
+def _key_messages(err: Any, prefix: str) -> list[str]:
+    """'config key ...: unknown key (did you mean ...?)' / ': missing' for a key error."""
+    where = ".".join(filter(None, [prefix, *map(str, err.absolute_path)]))
+    known = list(err.schema.get("properties", {}))
+    if err.validator == "additionalProperties":
+        out = []
+        for extra in sorted(set(err.instance) - set(known)):
+            near = difflib.get_close_matches(extra, known, n=1)
+            hint = f" (did you mean '{'.'.join(filter(None, [where, near[0]]))}'?)" if near else ""
+            out.append(f"config key '{'.'.join(filter(None, [where, extra]))}': unknown key{hint}")
+        return out
+    if err.validator == "required":
+        missing = err.message.split("'")[1] if "'" in err.message else err.message
+        return [f"config key '{'.'.join(filter(None, [where, missing]))}': missing"]
+    return []
+
+
 def validate_config(config: dict[str, Any]) -> None:
-    """Raise InputError naming the first offending key of the whole config."""
-    msg = _first_error(config, schema(), "")
+    """Raise InputError naming the first offending key of the whole config: the schema's checks,
+    then the keys that name something elsewhere in the config."""
+    msg = _first_error(config, schema(), "") or _reference_error(config)
     if msg:
         raise InputError(msg)
+
+
+def pam_config_names(grid: dict[str, list[str]]) -> list[str]:
+    """The grid's configurations as the thesis names them: ConvLSTM-SA-D, ConvGRU-F, ..."""
+    return [
+        "-".join([cell] + ([cond] if cond != "none" else []) + [mod])
+        for cell in grid["cells"]
+        for cond in grid["conditioning"]
+        for mod in grid["modalities"]
+    ]
+
+
+def _reference_error(config: dict[str, Any]) -> str | None:
+    """A key whose value must name a configuration of the grid or one of its horizons."""
+    evaluate, pam = config["evaluate"], config["pam"]
+    names = pam_config_names(pam["grid"])
+    wanted = evaluate.get("saliency_config")
+    if wanted is not None and wanted not in names:
+        near = difflib.get_close_matches(wanted, names, n=1)
+        hint = f" (did you mean '{near[0]}'?)" if near else ""
+        return (
+            f"config key 'evaluate.saliency_config': '{wanted}' is not a configuration of "
+            f"pam.grid ({', '.join(names)}){hint}"
+        )
+    horizon = evaluate.get("saliency_horizon")
+    if horizon is not None and horizon > pam["horizons"]:
+        return (
+            f"config key 'evaluate.saliency_horizon': {horizon} is beyond pam.horizons "
+            f"({pam['horizons']})"
+        )
+    return None
+
+
+def load_config(configfiles: list[str], root: Path | None = None) -> dict[str, Any] | None:
+    """config.yaml of `root` (default: the current folder) overlaid with `configfiles`, merged
+    recursively as Snakemake merges --configfile; None when there is no config.yaml."""
+    root = Path.cwd() if root is None else Path(root)
+    base = root / "config.yaml"
+    if not base.is_file():
+        return None
+    config: dict[str, Any] = _read_yaml(base)
+    for extra in configfiles:
+        path = Path(extra) if Path(extra).is_absolute() else root / extra
+        if not path.is_file():
+            raise InputError(f"{extra}: config file not found")
+        merge(config, _read_yaml(path))
+    return config
+
+
+def _read_yaml(path: Path) -> dict[str, Any]:
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise InputError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: expected a mapping of config sections")
+    return data
+
+
+def merge(into: dict[str, Any], new: dict[str, Any]) -> None:
+    """Overlay `new` onto `into` in place, mapping by mapping."""
+    for key, value in new.items():
+        if isinstance(value, dict) and isinstance(into.get(key), dict):
+            merge(into[key], value)
+        else:
+            into[key] = value
 
 
 def parse_params(text: str, section: str) -> dict[str, Any]:
@@ -63,6 +146,34 @@ def parse_params(text: str, section: str) -> dict[str, Any]:
     if msg:
         raise InputError(msg)
     return params
+
+
+def section_of(command: str) -> str:
+    """The config section a `dpm <command>` reads: its stage's (provenance.SECTION_OF)."""
+    from dpm.provenance import SECTION_OF
+
+    stage = {"tables": "render", "figures": "render"}.get(command, command.replace("-", "_"))
+    if stage not in SECTION_OF:
+        raise InputError(f"--configfile: dpm {command} reads no config section")
+    return SECTION_OF[stage]
+
+
+def fill_from_configfile(args: Any, command: str) -> list[str]:
+    """`dpm <stage> --configfile FILE...`: set args.params to the stage's section of config.yaml
+    overlaid with the files (as Snakemake merges them, and checked as the workflow checks it)
+    and args.seed, when not given, to the config's seed. Returns the replacement words for the
+    --configfile option (`--params JSON [--seed N]`), so the recorded command stands alone."""
+    root = Path.cwd() if (Path.cwd() / "config.yaml").is_file() else SCHEMA_PATH.parents[2]
+    config = load_config(list(args.configfile), root=root)
+    if config is None:
+        raise InputError(f"--configfile: no config.yaml in {Path.cwd()} or {root}")
+    validate_config(config)
+    args.params = json.dumps(config[section_of(command)], sort_keys=True)
+    words = ["--params", args.params]
+    if getattr(args, "seed", 0) is None:
+        args.seed = int(config["seed"])
+        words += ["--seed", str(args.seed)]
+    return words
 
 
 def derive_seed(seed: int, *names: str | int) -> int:

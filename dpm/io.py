@@ -63,15 +63,44 @@ def load_npz(
     """
     p = Path(path)
     if not p.is_file():
-        raise InputError(f"{p}: file not found")
+        raise unreadable(p, "file not found")
     try:
         with np.load(p, allow_pickle=False) as npz:
             arrays = {k: npz[k] for k in npz.files}
     except Exception as exc:  # zipfile/format errors: truncated or not an npz at all
-        raise InputError(f"{p}: not a readable .npz file ({type(exc).__name__}: {exc})") from None
+        raise unreadable(p, f"not a readable .npz file ({type(exc).__name__}: {exc})") from None
+    check_finite(arrays, str(p))
     if shapes:
         check_shapes(arrays, shapes, str(p))
     return arrays
+
+
+# Measured signals and model outputs: a NaN or inf in them is a broken artifact, never data.
+# (The label scores may be +inf by design: a hard contact overflows exp(); dpm/label/score.py.)
+FINITE_KEYS = ("states", "actions", "next_states", "depth", "frame", "contact_force", "prob")
+
+
+def check_finite(arrays: Mapping[str, np.ndarray], where: str) -> None:
+    """Raise InputError naming the key and first index of a NaN / inf in a FINITE_KEYS array."""
+    for key in FINITE_KEYS:
+        a = arrays.get(key)
+        if a is None or a.dtype.kind not in "fc":
+            continue
+        bad = ~np.isfinite(a)
+        if bad.any():
+            index = tuple(int(i) for i in np.argwhere(bad)[0])
+            value = a[index] if index else a.item()
+            raise InputError(
+                f"{where}: array '{key}' holds {value} at index {index}; expected finite values"
+            )
+
+
+def unreadable(path: Path, what: str) -> InputError:
+    """The error for a missing or unreadable artifact: names it and, for an artifact of a
+    workflow's results/, the command that rebuilds it."""
+    from dpm.recover import rebuild_hint
+
+    return InputError(f"{path}: {what}{rebuild_hint(path)}")
 
 
 def check_shapes(
@@ -105,9 +134,9 @@ def load_json(path: str | os.PathLike[str]) -> Any:
     try:
         return json.loads(p.read_text())
     except FileNotFoundError:
-        raise InputError(f"{p}: file not found") from None
+        raise unreadable(p, "file not found") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{p}: not valid JSON ({exc})") from None
+        raise unreadable(p, f"not valid JSON ({exc})") from None
 
 
 def save_csv(path: str | os.PathLike[str], frame: Any, float_format: str = "%.4f") -> None:
@@ -143,13 +172,13 @@ def load_safetensors(path: str | os.PathLike[str]) -> tuple[dict[str, Any], dict
 
     p = Path(path)
     if not p.is_file():
-        raise InputError(f"{p}: file not found")
+        raise unreadable(p, "file not found")
     try:
         with safe_open(str(p), framework="pt") as f:
             meta = f.metadata() or {}
             tensors = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118 (not a dict)
     except Exception as exc:
-        raise InputError(f"{p}: not a readable .safetensors file ({exc})") from None
+        raise unreadable(p, f"not a readable .safetensors file ({exc})") from None
     if "dpm" not in meta:
         raise InputError(f"{p}: .safetensors file has no 'dpm' header")
     try:

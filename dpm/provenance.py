@@ -41,6 +41,18 @@ STAGE_SOURCES: dict[str, tuple[str, ...]] = {
     "render": ("render", "pam", "metrics.py"),
 }
 
+# The config section each stage records as its params (dpm audit checks them against the config).
+SECTION_OF: dict[str, str] = {
+    "babble": "babble",
+    "simulate": "simulate",
+    "train_ddm": "ddm",
+    "label_threshold": "label",
+    "label": "label",
+    "label_report": "label",
+    "train_pam": "pam",
+    "evaluate": "evaluate",
+    "render": "evaluate",
+}
 
 SOURCE_SUFFIXES = (".py", ".xml", ".c", ".h")  # what a stage's code hash covers
 
@@ -122,7 +134,9 @@ class Stage:
     ) -> None:
         """`argv`: the command that remakes exactly these outputs, when the running command
         makes more than this Stage's outputs (e.g. one evaluate job for several splits)."""
-        self.argv = list(argv) if argv is not None else list(sys.argv)
+        argv = list(argv) if argv is not None else list(sys.argv)
+        # Recorded as `dpm ...` however it was started (the dpm script, `python -m dpm`).
+        self.argv = ["dpm", *argv[1:]]
         self.stage = stage
         self.params = dict(params)
         self.inputs = [str(p) for p in inputs]

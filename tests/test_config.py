@@ -1,5 +1,6 @@
 """Bad config values stop the workflow at parse time with one line naming the key, exit 2."""
 
+import json
 import shutil
 import subprocess
 from pathlib import Path
@@ -24,6 +25,8 @@ BAD_OVERLAYS = [
     ({"pam": {"epoch": 3}}, "pam.epoch"),
     ({"label": {"score": "median"}}, "label.score"),
     ({"seed": -3}, "seed"),
+    ({"evaluate": {"saliency_config": "ConvLSTM-SA-RGB"}}, "evaluate.saliency_config"),
+    ({"evaluate": {"saliency_horizon": 11}}, "evaluate.saliency_horizon"),
 ]
 
 
@@ -85,3 +88,49 @@ def test_derive_seed_is_stable_and_separates_uses():
         0, "simulate", "bar1_cw", "train"
     )
     assert 0 <= derive_seed(123, "x") < 2**31
+
+
+def test_a_name_outside_the_grid_is_refused_with_the_nearest_one():
+    config = yaml.safe_load((ROOT / "config.yaml").read_text())
+    config["evaluate"]["saliency_config"] = "ConvLTSM-SA-D"
+    with pytest.raises(InputError) as err:
+        validate_config(config)
+    msg = str(err.value)
+    assert msg.startswith("config key 'evaluate.saliency_config': 'ConvLTSM-SA-D' is not")
+    assert "did you mean 'ConvLSTM-SA-D'?" in msg
+
+
+def _label_argv(*config: str) -> list[str]:
+    io = ["--ddm", "d.safetensors", "--thresholds", "t.json", "--data", "x.npz", "--out", "y.npz"]
+    return ["label", *io, "--configfile", *config]
+
+
+def test_a_stage_takes_its_section_from_the_configfile(monkeypatch):
+    from dpm.cli import build_parser, without_configfile
+    from dpm.config import fill_from_configfile, load_config
+
+    monkeypatch.chdir(ROOT)
+    args = build_parser().parse_args(_label_argv("configs/tiny.yaml"))
+    assert args.params is None and args.seed is None
+    words = fill_from_configfile(args, "label")
+    expected = load_config(["configs/tiny.yaml"])
+    assert json.loads(args.params) == expected["label"] and args.seed == expected["seed"]
+    assert words == ["--params", args.params, "--seed", str(expected["seed"])]
+    assert without_configfile(_label_argv("a.yaml", "b.yaml"))[-2:] == ["--out", "y.npz"]
+
+
+def test_misspelled_and_missing_keys_are_reported_at_once(tmp_path, monkeypatch, capsys):
+    from dpm.cli import main
+
+    monkeypatch.chdir(ROOT)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump({"label": {"mc_pases": 3, "quantil": 0.9}, "pam": {"epoch": 2}}))
+    assert main(_label_argv(str(bad))) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines
+    for key, near in (
+        ("label.mc_pases", "label.mc_passes"),
+        ("label.quantil", "label.quantile"),
+        ("pam.epoch", "pam.epochs"),
+    ):
+        assert f"'{key}': unknown key (did you mean '{near}'?)" in lines[0]

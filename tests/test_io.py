@@ -63,3 +63,27 @@ def test_safetensors_rejects_garbage_and_headerless(tmp_path):
     save_file({"w": torch.zeros(2)}, str(p))
     with pytest.raises(InputError, match="no 'dpm' header"):
         load_safetensors(p)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_non_finite_signal_is_refused_with_its_key_and_index(tmp_path, bad):
+    states = np.zeros((2, 6, 28), np.float32)
+    states[1, 4, 9] = bad  # a joint velocity of episode 1, step 4
+    p = tmp_path / "test.npz"
+    save_npz(p, {"states": states, "actions": np.zeros((2, 6, 7), np.float32)})
+    with pytest.raises(InputError) as err:
+        load_npz(p)
+    msg = str(err.value)
+    assert msg.startswith(f"{p}: array 'states' holds {bad}") and "(1, 4, 9)" in msg
+    depth = np.ones((1, 2, 4, 4), np.float16)
+    depth[0, 1, 2, 3] = bad
+    save_npz(p, {"depth": depth})
+    with pytest.raises(InputError, match=r"'depth' holds .* at index \(0, 1, 2, 3\)"):
+        load_npz(p)
+
+
+def test_infinite_label_scores_are_data(tmp_path):
+    """A hard contact overflows a label score to +inf by design: not refused."""
+    p = tmp_path / "labels.npz"
+    save_npz(p, {"score_thesis": np.array([[1.0, np.inf]]), "label": np.ones((1, 2), bool)})
+    assert np.isinf(load_npz(p)["score_thesis"]).any()

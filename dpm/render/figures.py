@@ -151,7 +151,7 @@ def saliency_inputs(
     by_name = {Path(m).name.removesuffix(".safetensors"): m for m in models}
     config = params.get("saliency_config")
     if config not in by_name:
-        # The rule passes the grid's first configuration when saliency_config is not in the grid.
+        # validate_config keeps saliency_config inside the grid; a hand run may pass other models.
         if not by_name:
             raise InputError("--models: no model file given")
         fallback = next(iter(by_name))

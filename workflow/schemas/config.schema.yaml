@@ -152,7 +152,8 @@ properties:
     properties:
       saliency_config:
         type: string
-        description: configuration whose gradient saliency maps Fig. 4.8 draws (best one if absent)
+        description: configuration whose gradient saliency maps Fig. 4.8 draws; must be one of
+          pam.grid's (checked by dpm.config.validate_config); the grid's first if absent
       saliency_horizon:
         type: integer
         minimum: 1
