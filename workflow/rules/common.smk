@@ -1,12 +1,14 @@
 # Helpers shared by all stages: config validation, per-stage params and code hashes,
 # the PAM grid, and the list of final targets.
 import json
+import os
 import re
+import shlex
 import sys
 
 from snakemake.utils import validate
 
-from dpm.config import validate_config
+from dpm.config import pam_config_names, validate_config
 from dpm.errors import InputError
 from dpm.provenance import code_hash
 from dpm.scenarios import SCENARIOS, TRAIN_SCENARIO, splits
@@ -21,6 +23,19 @@ validate(config, "../schemas/config.schema.yaml")
 
 THREADS = config.get("threads", 1)
 
+# Every rule runs the `dpm` installed next to the Python that runs Snakemake, so that
+# `.venv/bin/snakemake` works without an activated venv (a Slurm job reruns this Snakemake and
+# finds the same one). Under --sdm conda a job runs in the env of its `conda:` directive instead.
+try:
+    from snakemake.settings.types import DeploymentMethod
+
+    _IN_CONDA = DeploymentMethod.CONDA in workflow.deployment_settings.deployment_method
+except (ImportError, AttributeError):
+    _IN_CONDA = False
+BIN = os.path.dirname(sys.executable)
+if not _IN_CONDA and os.path.exists(os.path.join(BIN, "dpm")):
+    shell.prefix(f'set -euo pipefail; PATH={shlex.quote(BIN)}:"$PATH"; ')
+
 # With fewer cores than ready jobs Snakemake starts the higher priority first: the critical
 # path babble -> train_ddm -> label -> train_pam first, evaluation after the trainings,
 # simulation and figures in the gaps (docs/performance.md: end to end).
@@ -34,15 +49,7 @@ def section(name):
 
 def pam_configs():
     """Grid names as the thesis writes them: ConvLSTM-SA-D, ConvGRU-F, ..."""
-    grid = config["pam"]["grid"]
-    names = []
-    for cell in grid["cells"]:
-        for cond in grid["conditioning"]:
-            for mod in grid["modalities"]:
-                names.append(
-                    "-".join([cell] + ([cond] if cond != "none" else []) + [mod])
-                )
-    return names
+    return pam_config_names(config["pam"]["grid"])
 
 
 def scenario_splits():
@@ -87,10 +94,10 @@ def render_targets():
 
 
 def saliency_model():
-    """Fig. 4.8's model: evaluate.saliency_config when it is in the grid, else the grid's first."""
-    names = pam_configs()
-    wanted = config["evaluate"].get("saliency_config")
-    return f"results/models/pam/{wanted if wanted in names else names[0]}.safetensors"
+    """Fig. 4.8's model: evaluate.saliency_config (validate_config refuses one outside the
+    grid), the grid's first configuration when the key is absent."""
+    wanted = config["evaluate"].get("saliency_config", pam_configs()[0])
+    return f"results/models/pam/{wanted}.safetensors"
 
 
 def reported(path, name, subcategory):
