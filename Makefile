@@ -1,17 +1,23 @@
-# dpm: make install | make run | make test | make test-slurm | make bench | make lint
+# dpm: make install | make check-system | make run | make test | make test-slurm | make bench | make lint
 SHELL := /bin/bash
 VENV ?= .venv
+PYTHON ?= python3
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: install run test test-slurm bench lint clean
+.PHONY: install check-system run test test-slurm bench lint clean
 
 install: $(STAMP)
 
-# Re-install only when the pins or the package metadata change (idempotent).
+check-system:
+	$(PYTHON) envs/check_system.py
+
+# Re-install only when the pins or the package metadata change (idempotent). First what the
+# system must provide (Python 3.11 with venv, the EGL/Mesa libraries): missing -> the fix.
 $(STAMP): envs/requirements.txt pyproject.toml
-	test -x $(PY) || python3 -m venv $(VENV)
+	$(PYTHON) envs/check_system.py
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -r envs/requirements.txt
 	$(PY) -m pip install -q --no-deps --no-build-isolation -e . --config-settings editable_mode=compat
@@ -32,7 +38,7 @@ bench: install
 	. $(VENV)/bin/activate && python -m bench.run
 
 lint: install
-	. $(VENV)/bin/activate && ruff check dpm tests bench && snakefmt --check Snakefile workflow/rules && snakemake --lint
+	. $(VENV)/bin/activate && ruff check dpm tests bench envs && snakefmt --check Snakefile workflow/rules && snakemake --lint
 
 clean:
 	rm -rf results .snakemake
