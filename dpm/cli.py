@@ -171,6 +171,14 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             (("--run",), {"action": "store_true", "help": "with --fix: run that command"}),
         ],
     ),
+    "crate": (
+        "dpm.crate",
+        "a run's provenance as a Provenance Run Crate (RO-Crate) folder",
+        [
+            (("results",), {"help": "the run's results/ folder (its sidecars are read)"}),
+            (("out",), {"help": "the crate folder to write (absent or empty)"}),
+        ],
+    ),
 }
 
 

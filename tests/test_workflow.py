@@ -21,6 +21,8 @@ import pytest
 import yaml
 from workflow_helpers import TINY, artifacts, copy_project, env_for, planned_jobs, snakemake
 
+from dpm.io import sha256
+
 pytestmark = pytest.mark.slow
 
 UPSTREAM = {"babble", "simulate", "train_ddm", "label"}
@@ -371,3 +373,26 @@ def test_a_stage_run_by_hand_from_the_configfile_repeats_the_workflow(project, t
     recorded = json.loads(Path(f"{out}.prov.json").read_text())["argv"]
     assert "--configfile" not in recorded and recorded[recorded.index("--seed") + 1] == "0"
     assert json.loads(recorded[recorded.index("--params") + 1]) == tiny_config(project)["label"]
+
+
+def test_the_runs_crate_holds_every_artifact_and_validates(project, tmp_path):
+    from crate_validator import seed_cache, validate
+    from rocrate.rocrate import ROCrate
+
+    out = tmp_path / "crate"
+    res = subprocess.run(
+        ["dpm", "crate", "results", str(out)],
+        cwd=project,
+        env=env_for(project),
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 0, res.stderr[-2000:]
+    files = {e.id: e for e in ROCrate(out).get_entities() if "File" in e.type}
+    for path in (project / "results").rglob("*"):
+        if path.is_file():
+            rel = str(path.relative_to(project))
+            assert files[rel]["sha256"] == sha256(path), rel
+    seed_cache(tmp_path / "http_cache")
+    check = validate(out, tmp_path / "http_cache")
+    assert check.returncode == 0, check.stdout[-4000:]
