@@ -22,6 +22,7 @@ import yaml
 from workflow_helpers import TINY, artifacts, copy_project, env_for, planned_jobs, snakemake
 
 from dpm.io import sha256
+from dpm.scenarios import SCENARIOS
 
 pytestmark = pytest.mark.slow
 
@@ -69,6 +70,9 @@ def test_tables_have_the_thesis_shapes(project):
     assert gen["scenario"].nunique() == 6 and {"precision", "recall", "MCC"} <= set(gen.columns)
     labels = pd.read_csv(tables / "labels.csv")
     assert set(labels["score"]) == {"thesis", "bound"}
+    # every table names a scenario the thesis' way ("1-Bar Clockwise", not bar1_cw)
+    assert list(labels["scenario"].unique()) == list(gen["scenario"].unique())
+    assert set(labels["scenario"]) == set(SCENARIOS.values())
     assert list(pd.read_csv(tables / "ddm_grid.csv").columns)
 
 

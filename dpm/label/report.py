@@ -87,6 +87,8 @@ def table(pairs: list[dict[str, Any]], params: dict[str, Any]) -> pd.DataFrame:
     frame["_p"] = frame.split.map(lambda s: SPLIT_ORDER.get(s, 3))
     frame["_v"] = frame.score.map(VARIANTS.index)
     frame = frame.sort_values(["_s", "_p", "_v"], kind="stable")
+    # the thesis' scenario names, as every other table has them ("1-Bar Clockwise")
+    frame["scenario"] = frame.scenario.map(lambda s: SCENARIOS.get(s, s))
     return frame.drop(columns=["_s", "_p", "_v"]).reset_index(drop=True)
 
 
