@@ -25,7 +25,9 @@ THREADS = config.get("threads", 1)
 
 # Every rule runs the `dpm` installed next to the Python that runs Snakemake, so that
 # `.venv/bin/snakemake` works without an activated venv (a Slurm job reruns this Snakemake and
-# finds the same one). Under --sdm conda a job runs in the env of its `conda:` directive instead.
+# finds the same one). Under --sdm conda a job runs in the env of its `conda:` directive, which
+# holds the pins but not dpm itself: there `dpm` is that env's `python -m dpm`, importing dpm from
+# the project root (the working directory, which `-m` puts first on sys.path).
 try:
     from snakemake.settings.types import DeploymentMethod
 
@@ -33,7 +35,9 @@ try:
 except (ImportError, AttributeError):
     _IN_CONDA = False
 BIN = os.path.dirname(sys.executable)
-if not _IN_CONDA and os.path.exists(os.path.join(BIN, "dpm")):
+if _IN_CONDA:
+    shell.prefix('set -euo pipefail; dpm() { python -m dpm "$@"; }; ')
+elif os.path.exists(os.path.join(BIN, "dpm")):
     shell.prefix(f'set -euo pipefail; PATH={shlex.quote(BIN)}:"$PATH"; ')
 
 # With fewer cores than ready jobs Snakemake starts the higher priority first: the critical
