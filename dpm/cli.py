@@ -99,7 +99,7 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
         ],
     ),
     "train-pam": (
-        "dpm.pam",
+        "dpm.pam.stage",
         "train one Perceptual Anticipation Model configuration (§3.2, Eq. 3.5-3.8)",
         [
             _PARAMS,

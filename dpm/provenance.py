@@ -128,6 +128,9 @@ class Stage:
         self.inputs = [str(p) for p in inputs]
         self.outputs = [str(p) for p in outputs]
         self.seeds = dict(seeds or {})
+        # how the stage's numbers were computed, where that can differ between machines (set
+        # inside the block; train_pam: implementation, native library, precision, threads)
+        self.numerics: dict[str, Any] | None = None
 
     def __enter__(self) -> Stage:
         # A SIGKILLed earlier run can leave its atomic-write temporaries behind: sweep them.
@@ -162,6 +165,7 @@ class Stage:
             "params_hash": params_hash(self.params),
             "code_hash": code_hash(self.stage),  # KeyError: a stage missing from STAGE_SOURCES
             "seeds": self.seeds,
+            **({"numerics": self.numerics} if self.numerics is not None else {}),
             "inputs": {p: sha256(p) for p in self.inputs},
             "outputs": {p: sha256(p) for p in self.outputs},
             "versions": _versions(),

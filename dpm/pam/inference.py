@@ -1,7 +1,8 @@
 """Using a trained PAM: load, predict every sample, saliency maps, streaming updates.
 
 The API the evaluation stage uses (names fixed):
-- `load_model(path) -> (model, header)`
+- `load_model(path, implementation=None) -> (model, header)`: the switch as the model was
+  trained unless given (model.implementation: DPM_IMPLEMENTATION overrides both).
 - `predict(model, header, data, batch_size=256) -> {prob [N,k] f32, episode [N] i32, t [N] i32}`
   over every valid sample (j <= t <= T-1-k), ordered by (episode, t).
 - `saliency(model, header, data, episode, t) -> [j+1, R, R]`: |d p_t+1 / d input frames|.
@@ -15,29 +16,32 @@ state carried from its first frame (i.e. as `StreamingPAM` runs them).
 
 from __future__ import annotations
 
-import copy
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
-from torch import nn
 
 from dpm.errors import InputError
 from dpm.io import load_safetensors
 from dpm.pam.data import Samples, scale_frames, scale_sa
-from dpm.pam.model import PAM, PAMConfig, device, precision
-from dpm.pam.onednn import PackedConv2d
+from dpm.pam.loss import weighted_bce
+from dpm.pam.model import PAM, PAMConfig, device, implementation, precision
 
 HEADER_KEYS = ("name", "cell", "conditioning", "modality", "window", "horizons", "channels")
 
 
-def load_model(path: str | Path) -> tuple[PAM, dict[str, Any]]:
+def load_model(
+    path: str | Path, implementation_: str | None = None
+) -> tuple[PAM, dict[str, Any]]:
+    """The model and its header; it computes as it was trained unless `implementation_` (fast |
+    plain) says otherwise."""
     tensors, header = load_safetensors(path)
     missing = [k for k in (*HEADER_KEYS, "config", "normalisation") if k not in header]
     if missing or header.get("kind") != "pam":
         raise InputError(f"{path}: not a PAM model file (header lacks {missing or ['kind=pam']})")
-    model = PAM(PAMConfig.from_dict(header["config"]))
+    chosen = implementation(implementation_ or header.get("implementation", "fast"))
+    model = PAM(PAMConfig.from_dict(header["config"]), chosen)
     try:
         model.load_state_dict(tensors, strict=True)
     except RuntimeError as exc:
@@ -124,8 +128,6 @@ def predict(
 
 def val_loss(model: PAM, params: dict[str, Any], samples: Samples, batch_size: int = 256) -> float:
     """Eq. 3.8 on a labelled split, computed through the prediction path (model selection)."""
-    from dpm.pam.train import weighted_bce
-
     header = {
         "modality": samples.modality,
         "window": samples.window,
@@ -179,19 +181,14 @@ class StreamingPAM:
     equals `predict` at that step (the window starts at the reset); later, the carried state has
     seen more than j+1 frames, so it differs from a fresh window unless `reset()` is called.
 
-    Speed (issue 6, thesis scale, one thread): the stream runs on its own copy of the model,
-    prepared once for batch-1 steps: weights channels_last like the activations (otherwise
-    oneDNN copies every weight on every call: ~30 % of an fp32 step) and, for a bf16 model, the
-    conv / dense weights cast to bf16 once (autocast re-casts them on every call, which was half
-    of a bf16 step). The values are those autocast would use, so outputs do not change.
-    Its cell convs' weights are packed for oneDNN at their first call (dpm/pam/onednn.py),
-    the same kernels and bits. The copy is taken at construction: build a new StreamingPAM
-    after changing the weights.
+    On the fast path the stream runs its own copy of the model, laid out and cast once for
+    batch-1 steps (fast/stream.py): the same values. The copy is taken at construction: build a
+    new StreamingPAM after changing the weights.
     """
 
     def __init__(self, model: PAM, header: dict[str, Any]) -> None:
         self.model, self.header = model, header
-        self.net = stream_copy(model, header.get("precision", "fp32"))
+        self.net = model.for_streaming(header.get("precision", "fp32"))
         self.reset()
 
     def reset(self) -> None:
@@ -217,25 +214,3 @@ class StreamingPAM:
         return (1.0 / (1.0 + np.exp(-logits[0].float().numpy().astype(np.float64)))).astype(
             np.float32
         )
-
-
-def stream_copy(model: PAM, prec: str) -> PAM:
-    """A copy of `model` laid out for batch-1 streaming (see StreamingPAM); eval mode, on the
-    CPU (the robot-side loop: one frame at 5 Hz does not pay a GPU transfer)."""
-    net = copy.deepcopy(model).cpu().eval().to(memory_format=torch.channels_last)
-    if prec == "bf16":
-        # exactly autocast's casts, done once; the SA encoder stays fp32 (autocast casts it)
-        net.cells.to(torch.bfloat16)
-        net.head.to(torch.bfloat16)
-        if net.cells[0].x2h.in_channels <= 2:  # the frames' conv runs in fp32 (frames.py)
-            net.cells[0].x2h.float()
-    for param in net.parameters():
-        param.requires_grad_(False)
-    # every cell conv but the frames' (frames.py) with its weight packed for oneDNN once
-    # (onednn.py): the same kernels without the per-call reorder; a thesis-scale bf16 update
-    # 3.4 -> 2.4 ms (ConvLSTM-SA-D), 3.3 -> 2.5 (ConvGRU-SA-D), measured (docs/performance.md)
-    for cell in net.cells:
-        for name, conv in list(cell.named_children()):
-            if isinstance(conv, nn.Conv2d) and conv.in_channels > 2 and PackedConv2d.usable(conv):
-                setattr(cell, name, PackedConv2d.from_conv(conv))
-    return net

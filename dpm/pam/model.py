@@ -1,35 +1,47 @@
 """The Perceptual Anticipation Model (thesis §3.2, Eq. 3.5, Fig. 3.5).
 
 p(p_t+1..p_t+k | X_t-j..X_t, s_t-j..s_t, a_t-j..a_t) (Eq. 3.5): a stack of stride-2 ConvLSTM /
-ConvGRU layers (Fig. 3.5: 64x64x1 -> 32x32x32 -> 16x16x64 -> 8x8x64 -> 4x4x128 at thesis scale;
-widths from `pam.channels`, resolution from the data), the last layer's hidden state at step t
-flattened, fused (concatenated) with the conditioning features, then dense layers and k logits.
+ConvGRU layers (cells.py; Fig. 3.5: 64x64x1 -> 32x32x32 -> 16x16x64 -> 8x8x64 -> 4x4x128 at
+thesis scale; widths from `pam.channels`, resolution from the data), the last layer's hidden state
+at step t flattened, fused (concatenated) with the conditioning features, then dense layers and k
+logits.
 
 Conditioning `SA`: the window's standardised states and actions through their own recurrent
 (GRU / LSTM) or dense encoder; `none`: vision only (the encoder does not exist, so states and
 actions cannot reach the output). Modalities: D (depth), F (grayscale), DF (both, 2 channels).
 
-The fast path lives here (batched input-path convs, channels_last, bf16 autocast chosen by the
-caller through `precision`); the plain fp32 one-step-at-a-time reference with the same parameters
-is dpm/pam/reference.py.
+The cell stack runs one of two ways, the same function of the same weights: plain (each step of
+each layer through the cell's `step`, the reference) or, where `implementation` is `fast` and it
+can run, the CPU fast path in dpm/pam/fast/. The one branch is `PAM._fast`.
 """
 
 from __future__ import annotations
 
 import contextlib
+import copy
 import os
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
+from types import ModuleType
 from typing import Any
 
 import torch
 from torch import Tensor, nn
 
 from dpm.errors import InputError
-from dpm.pam.cells import CELLS, cell_conv, run_gates
+from dpm.pam.cells import CELLS
 
 STATE_DIM, ACTION_DIM = 28, 7  # thesis §4: P = 28, Q = 7
 MODALITY_CHANNELS = {"D": 1, "F": 1, "DF": 2}
+IMPLEMENTATIONS = ("fast", "plain")
+
+
+def implementation(configured: str = "fast") -> str:
+    """The switch: `pam.implementation`, overridden by DPM_IMPLEMENTATION (benchmarks, A/B)."""
+    value = os.environ.get("DPM_IMPLEMENTATION") or configured
+    if value not in IMPLEMENTATIONS:
+        raise InputError(f"pam.implementation / DPM_IMPLEMENTATION: '{value}' is not fast or plain")
+    return value
 
 
 def parse_name(name: str) -> tuple[str, str, str]:
@@ -121,19 +133,18 @@ class SAEncoder(nn.Module):
 class PAM(nn.Module):
     """Stacked ConvLSTM/ConvGRU (Fig. 3.5) + optional SA encoder + dense head -> k logits."""
 
-    def __init__(self, cfg: PAMConfig) -> None:
+    def __init__(self, cfg: PAMConfig, implementation: str = "fast") -> None:
         super().__init__()
         self.cfg = cfg
+        self.implementation = implementation
         cell_cls = CELLS[cfg.cell]
         widths = [cfg.in_channels, *cfg.channels]
         self.cells = nn.ModuleList(
             cell_cls(widths[i], widths[i + 1], cfg.strides[i])  # type: ignore[index]
             for i in range(len(cfg.channels))
         )
-        # Conv weights in the activations' channels_last layout: with NCHW weights oneDNN
-        # re-laid every weight out on every call, forward and backward (66 weight copies a
-        # quick-profile step, 3 % of it). Saved files stay contiguous (dpm/io.py).
-        self.cells.to(memory_format=torch.channels_last)
+        if (fast := self._fast()) is not None:
+            fast.prepare(self.cells)
         feat = cfg.channels[-1] * cfg.feature_resolution**2
         # `none` = vision only: no encoder, so no path from states/actions to the output exists.
         sa = cfg.conditioning == "SA"
@@ -147,10 +158,30 @@ class PAM(nn.Module):
         layers.append(nn.Linear(feat, cfg.horizons))
         self.head = nn.Sequential(*layers)
 
-    def fuse(self, visual: Tensor, sa_feat: Tensor | None) -> Tensor:
-        """Fusion before the dense head: concatenation [visual features, SA features]."""
-        x = visual if sa_feat is None else torch.cat([visual, sa_feat.to(visual.dtype)], dim=-1)
-        return self.head(x).float()
+    def _fast(self, x: Tensor | None = None) -> ModuleType | None:
+        """dpm.pam.fast when the switch says fast and it runs these cells (on x), else None."""
+        if self.implementation != "fast":
+            return None
+        from dpm.pam import fast  # behind the switch: a plain model never loads it
+
+        probe = x if x is not None else next(self.cells.parameters()).new_empty(0)
+        return fast if fast.usable(self.cells, probe) else None
+
+    def runs_fast(self) -> bool:
+        """Whether a forward of this model on its device takes the fast path."""
+        return self._fast() is not None
+
+    def numerics(self, precision: str) -> dict[str, Any]:
+        """How a CPU forward of this model computes (the model header and provenance record it:
+        the two implementations round differently)."""
+        fast = self._fast()
+        return {
+            "implementation": "plain" if fast is None else "fast",
+            "native": None if fast is None else fast.native_key(),
+            "device": next(self.parameters()).device.type,
+            "precision": precision,
+            "threads": torch.get_num_threads(),
+        }
 
     def forward(self, frames: Tensor, sa: Tensor | None = None, all_steps: bool = False) -> Tensor:
         """frames [B, T, c, R, R] (scaled), sa [B, T, 35] (standardised) -> logits.
@@ -158,67 +189,36 @@ class PAM(nn.Module):
         Window mode (all_steps=False): T = j+1 frames t-j..t, returns [B, k] for step t.
         Sequence mode: returns [B, T, k], step s's logits from frames 0..s (state carried).
         """
-        b, steps = frames.shape[:2]
-        x = frames.transpose(0, 1).reshape(steps * b, *frames.shape[2:])
-        x = x.contiguous(memory_format=torch.channels_last)
-        return self._stack(cell_conv(self.cells[0].x2h, x), b, steps, sa, all_steps)
+        if (fast := self._fast(frames)) is not None:
+            visual = fast.visual(self.cells, frames, all_steps)
+        else:  # plain: each step of each layer through the cell's step (cells.py)
+            states: list[Any] = [None] * len(self.cells)
+            tops = []
+            for t in range(frames.shape[1]):
+                x = frames[:, t]
+                for n, cell in enumerate(self.cells):
+                    x, states[n] = cell.step(x, states[n])
+                tops.append(x.reshape(x.shape[0], -1))
+            visual = torch.stack(tops, dim=1) if all_steps else tops[-1]
+        return self.fuse(visual, self._sa_features(sa, all_steps))
 
     def forward_windows(self, frames: Tensor, index: Tensor, sa: Tensor | None = None) -> Tensor:
         """Window mode over shared frames: frames [F, c, R, R] (scaled), index [B, T] long into
         them (window b's frames t-j..t), sa [B, T, 35] -> logits [B, k], == forward(frames[index]).
-
-        Consecutive windows share j of their j+1 frames, so the first layer's input-path conv
-        (a third of an inference batch's time, profiled) runs once per frame, not per window,
-        and its output rows are gathered per window. When the windows are consecutive ones of
-        one episode (index[b, t] = index[0, 0] + b + t, what inference batches are) and no
-        gradient is needed, they are not even gathered: step t reads the rows of frames
-        t..t+B-1 in place (`run_gates(sliding=True)`; the gather was 16 % of an inference
-        batch, profiled).
         """
-        b, steps = index.shape
-        x = frames.contiguous(memory_format=torch.channels_last)
-        first = cell_conv(self.cells[0].x2h, x)  # [F, G*C, H, W], channels_last
-        i0 = int(index[0, 0])
-        ramp = torch.arange(b)[:, None] + torch.arange(steps)[None, :]
-        if not torch.is_grad_enabled() and torch.equal(index, i0 + ramp.to(index.device)):
-            return self._stack(first[i0 : i0 + b + steps - 1], b, steps, sa, False, sliding=True)
-        rows = first.permute(0, 2, 3, 1)  # [F, H, W, G*C], contiguous
-        gx_all = rows[index.t().reshape(-1)].permute(0, 3, 1, 2)  # time-major, channels_last
-        return self._stack(gx_all, b, steps, sa, all_steps=False)
-
-    def _stack(
-        self,
-        gx_first: Tensor,
-        b: int,
-        steps: int,
-        sa: Tensor | None,
-        all_steps: bool,
-        sliding: bool = False,
-    ) -> Tensor:
-        """The cell stack from the first layer's input-path gates, then fusion and head."""
-        x: Tensor | None = None
-        for n, cell in enumerate(self.cells):
-            gx = gx_first if x is None else cell_conv(cell.x2h, x)
-            # window mode needs only the last step's H of the top layer
-            keep = all_steps or n < len(self.cells) - 1
-            x, _ = run_gates(cell, gx, steps, None, keep, sliding=sliding and n == 0)
-        assert x is not None
-        visual = x.reshape(x.shape[0], -1)  # logical (C, H, W) order, whatever the memory layout
-        if all_steps:
-            visual = visual.reshape(steps, b, -1).transpose(0, 1)
-        sa_feat = None
-        if self.sa is not None:
-            if sa is None:
-                raise ValueError("SA model needs states and actions")
-            sa_feat, _ = self.sa(sa, all_steps=all_steps)
-        return self.fuse(visual, sa_feat)
+        if (fast := self._fast(frames)) is not None:  # shares the frames' conv between windows
+            return self.fuse(fast.visual_windows(self.cells, frames, index), self._sa_features(sa))
+        return self.forward(frames[index], sa)
 
     def stream_step(self, frame: Tensor, sa: Tensor | None, state: dict[str, Any]) -> Tensor:
         """One new frame [B, c, R, R] (+ sa [B, 35]) -> logits [B, k]; `state` updated in place."""
-        x = frame.contiguous(memory_format=torch.channels_last)
-        for i, cell in enumerate(self.cells):
-            x, state[f"cell{i}"] = cell.step(cell_conv(cell.x2h, x), state.get(f"cell{i}"))
-        visual = x.reshape(x.shape[0], -1)
+        if (fast := self._fast(frame)) is not None:
+            visual = fast.stream_visual(self.cells, frame, state)
+        else:
+            x = frame
+            for i, cell in enumerate(self.cells):
+                x, state[f"cell{i}"] = cell.step(x, state.get(f"cell{i}"))
+            visual = x.reshape(x.shape[0], -1)
         sa_feat = None
         if self.sa is not None:
             if self.sa.kind == "dense":  # a ring buffer of the last j+1 steps (zeros = the mean)
@@ -231,6 +231,25 @@ class PAM(nn.Module):
             else:
                 sa_feat, state["sa"] = self.sa(sa[:, None], state=state.get("sa"))
         return self.fuse(visual, sa_feat)
+
+    def for_streaming(self, precision: str) -> PAM:
+        """A frozen copy on the CPU for one frame at a time (the robot-side loop: one frame at 5
+        Hz does not pay a GPU transfer); the fast path's copy is laid out and cast once."""
+        net = copy.deepcopy(self).cpu().eval().requires_grad_(False)
+        fast = net._fast()
+        return net if fast is None else fast.stream_copy(net, precision)
+
+    def _sa_features(self, sa: Tensor | None, all_steps: bool = False) -> Tensor | None:
+        if self.sa is None:
+            return None
+        if sa is None:
+            raise ValueError("SA model needs states and actions")
+        return self.sa(sa, all_steps=all_steps)[0]
+
+    def fuse(self, visual: Tensor, sa_feat: Tensor | None) -> Tensor:
+        """Fusion before the dense head: concatenation [visual features, SA features]."""
+        x = visual if sa_feat is None else torch.cat([visual, sa_feat.to(visual.dtype)], dim=-1)
+        return self.head(x).float()
 
 
 def device() -> torch.device:

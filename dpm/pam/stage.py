@@ -1,7 +1,9 @@
 """`dpm train-pam`: train one Perceptual Anticipation Model configuration (thesis §3.2).
 
-Modules: cells.py (Eq. 3.6/3.7), model.py (Fig. 3.5), data.py (samples), train.py (Eq. 3.8),
-inference.py (the evaluation API), reference.py (the plain fp32 reference for benchmarks).
+Reads one split's episodes and DDM labels for training and one for model selection, writes the
+model (.safetensors, its hyperparameters, normalisation and numerics in the JSON header) and its
+provenance sidecar, which records the numerics too (implementation, native library, precision,
+threads: the fast and the plain path round differently).
 """
 
 from __future__ import annotations
@@ -16,14 +18,16 @@ import torch
 from dpm.config import derive_seed, parse_params
 from dpm.errors import InputError
 from dpm.io import load_npz, save_safetensors
+from dpm.pam.data import Samples, episode_shapes, normalisation
+from dpm.pam.model import PAMConfig, parse_name
+from dpm.pam.train import model_config, settings, train
 from dpm.provenance import Stage
 
 FORMAT = 1
 
 
-def _load(data_path: str, labels_path: str, modality: str) -> tuple[dict, np.ndarray]:
-    from dpm.pam.data import episode_shapes
-
+def load_split(data_path: str, labels_path: str, modality: str) -> tuple[dict, np.ndarray]:
+    """One split's episodes (the arrays this modality needs) and its labels, shapes checked."""
     data = load_npz(data_path, episode_shapes(modality))
     labels = load_npz(labels_path, {"label": ("E", "T")})["label"]
     if labels.shape != data["states"].shape[:2]:
@@ -34,7 +38,8 @@ def _load(data_path: str, labels_path: str, modality: str) -> tuple[dict, np.nda
     return data, labels.astype(bool)
 
 
-def header_for(name: str, cfg: Any, p: dict[str, Any], norm: dict, record: dict) -> dict:
+def header_for(name: str, cfg: PAMConfig, p: dict[str, Any], norm: dict, record: dict) -> dict:
+    """The model file's JSON header: everything load_model needs, and how it was trained."""
     return {
         "kind": "pam",
         "format": FORMAT,
@@ -50,17 +55,14 @@ def header_for(name: str, cfg: Any, p: dict[str, Any], norm: dict, record: dict)
         "normalisation": norm,
         "mode": p["mode"],
         "precision": p["precision"],
-        "implementation": p["implementation"],
+        "implementation": record["numerics"]["implementation"],
+        "numerics": record["numerics"],
         "pos_weight": p["pos_weight"],
         "training": {k: v for k, v in record.items() if k != "samples_per_s"},
     }
 
 
 def main(args: argparse.Namespace) -> int:
-    from dpm.pam.data import Samples, normalisation
-    from dpm.pam.model import parse_name
-    from dpm.pam.train import model_config, settings, train
-
     params = parse_params(args.params, "pam")
     p = settings(params)
     cell, cond, modality = parse_name(args.name)
@@ -68,9 +70,9 @@ def main(args: argparse.Namespace) -> int:
     seed = derive_seed(args.seed, "train_pam", args.name)
     inputs = [args.train_data, args.train_labels, args.val_data, args.val_labels]
     seeds = {"seed": args.seed, "train": seed}
-    with Stage("train_pam", params, inputs=inputs, outputs=[args.out], seeds=seeds):
-        train_data, train_labels = _load(args.train_data, args.train_labels, modality)
-        val_data, val_labels = _load(args.val_data, args.val_labels, modality)
+    with Stage("train_pam", params, inputs=inputs, outputs=[args.out], seeds=seeds) as stage:
+        train_data, train_labels = load_split(args.train_data, args.train_labels, modality)
+        val_data, val_labels = load_split(args.val_data, args.val_labels, modality)
         key = "depth" if "D" in modality else "frame"
         res = int(train_data[key].shape[-1])
         if val_data[key].shape[-1] != res:
@@ -82,10 +84,11 @@ def main(args: argparse.Namespace) -> int:
         print(
             f"{args.name}: {len(train_set)} train / {len(val_set)} val samples, "
             f"{res}x{res}, channels {cfg.channels}, mode {p['mode']}, {p['precision']}, "
-            f"{args.threads} thread(s)",
+            f"{p['implementation']} implementation requested, {args.threads} thread(s)",
             file=sys.stderr,
         )
         model, record = train(params, cfg, train_set, val_set, seed)
+        stage.numerics = record["numerics"]
         header = header_for(args.name, cfg, p, norm, record)
         save_safetensors(args.out, model.state_dict(), header)
     return 0

@@ -1,13 +1,12 @@
 """Training one PAM configuration (thesis §3.2): weighted BCE (Eq. 3.8), Adam, model selection.
 
-Loss (Eq. 3.8): L = -mean(w * p log(p^) + (1 - p) log(1 - p^)) over samples and the k horizons,
-w = `pam.pos_weight` (the thesis' formula prints log(1 - log p^); the standard weighted BCE is
-meant). Adam with `pam.lr`; after every epoch the loss on the validation split (bar1_cw val) is
+Loss: Eq. 3.8 (loss.py) over samples and the k horizons, w = `pam.pos_weight`. Adam with
+`pam.lr`; after every epoch the loss on the validation split (bar1_cw val) is
 computed exactly as `inference.predict` will later see the model, the best epoch's weights are
 kept, and training stops after `pam.patience` epochs without improvement.
 
 Modes: `window` (default, the thesis' protocol): each sample re-runs its own j+1 frames.
-`sequence` (issue 6): chunks of `pam.sequence_length` consecutive steps, one pass scores every
+`sequence`: chunks of `pam.sequence_length` consecutive steps, one pass scores every
 step after j warm-up frames; the recurrent state then sees up to the whole chunk, not j+1 frames.
 
 Determinism: torch and numpy seeded from `derive_seed(seed, "train_pam", name)`, deterministic
@@ -23,13 +22,14 @@ from typing import Any
 
 import numpy as np
 import torch
-from torch import Tensor, nn
+from torch import Tensor
 from tqdm import tqdm
 
 from dpm.config import deterministic_torch
 from dpm.pam.data import Samples
-from dpm.pam.model import PAM, PAMConfig, device, precision
-from dpm.pam.reference import ReferencePAM
+from dpm.pam.inference import val_loss
+from dpm.pam.loss import weighted_bce
+from dpm.pam.model import PAM, PAMConfig, device, implementation, precision
 
 DEFAULTS: dict[str, Any] = {
     "dense": [256],
@@ -45,11 +45,9 @@ DEFAULTS: dict[str, Any] = {
 
 
 def settings(params: dict[str, Any]) -> dict[str, Any]:
-    """The pam section with defaults for the optional keys."""
+    """The pam section with defaults for the optional keys; the switch resolved (model.py)."""
     out = {**DEFAULTS, **params}
-    if out["implementation"] == "reference":
-        out["precision"] = "fp32"  # the plain reference is fp32 by definition (issue 6)
-        out["mode"] = "window"
+    out["implementation"] = implementation(out["implementation"])
     return out
 
 
@@ -69,28 +67,16 @@ def model_config(p: dict[str, Any], cell: str, cond: str, modality: str, res: in
     )
 
 
-def weighted_bce(logits: Tensor, target: Tensor, pos_weight: float, mask: Tensor | None = None):
-    """Eq. 3.8 on logits (numerically stable): mean of -(w y log s(z) + (1-y) log(1-s(z)))."""
-    loss = nn.functional.binary_cross_entropy_with_logits(
-        logits.float(), target, pos_weight=torch.tensor(float(pos_weight)), reduction="none"
-    )
-    if mask is None:
-        return loss.mean()
-    m = mask[..., None].to(loss.dtype).expand_as(loss)
-    return (loss * m).sum() / m.sum().clamp_min(1.0)
-
-
 def _tensors(dev: torch.device, *arrays: np.ndarray | None) -> list[Tensor | None]:
     return [
         None if a is None else torch.from_numpy(np.ascontiguousarray(a)).to(dev) for a in arrays
     ]
 
 
-def adam(model: nn.Module, lr: float, implementation: str) -> torch.optim.Adam:
-    """Adam; the fast path's as one fused kernel over all parameters (the same update, 2.5x
-    faster than the per-parameter loop: 0.8 vs 2.0 ms a quick step, 9.3 vs 19.2 thesis,
-    measured); the reference keeps torch's default, the obvious way."""
-    return torch.optim.Adam(model.parameters(), lr=lr, fused=implementation == "fast")
+def adam(model: PAM, lr: float) -> torch.optim.Adam:
+    """Adam; on the fast path as one fused kernel over all parameters (the same update, in
+    another rounding), plain as torch's default loop."""
+    return torch.optim.Adam(model.parameters(), lr=lr, fused=model.runs_fast())
 
 
 def train(
@@ -101,17 +87,15 @@ def train(
     seed: int,
     log: Any = sys.stderr,
 ) -> tuple[PAM, dict[str, Any]]:
-    """Train and select on val loss; returns the best model (eval mode) and the training record."""
-    from dpm.pam.inference import val_loss  # the same code path as prediction
-
+    """Train and select on val loss; returns the best model (eval mode) and the training record
+    (its `numerics`: how the model computed)."""
     p = settings(params)
     torch.manual_seed(seed)
     deterministic_torch()
     rng = np.random.default_rng(seed)
     dev = device()
-    model = PAM(cfg).to(dev)
-    net: nn.Module = ReferencePAM(model) if p["implementation"] == "reference" else model
-    opt = adam(model, p["lr"], p["implementation"])
+    model = PAM(cfg, p["implementation"]).to(dev)
+    opt = adam(model, p["lr"])
     use_sa = cfg.conditioning == "SA"
     seq = p["mode"] == "sequence"
     length = p["sequence_length"]
@@ -120,6 +104,7 @@ def train(
     per_batch = max(1, round(p["batch_size"] / (length - cfg.window))) if seq else p["batch_size"]
 
     record: dict[str, Any] = {"train_loss": [], "val_loss": [], "best_epoch": -1}
+    record["numerics"] = model.numerics(p["precision"])
     best, best_state, stale = float("inf"), None, 0
     scored, busy = 0, 0.0
     for epoch in range(p["epochs"]):
@@ -138,13 +123,13 @@ def train(
             if seq:
                 frames, sa, y, mask = _tensors(dev, *train_set.chunk_batch(sel, length))
                 with precision(p["precision"], dev.type):
-                    logits = net(frames, sa if use_sa else None, all_steps=True)
+                    logits = model(frames, sa if use_sa else None, all_steps=True)
                 loss = weighted_bce(logits, y, p["pos_weight"], mask)
                 scored += int(mask.sum())
             else:
                 frames, sa, y = _tensors(dev, *train_set.batch(sel))
                 with precision(p["precision"], dev.type):
-                    logits = net(frames, sa if use_sa else None)
+                    logits = model(frames, sa if use_sa else None)
                 loss = weighted_bce(logits, y, p["pos_weight"])
                 scored += len(sel)
             opt.zero_grad(set_to_none=True)

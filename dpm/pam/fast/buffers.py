@@ -1,8 +1,8 @@
-"""Per-sequence buffers of the fused recurrence (issue 6), and the row layout gates.c reads.
+"""Per-sequence buffers of the fused recurrence, and the row layout the native kernels read.
 
 A channels_last [N, K, H, W] tensor is, in memory, a row-major [N*H*W, K] matrix ("rows"): the
-layout of every conv output and of everything the kernels (dpm/pam/gates.c, called by
-dpm/pam/fused.py) read and write. The buffers hold one tensor for all steps of a sequence where
+layout of every conv output and of everything the kernels (native/gates.c, called by
+fused.py) read and write. The buffers hold one tensor for all steps of a sequence where
 the steps would otherwise be separate tensors that autograd or the next conv concatenates:
 SequenceGrad for the gradients of the batched input-path conv (and of the GRU's hidden convs),
 StepOutputs for the steps' H. Consecutive steps are consecutive rows, so a whole sequence is a

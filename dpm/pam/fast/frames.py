@@ -1,30 +1,18 @@
-"""The first layer's input-path conv on the frames (1-2 channels: depth / grayscale), issue 6.
+"""The first layer's input-path conv on the frames (1-2 channels: depth / grayscale).
 
-As patches + one GEMM (oneDNN's direct conv has a 25-long reduction here and was 3x slower,
-fwd+bwd, measured). The patches are laid out tap-major, one row [N*H'*W'] per kernel tap
+As patches + one GEMM: oneDNN's direct conv has a 25-long reduction here and was 3x slower
+forward and backward. The patches are laid out tap-major, one row [N*H'*W'] per kernel tap
 (cin, ky, kx), so every write is contiguous, plus a row of ones that carries the bias into the
-GEMM (addmm's broadcast copy of the bias was a full extra pass over the output). Measured
-(bf16, fwd+bwd, 320 frames of 32x32, one thread): 18.4 ms pixel-major patches, 12.6 ms
-tap-major. With stride 2 the taps come from the frames' four pixel phases (unit-stride
-slices; a stride-2 slice is gathered one element at a time: stacking the taps took 2-3x
-longer, measured).
+GEMM. With stride 2 the taps come from the frames' four pixel phases (unit-stride slices).
 
-Under autocast it runs in fp32 (`FramesConv`), its output cast to autocast's dtype: with
-bf16 frames and weights test MCC was 0.030 below the fp32 reference over 14 seeds (session 4).
-With bf16 on the CPU, dpm/pam/frames.c computes the conv straight from the padded frames
-into bf16 rows (`KernelFramesConv`), and the weight gradient builds the patches of one block
-of GRAD_ROWS rows at a time, in cache: neither the patches nor an fp32 output go to memory
-whole, and the bits are the patches GEMM's (frames.c's header says why). Without the kernel
-(`FramesConv`) the GEMM writes its fp32 output a cache-sized block of rows at a time and each
-block is cast at once. Either way the weight gradient takes the output gradient a block of
-rows at a time, never its whole fp32 copy. A quick step 1.081x / 1.036x faster (ConvLSTM /
-ConvGRU, interleaved A/B against session 6's code, docs/performance.md).
-Tried in session 5 and not kept: one bf16 GEMM over hi/lo splits of frames and weights
-(fp32's accuracy forward, bf16 memory traffic) whose weight gradient, a bf16 GEMM, came out
-rounded to bf16: -0.034 test MCC over the same 14 seeds (5 seeds worse by > 0.05). A frame is
-nearly constant over large regions, so each tap's gradient is a large sum and what tells the
-taps apart (the edges) is a small difference between such sums, below bf16's resolution of
-them; the fp32 GEMM keeps it.
+Under autocast the conv runs in fp32 and only its output is cast to autocast's dtype: with bf16
+frames and weights the test MCC fell (a frame is nearly constant over large regions, so each
+tap's gradient is a large sum, and what tells the taps apart, the edges, is a small difference
+between such sums, below bf16's resolution). On the CPU in bf16, native/frames.c computes the
+conv straight from the padded frames into bf16 rows (`KernelFramesConv`), and the weight
+gradient builds the patches one block of GRAD_ROWS rows at a time, in cache, with the same bits
+as the patches GEMM; otherwise (`FramesConv`) the GEMM writes its fp32 output a cache-sized
+block of rows at a time and casts each block at once.
 """
 
 from __future__ import annotations
@@ -36,7 +24,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from dpm.pam import gates
+from dpm.pam.fast import kernels
+from dpm.pam.fast.pieces import PIECES
 
 BLOCK = 1 << 18  # fp32 values of a block of output rows: 1 MB, within L2
 # Rows of the output gradient per block of the weight gradient's GEMM. A multiple of the
@@ -100,7 +89,8 @@ def patches_conv(conv: nn.Conv2d, x: Tensor, s: int, ho: int, wo: int) -> Tensor
 def fp32_conv(conv: nn.Conv2d, x: Tensor, s: int, ho: int, wo: int, dtype: torch.dtype) -> Tensor:
     """patches_conv in fp32 (autocast off), the [N*H'*W', Cout] rows leaving in dtype."""
     with torch.autocast(x.device.type, enabled=False):
-        if dtype == torch.bfloat16 and x.device.type == "cpu" and gates.library() is not None:
+        native = PIECES.frames_kernel and kernels.library() is not None
+        if dtype == torch.bfloat16 and x.device.type == "cpu" and native:
             (k,), (pad,) = set(conv.kernel_size), set(conv.padding)
             xp = F.pad(x.float(), (pad, pad, pad, pad)).contiguous()  # NCHW: the kernel reads
             return KernelFramesConv.apply(xp, _weight(conv), Geometry(k, s, ho, wo))
@@ -173,7 +163,7 @@ class KernelFramesConv(torch.autograd.Function):
         y = torch.empty(n * g.ho * g.wo, w.shape[0], dtype=torch.bfloat16)
         flat = xp.view(n * cin * hp, wp)
         args = (n, cin, hp, wp, g.k, g.s, g.ho, g.wo, bias, w.shape[0], flat, w.t().contiguous())
-        gates.call("frames_forward", torch.bfloat16, *args, y)
+        kernels.call("frames_forward", torch.bfloat16, *args, y)
         ctx.save_for_backward(xp)
         ctx.g, ctx.bias = g, bias
         return y
@@ -190,7 +180,7 @@ class KernelFramesConv(torch.autograd.Function):
 
         def patches(r0: int, r1: int) -> Tensor:
             a = buf[: taps * (r1 - r0)].view(taps, r1 - r0)
-            gates.call("frames_patches", torch.float32, *geometry, r0, r1, flat, a)
+            kernels.call("frames_patches", torch.float32, *geometry, r0, r1, flat, a)
             return a
 
         return None, _weight_grad(patches, dy), None

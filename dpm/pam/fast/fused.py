@@ -1,19 +1,14 @@
-"""Fused gate arithmetic for the ConvLSTM / ConvGRU cells (issue 6): dpm/pam/gates.c.
+"""The gate arithmetic of Eq. 3.6 / 3.7 as native kernels (native/gates.c), with autograd.
 
-Why: after the convolutions, a training step's time went to the gate arithmetic (Eq. 3.6/3.7)
-done op by op in torch: about ten elementwise kernels per cell step, each a pass over memory,
-plus the copies that make per-gate blocks contiguous, the autograd bookkeeping of each op, and
-the concatenations autograd does to reassemble per-step gradients (a quarter to a third of a
-quick-profile step, profiled). gates.c does one cell step's gates in one pass forward and one
+After the convolutions, a training step's time went to the gate arithmetic done op by op:
+about ten elementwise kernels per cell step, each a pass over memory, plus the copies that make
+per-gate blocks contiguous, autograd's bookkeeping of each op, and the concatenations it does to
+reassemble per-step gradients. gates.c does one cell step's gates in one pass forward and one
 pass backward, straight on the channels_last rows of the conv outputs, in fp32 (bf16 in, as
-autocast hands it, fp32 carried state), and the per-step gradients of the batched input-path
+autocast hands it; the carried state fp32); the per-step gradients of the batched input-path
 conv are written into one buffer instead of being concatenated, as are the steps' H
-(dpm/pam/buffers.py).
-
-How the kernel is built and called: dpm/pam/gates.py. Without a compiler, on a GPU, in float64
-(the equation tests) or with DPM_FUSED=0, the cells use the same arithmetic in torch ops
-(dpm/pam/cells.py); tests/test_pam_fused.py checks that both agree in values and gradients. The
-kernel is single-threaded (dpm's jobs run one thread each by default).
+(buffers.py). tests/test_pam_fast.py holds these against the plain cells (dpm/pam/cells.py),
+values and gradients. The kernels are single-threaded (dpm's jobs run one thread each).
 """
 
 from __future__ import annotations
@@ -21,11 +16,10 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from dpm.pam.buffers import SequenceGrad, Slot, dense, empty_image, image
-from dpm.pam.gates import call, usable
+from dpm.pam.fast.buffers import SequenceGrad, Slot, dense, empty_image, image
+from dpm.pam.fast.kernels import call
 
 __all__ = [
-    "usable",
     "lstm_step",
     "gru_first",
     "gru_reset",

@@ -1,17 +1,14 @@
-"""The hidden-path convolutions W_h * H_t-1 of one sequence, with one weight gradient (issue 6).
+"""The hidden-path convolutions W_h * H_t-1 of one sequence, with one weight gradient.
 
-Why: in a recurrence the same W_h is applied at every step, so autograd computes its gradient
-once per step, each a small convolution backward of one batch (32 windows), and sums them; on
-the CPU the weight-gradient half of those calls was two thirds of the hidden convs' backward
-(quick profile: 0.83 of 1.42 ms at 16 -> 64 channels on 16x16, 1.45 of 2.22 ms at 32 -> 128 on
-8x8, measured). Here each step's backward computes only the gradient to H_t-1, which the
-recurrence needs at once, and keeps (H_t-1, dL/d(W_h * H_t-1)); when the last of the steps'
-backwards has run, one convolution backward over all steps' pairs gives the weight gradient
-(sum_t of the per-step ones, Eq. 3.6/3.7's W_h shared over t). The sum is then accumulated in
-fp32 inside one call instead of in the conv dtype across steps.
+In a recurrence the same W_h serves every step, so autograd would compute its gradient once per
+step, each a small convolution backward of one batch, and sum them; on the CPU the weight half
+of those calls was two thirds of the hidden convs' backward. Here each step's backward computes
+only the gradient to H_t-1, which the recurrence needs at once, and keeps (H_t-1, dL/d(W_h *
+H_t-1)); after the last step's backward, one convolution backward over all the pairs gives the
+weight gradient (Eq. 3.6/3.7 share W_h over t), summed in fp32 inside one call.
 
-Used by the fused CPU path (cells._run_fused) for the direct-conv shapes; every conv output of
-a training sequence reaches the loss, so every step's backward runs and the count completes.
+Also the small maps' weight gradient as patches + one GEMM (`conv_weight_grad`), which the
+strided input-path convs onto those maps use too (`SmallMapConv`).
 """
 
 from __future__ import annotations
@@ -22,8 +19,9 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from dpm.pam import gates, onednn
-from dpm.pam.buffers import dense
+from dpm.pam.fast import kernels
+from dpm.pam.fast.buffers import dense
+from dpm.pam.fast.pieces import PIECES
 
 
 class HiddenPath:
@@ -35,24 +33,17 @@ class HiddenPath:
         self.padding = conv.padding
         self.calls = 0  # forward calls that record a graph
         self.pairs: list[tuple[Tensor, Tensor]] = []  # (H_t-1, dL/d output) from backwards
-        self.packed: PackedConv | None = None  # made at the first call (it needs H's shape)
 
     def __call__(self, h: Tensor) -> Tensor:
         if torch.is_grad_enabled() and (h.requires_grad or self.weight.requires_grad):
-            if self.calls == 0 and PackedConv.usable(self.weight, self.padding):
-                self.packed = PackedConv(self.weight, h.shape)
             return _HiddenConv.apply(h, self.weight, self)
-        return F.conv2d(h, self.weight, padding=self.padding)
+        return self.conv(h)
 
     def conv(self, h: Tensor) -> Tensor:
-        if self.packed is not None:
-            return self.packed(h)
         return F.conv2d(h, self.weight, padding=self.padding)
 
     def input_grad(self, dy: Tensor, h: Tensor) -> Tensor:
         """dL/dH_t-1 of one step from dL/d(W_h * H_t-1)."""
-        if self.packed is not None:
-            return self.packed.input_grad(dy)
         return _conv_backward(dy, h, self.weight, 1, self.padding[0], "input")
 
     def weight_grad(self) -> Tensor:
@@ -61,52 +52,6 @@ class HiddenPath:
         self.pairs = []
         h, dy = (_joined([p[i] for p in pairs]) for i in (0, 1))
         return conv_weight_grad(dy, h, self.weight, 1, self.padding[0])
-
-
-class PackedConv:
-    """A stride-1 "same" bf16 conv with its weight packed for oneDNN once per sequence
-    (dpm/pam/onednn.py), for the forward W_h * H and the input gradient dL/dH.
-
-    Why: each of a sequence's steps calls the same weight, and torch's conv re-derives the
-    blocked copy of it on every call: 10-35 us of a 50-400 us call at the quick profile's
-    shapes, up to 1 ms at the thesis' 128 -> 512 on 4x4 (measured, one thread, bf16, batch
-    32). The input gradient of a stride-1 conv is the forward conv of dL/dy with W flipped in
-    space and its in/out channels swapped (padding K-1-p), so it takes a packed weight too.
-    The same oneDNN kernels run, so the result is bit for bit torch's conv forward and
-    convolution_backward's input gradient (tested; 23 shapes of both scales measured equal on
-    this CPU, AMX). Without the ops (e.g. another build), HiddenPath keeps torch's conv.
-    """
-
-    def __init__(self, weight: Tensor, input_shape: torch.Size, backward: bool = True) -> None:
-        k = weight.shape[-1]
-        self.padding = [k // 2, k // 2]
-        self.back_padding = [k - 1 - k // 2] * 2
-        w = weight.detach()
-        self.w = onednn.pack(w, self.padding, [1, 1], list(input_shape))
-        self.w_t: Tensor | None = None  # for input_grad (training only)
-        if backward:
-            flipped = w.flip(2, 3).transpose(0, 1).contiguous(memory_format=torch.channels_last)
-            out_shape = [input_shape[0], w.shape[0], *input_shape[2:]]
-            self.w_t = onednn.pack(flipped, self.back_padding, [1, 1], out_shape)
-
-    @staticmethod
-    def usable(weight: Tensor, padding: tuple[int, ...]) -> bool:
-        k = weight.shape[-1]
-        return (
-            weight.dtype == torch.bfloat16
-            and onednn.available(weight.dtype)
-            and weight.device.type == "cpu"
-            and weight.shape[-2] == k
-            and k % 2 == 1
-            and tuple(padding) == (k // 2, k // 2)
-        )
-
-    def __call__(self, h: Tensor) -> Tensor:
-        return onednn.conv(h, self.w, None, self.padding, [1, 1])
-
-    def input_grad(self, dy: Tensor) -> Tensor:
-        assert self.w_t is not None, "packed without backward"
-        return onednn.conv(dy, self.w_t, None, self.back_padding, [1, 1])
 
 
 def _conv_backward(dy: Tensor, x: Tensor, w: Tensor, s: int, pad: int, grad: str) -> Tensor:
@@ -152,10 +97,10 @@ def conv_weight_grad(dy: Tensor, x: Tensor, weight: Tensor, stride: int, pad: in
     if not small_map(ho * wo, weight.shape[0]):
         return _conv_backward(dy, x, weight, stride, pad, "weight")
     k = weight.shape[-1]
-    if gates.usable(x):  # patches.c: the same rows in one pass, without the padded copy
+    if PIECES.native_patches and kernels.usable(x):  # the same rows, one pass, no padded copy
         patches = torch.empty(n * ho * wo, k * k * c, dtype=x.dtype)
         h, w = x.shape[-2:]
-        gates.call("conv_patches", x.dtype, n, h, w, c, k, stride, pad, ho, wo, dense(x), patches)
+        kernels.call("conv_patches", x.dtype, n, h, w, c, k, stride, pad, ho, wo, dense(x), patches)
     else:
         xp = F.pad(x, (pad, pad, pad, pad)).contiguous(memory_format=torch.channels_last)
         hp, wp = xp.shape[-2:]
@@ -173,7 +118,7 @@ SMALL_MAP_MIN_OUT = 96  # output channels
 
 def small_map(pixels: int, out_channels: int) -> bool:
     """Whether conv_weight_grad takes the GEMM form for this output map and width."""
-    return pixels <= SMALL_MAP and out_channels >= SMALL_MAP_MIN_OUT
+    return PIECES.small_map_grad and pixels <= SMALL_MAP and out_channels >= SMALL_MAP_MIN_OUT
 
 
 class SmallMapConv(torch.autograd.Function):

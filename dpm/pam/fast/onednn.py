@@ -1,13 +1,11 @@
-"""oneDNN convolutions with the weight handed over once, in oneDNN's blocked layout (issue 6).
+"""oneDNN convolutions with the weight handed over once, in oneDNN's blocked layout.
 
-Why: torch's CPU conv re-derives oneDNN's blocked copy of the weight on every call. Where the
-same weight serves many calls (a sequence's hidden convs in training, every conv of the
-streaming copy), packing it once saves that reorder on each: 10-35 us of a 50-400 us call at
-the quick profile's training shapes, 0.19 -> 0.08 ms for a batch-1 64 -> 256 conv on 8x8
-(measured, one thread). The ops are the ones torch's inductor uses for the same purpose
-(`mkldnn._reorder_convolution_weight`, `mkldnn._convolution_pointwise`); the same oneDNN
-kernels run, so the result is bit for bit torch's conv (tests/test_pam_packed.py). Without
-them (a torch built without oneDNN) callers keep torch's conv.
+torch's CPU conv re-derives oneDNN's blocked copy of the weight on every call. Where one weight
+serves many calls (every conv of the streaming copy, stream.py), packing it once saves that
+reorder on each. The ops are the ones torch's inductor uses for the same purpose
+(`mkldnn._reorder_convolution_weight`, `mkldnn._convolution_pointwise`); the same oneDNN kernels
+run, so the result is bit for bit torch's conv (tests/test_pam_fast.py). Without them (a torch
+built without oneDNN) the stream keeps torch's conv.
 """
 
 from __future__ import annotations
