@@ -1,7 +1,7 @@
 """The one exception type that means "the user gave us bad input".
 
-The CLI turns it into a single line on stderr and exit code 2 (DESIGN.md §3); anything else is a
-bug and keeps its traceback.
+The CLI turns it into a single line on stderr and exit code 2 (docs/architecture.md, Conventions);
+anything else is a bug and keeps its traceback.
 """
 
 

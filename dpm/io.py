@@ -1,4 +1,6 @@
-"""Reading and writing artifacts: atomic, deterministic, validated (DESIGN.md §3).
+"""Reading and writing artifacts: atomic, deterministic, validated.
+
+The rules they keep: docs/architecture.md, Conventions.
 
 Every writer goes through `atomic_path`: the bytes land in a temporary file in the same folder and
 are renamed over the target only once complete, so a killed job never leaves a half-written

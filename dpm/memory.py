@@ -1,4 +1,4 @@
-"""Process-wide allocator setting shared by every dpm stage (issue 6).
+"""Process-wide allocator setting shared by every dpm stage.
 
 Why: torch's CPU tensors come from malloc. glibc serves blocks above its mmap threshold with a
 fresh mmap and gives them back on free, and it trims the heap's free top back to the OS; either

@@ -1,4 +1,4 @@
-"""Provenance sidecars and per-stage code hashes (DESIGN.md §3).
+"""Provenance sidecars and per-stage code hashes (docs/architecture.md, Conventions).
 
 `Stage` wraps one stage run: when its block succeeds it writes `<output>.prov.json` next to every
 output, recording what went in (sha256 of each input), what came out, the params and their hash,

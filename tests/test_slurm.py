@@ -37,7 +37,8 @@ def smoke(test):
 
 
 PROFILE = "profiles/slurm"
-# Sidecar fields that differ between two runs of the same job by design (DESIGN.md §3).
+# Sidecar fields that differ between two runs of the same job by design (docs/architecture.md,
+# Conventions).
 VOLATILE = {"started", "ended", "wall_s", "cpu_s", "max_rss_mb", "host"}
 SUBMITTED = re.compile(
     r"has been submitted with SLURM jobid (\d+) \(log: \S*/slurm_logs/rule_(\w+)/"
@@ -128,7 +129,7 @@ def slurm_then_local(cluster, project: Path, targets: list[str]) -> dict:
     fit_profile(project, cluster.mem_mb)
     plan = planned_jobs(project, targets)
     assert plan, f"the tiny DAG plans no jobs for {targets or 'all'}"
-    # Same thread counts in both runs (the profile's set-threads, if any): DESIGN.md promises
+    # Same thread counts in both runs (the profile's set-threads, if any): the project promises
     # byte-identical artifacts for the same config and thread count, not across thread counts.
     prof = yaml.safe_load((project / PROFILE / "config.yaml").read_text())
     threads = [f"{r}={n}" for r, n in prof.get("set-threads", {}).items()]

@@ -6,8 +6,8 @@ Step t of an episode compares the DDM's prediction from (s_t, a_t) with the meas
 threshold fixed from nominal data only": the `label.quantile` quantile of the same score on the
 held-out babbling triplets (obstacle-free, so perturbation-free by construction). That
 threshold depends on the DDM and the babbling only, so `dpm label-threshold` computes it once
-(results/labels/thresholds.json) for every split's `dpm label` (it was 4000 x T MC passes in
-each of them). The simulator's contact truth is never read here.
+(results/labels/thresholds.json) for every split's `dpm label`, which then need not repeat its
+4000 x T MC passes. The simulator's contact truth is never read here.
 """
 
 from __future__ import annotations

@@ -1,9 +1,10 @@
 """Predictions as the tables and figures see them: loading, indexing, and the two protocols.
 
 A predictions file lives at `.../{config}/{scenario}/{split}.npz` (the evaluate rule's layout);
-the three path parts say which it is. Protocols (DESIGN.md §1): the MCC-maximising threshold is
-chosen on the evaluated set itself (`set`, the thesis' protocol, §4.1.2) or on the training
-scenario's validation split of the same configuration and label kind, then applied (`val`).
+the three path parts say which it is. Protocols (docs/architecture.md, evaluate): the
+MCC-maximising threshold is chosen on the evaluated set itself (`set`, the thesis' protocol,
+§4.1.2) or on the training scenario's validation split of the same configuration and label kind,
+then applied (`val`).
 Labels: `ddm` (the DDM's self-supervised labels, the thesis) or `contact` (simulator truth).
 """
 

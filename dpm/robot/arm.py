@@ -149,7 +149,7 @@ class Arm:
         contact, fmax = False, 0.0
         v_hist = None
         # The targets ramp linearly over the control step: the same float ops per element as
-        # old + (new - old) * (k / SUBSTEPS) step by step, so the same bytes (703 -> 561 us).
+        # old + (new - old) * (k / SUBSTEPS) step by step, so the same bytes, computed at once.
         ramp = old + (new - old) * (np.arange(1, SUBSTEPS + 1) / SUBSTEPS)[:, None]
         for k in range(1, SUBSTEPS + 1):
             self._arm_ctrl[:] = ramp[k - 1]

@@ -28,7 +28,7 @@ class Camera:
     def __init__(self, arm: Arm, resolution: int) -> None:
         self.renderer = mujoco.Renderer(arm.model, resolution, resolution)
         flags = self.renderer.scene.flags
-        # No shadows or reflections: 10x faster on Mesa's software GL (issue 2) and no cues
+        # No shadows or reflections: 10x faster on Mesa's software GL and no cues
         # that a real depth camera would not have.
         flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0

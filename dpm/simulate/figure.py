@@ -1,5 +1,5 @@
-"""results/figures/scene_{scenario}.png: depth and grayscale frames around one contact (issue 2),
-so that a person can see the scene the models learn from (cf. Fig. 4.1 / 4.4)."""
+"""results/figures/scene_{scenario}.png: depth and grayscale frames around one contact, so that
+a person can see the scene the models learn from (cf. Fig. 4.1 / 4.4)."""
 
 from __future__ import annotations
 
