@@ -1,4 +1,4 @@
-"""The tiny profile through a real one-node Slurm cluster on localhost (issue 7).
+"""The tiny profile through a real one-node Slurm cluster on localhost.
 
 Starts munged, slurmctld and slurmd (tests/slurm_cluster.py), checks a plain sbatch job, then
 runs the whole tiny DAG with `--workflow-profile profiles/slurm` in a throwaway copy of the
