@@ -1,4 +1,4 @@
-"""The arm model : real MuJoCo, Baxter's kinematics, limits, state layout."""
+"""The arm model: real MuJoCo, Baxter's kinematics, limits, state layout."""
 
 from __future__ import annotations
 
