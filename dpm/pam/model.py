@@ -126,7 +126,7 @@ class SAEncoder(nn.Module):
             if all_steps:
                 raise InputError("pam.sa_encoder 'dense' cannot score every step (sequence mode)")
             return self.rnn(sa.reshape(sa.shape[0], -1)), None
-        out, state = self.rnn(sa.float(), state)
+        out, state = self.rnn(sa.to(self.rnn.weight_ih_l0.dtype), state)
         return (out if all_steps else out[:, -1]), state
 
 

@@ -37,9 +37,11 @@ GEMM_MIN_IN, GEMM_MIN_OUT, GEMM_MIN_BATCH = 64, 256, 16
 
 def _first_layer(conv: nn.Conv2d, x: Tensor, n: int, s: int, ho: int, wo: int) -> Tensor:
     """The 1-2 channel frames' conv (frames.py): patches + one GEMM, in fp32 even under
-    autocast (bf16 frames and weights cost test MCC), the output in autocast's dtype."""
+    autocast (bf16 frames and weights cost test MCC), the output in autocast's dtype. The GEMM
+    forms give no gradient to the frames (training never needs one): where one is asked for
+    (saliency), and in the ablation's control, it is torch's direct conv, in fp32 too."""
     dev = x.device.type
-    if not PIECES.frames_gemm:  # the ablation's control: oneDNN's direct conv, in fp32 too
+    if x.requires_grad or not PIECES.frames_gemm:
         with torch.autocast(dev, enabled=False):
             y = F.conv2d(x.float(), conv.weight.float(), conv.bias.float(), s, PAD)
         dtype = torch.get_autocast_dtype(dev) if torch.is_autocast_enabled(dev) else y.dtype
