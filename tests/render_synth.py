@@ -97,9 +97,9 @@ def write_model(path: Path, name: str, data: dict, window: int = 3, horizons: in
     import torch
 
     from dpm.io import save_safetensors
-    from dpm.pam import header_for
     from dpm.pam.data import normalisation
     from dpm.pam.model import PAM, PAMConfig, parse_name
+    from dpm.pam.stage import header_for
 
     cell, cond, modality = parse_name(name)
     cfg = PAMConfig(
@@ -115,8 +115,9 @@ def write_model(path: Path, name: str, data: dict, window: int = 3, horizons: in
     )
     torch.manual_seed(0)
     model = PAM(cfg)
-    p = {"mode": "window", "precision": "fp32", "implementation": "fast", "pos_weight": 3.0}
-    save_safetensors(path, model.state_dict(), header_for(name, cfg, p, normalisation(data), {}))
+    p = {"mode": "window", "precision": "fp32", "pos_weight": 3.0}
+    header = header_for(name, cfg, p, normalisation(data), {"numerics": model.numerics("fp32")})
+    save_safetensors(path, model.state_dict(), header)
 
 
 def evaluated_workspace(root: Path, configs: tuple[str, ...] = ("ConvLSTM-SA-D", "ConvGRU-F")):

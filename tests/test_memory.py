@@ -20,7 +20,8 @@ from dpm.memory import keep_freed_memory
 from dpm.pam.data import Samples, normalisation
 from dpm.pam.model import PAM, precision
 from dpm.pam.synthetic import synthetic_episodes
-from dpm.pam.train import model_config, settings, weighted_bce
+from dpm.pam.loss import weighted_bce
+from dpm.pam.train import model_config, settings
 if sys.argv[1] == "1":
     assert keep_freed_memory()
 torch.set_num_threads(1)

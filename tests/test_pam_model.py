@@ -1,5 +1,6 @@
 """The stacked PAM (Fig. 3.5): every grid configuration's shapes, SA vs none inputs, the fast
-path against the plain reference (same weights, same outputs), and the inference API."""
+path's window sharing, and the inference API (the fast path against the plain model:
+tests/test_pam_fast.py)."""
 
 from __future__ import annotations
 
@@ -9,13 +10,12 @@ import numpy as np
 import pytest
 import torch
 
-from dpm import pam
 from dpm.errors import InputError
 from dpm.io import save_safetensors
 from dpm.pam.data import normalisation
 from dpm.pam.inference import StreamingPAM, load_model, predict, saliency
 from dpm.pam.model import PAM, PAMConfig, parse_name, precision
-from dpm.pam.reference import ReferencePAM
+from dpm.pam.stage import header_for
 from dpm.pam.synthetic import synthetic_episodes
 from dpm.pam.train import model_config, settings
 
@@ -23,12 +23,11 @@ GRID = list(itertools.product(["ConvLSTM", "ConvGRU"], ["SA", "none"], ["D", "F"
 R, J, K = 16, 4, 3
 
 
-def small(cell: str, cond: str, mod: str, **kw) -> PAM:
+def small(cell: str, cond: str, mod: str, implementation: str = "fast", **kw) -> PAM:
     torch.manual_seed(0)
     base = dict(window=J, horizons=K, channels=[4, 6], dense=[8], sa_hidden=5)
-    return PAM(
-        PAMConfig(cell=cell, conditioning=cond, modality=mod, resolution=R, **{**base, **kw})
-    )
+    cfg = PAMConfig(cell=cell, conditioning=cond, modality=mod, resolution=R, **{**base, **kw})
+    return PAM(cfg, implementation)
 
 
 def inputs(mod: str, b: int = 3, steps: int = J + 1) -> tuple[torch.Tensor, torch.Tensor]:
@@ -48,20 +47,13 @@ def test_shapes_every_grid_configuration(cell: str, cond: str, mod: str) -> None
         assert model.head[0].in_features == 6 * 4 * 4 + (5 if cond == "SA" else 0)
 
 
-@pytest.mark.parametrize("cell,cond", [("ConvLSTM", "SA"), ("ConvGRU", "SA"), ("ConvGRU", "none")])
-def test_fast_path_equals_reference_same_weights(cell: str, cond: str) -> None:
-    model = small(cell, cond, "DF", channels=[4, 6, 8])
-    frames, sa = inputs("DF")
-    with torch.no_grad():
-        fast = model(frames, sa)
-        ref = ReferencePAM(model)(frames, sa)
-        torch.testing.assert_close(fast, ref, rtol=1e-5, atol=1e-6)
-        # the window mode's last step equals the sequence mode's output at that step
-        torch.testing.assert_close(model(frames, sa, all_steps=True)[:, -1], fast)
-        with precision("bf16"):  # the speed lever changes outputs only by rounding
-            bf = model(frames, sa)
-    assert (bf - ref).abs().max() < 0.05
-    assert set(ReferencePAM(model).state_dict()) == {f"model.{k}" for k in model.state_dict()}
+@pytest.mark.parametrize("cell,cond", [("ConvLSTM", "SA"), ("ConvGRU", "none")])
+def test_window_mode_is_the_last_step_of_sequence_mode(cell: str, cond: str) -> None:
+    for implementation in ("fast", "plain"):
+        model = small(cell, cond, "DF", channels=[4, 6, 8], implementation=implementation)
+        frames, sa = inputs("DF")
+        with torch.no_grad():
+            torch.testing.assert_close(model(frames, sa, all_steps=True)[:, -1], model(frames, sa))
 
 
 @pytest.mark.parametrize("name", ["ConvLSTM-SA-DF", "ConvGRU-D"])
@@ -93,18 +85,18 @@ def test_shared_frame_windows_equal_per_window_frames(name: str, prec: str) -> N
 def test_sliding_windows_read_the_shared_rows_in_place(monkeypatch, name: str, prec: str) -> None:
     """Consecutive windows of one episode (inference batches) take the no-gather path, with the
     same bits as forward on every window's own frames; crossing episodes does not."""
-    import dpm.pam.model as model_module
+    import dpm.pam.fast as fast_module
     from dpm.pam.data import Samples
     from dpm.pam.inference import _batches
 
     seen: list[bool] = []
-    real = model_module.run_gates
+    real = fast_module.run_gates
 
     def spy(*args, sliding=False, **kwargs):
         seen.append(sliding)
         return real(*args, sliding=sliding, **kwargs)
 
-    monkeypatch.setattr(model_module, "run_gates", spy)
+    monkeypatch.setattr(fast_module, "run_gates", spy)
     data, labels = synthetic_episodes(2, 20, R, seed=4)
     cell, cond, mod = parse_name(name)
     model = small(cell, cond, mod).eval()
@@ -179,7 +171,8 @@ def _saved(tmp_path, name: str, mode: str = "window", prec: str = "fp32"):
     torch.manual_seed(0)
     model = PAM(cfg).eval()
     path = tmp_path / f"{name}.safetensors"
-    save_safetensors(path, model.state_dict(), pam.header_for(name, cfg, p, norm, {}))
+    record = {"numerics": model.numerics(prec)}
+    save_safetensors(path, model.state_dict(), header_for(name, cfg, p, norm, record))
     return path, model, data
 
 

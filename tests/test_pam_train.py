@@ -14,9 +14,11 @@ import torch
 from dpm.cli import main as cli_main
 from dpm.io import load_safetensors, save_npz
 from dpm.pam.data import Samples, normalisation
+from dpm.pam.fast import kernels
 from dpm.pam.inference import load_model, predict, val_loss
+from dpm.pam.loss import weighted_bce
 from dpm.pam.synthetic import synthetic_episodes
-from dpm.pam.train import model_config, settings, train, weighted_bce
+from dpm.pam.train import model_config, settings, train
 
 
 def test_weighted_bce_matches_hand_computation() -> None:
@@ -210,6 +212,25 @@ def test_train_pam_cli_deterministic_with_provenance(tmp_path) -> None:
     assert header["training"]["epochs_run"] == 2 and model.cfg.in_channels == 2
     tensors, _ = load_safetensors(a)
     assert any(k.startswith("sa.") for k in tensors)
+    # the numerics, in the header and the sidecar: the fast path with this machine's library
+    numerics = {"implementation": "fast", "native": kernels.key(), "device": "cpu",
+                "precision": PARAMS.get("precision", "bf16"), "threads": 1}
+    if kernels.key() is None:
+        numerics.update(implementation="plain", native=None)
+    assert header["numerics"] == prov["numerics"] == numerics
+    assert header["implementation"] == numerics["implementation"]
+
+
+def test_train_pam_cli_plain_records_plain(tmp_path, monkeypatch) -> None:
+    """DPM_IMPLEMENTATION=plain trains the plain model and says so; it loads plain."""
+    monkeypatch.setenv("DPM_IMPLEMENTATION", "plain")
+    out = str(tmp_path / "plain.safetensors")
+    assert cli_main(_argv(tmp_path, out)) == 0
+    prov = json.loads(open(out + ".prov.json").read())
+    assert prov["numerics"]["implementation"] == "plain" and prov["numerics"]["native"] is None
+    monkeypatch.delenv("DPM_IMPLEMENTATION")
+    model, header = load_model(out)
+    assert header["implementation"] == "plain" and not model.runs_fast()
 
 
 def test_train_pam_cli_bad_input_one_line(tmp_path, capsys) -> None:

@@ -58,7 +58,7 @@ def header_for(name: str, cfg: PAMConfig, p: dict[str, Any], norm: dict, record:
         "implementation": record["numerics"]["implementation"],
         "numerics": record["numerics"],
         "pos_weight": p["pos_weight"],
-        "training": {k: v for k, v in record.items() if k != "samples_per_s"},
+        "training": {k: v for k, v in record.items() if k not in ("samples_per_s", "numerics")},
     }
 
 
