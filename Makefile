@@ -15,6 +15,7 @@ $(STAMP): envs/requirements.txt pyproject.toml
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -r envs/requirements.txt
 	$(PY) -m pip install -q --no-deps --no-build-isolation -e . --config-settings editable_mode=compat
+	$(PY) -m dpm.pam.fast  # the native kernels (a warning, not a failure, without cc)
 	touch $(STAMP)
 
 run: install

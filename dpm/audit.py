@@ -164,15 +164,30 @@ def reproduce(path: str) -> list[str]:
             dst.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(inp, dst)
         argv = list(record["argv"])
-        argv[0] = shutil.which("dpm") or argv[0]
+        argv[0] = shutil.which("dpm") or str(Path(sys.executable).with_name("dpm"))
         res = subprocess.run(argv, cwd=scratch, capture_output=True, text=True)
         if res.returncode != 0:
             return [f"reproduce: the recorded command failed: {res.stderr.strip()[-300:]}"]
-        return [
-            f"reproduce: {out} differs from the rerun's bytes"
+        differ = [
+            out
             for out, digest in record.get("outputs", {}).items()
             if sha256(Path(scratch, out)) != digest
         ]
+        if not differ:
+            return []
+        why = _numerics_difference(record, load_json(sidecar_path(Path(scratch, differ[0]))))
+        return [f"reproduce: {out} differs from the rerun's bytes{why}" for out in differ]
+
+
+def _numerics_difference(recorded: dict, rerun: dict) -> str:
+    """', the backend differs: ...' when the two runs computed differently (train_pam's
+    implementation, native library, precision, threads), else ''."""
+    before, after = recorded.get("numerics") or {}, rerun.get("numerics") or {}
+    keys = sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k))
+    if not keys:
+        return ""
+    changes = ", ".join(f"{k} {before.get(k)} -> {after.get(k)}" for k in keys)
+    return f" (the backend differs: {changes}; the fast and plain paths round differently)"
 
 
 def main(args: argparse.Namespace) -> int:

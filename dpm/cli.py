@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import sys
 
 from dpm.errors import InputError
@@ -171,6 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    logging.basicConfig(format="%(message)s", level=logging.WARNING)  # one line a warning
     keep_freed_memory()  # every stage: see dpm/memory.py
     module = importlib.import_module(COMMANDS[args.command][0])
     try:

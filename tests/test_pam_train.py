@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -243,3 +244,22 @@ def test_train_pam_cli_bad_input_one_line(tmp_path, capsys) -> None:
     assert not (tmp_path / "m.safetensors").exists()
     assert cli_main(_argv(tmp_path, out, params={**PARAMS, "mode": "batch"})) == 2
     assert "pam.mode" in capsys.readouterr().err
+
+
+def test_audit_reproduce_names_a_backend_difference(tmp_path, monkeypatch) -> None:
+    """A model trained on the fast path, reproduced where only the plain path runs: the bytes
+    differ and `dpm audit --reproduce` says the backend is why; reproduced as trained, no
+    difference."""
+    from dpm import audit
+
+    monkeypatch.chdir(tmp_path)
+    argv = [a.replace(f"{tmp_path}/", "") for a in _argv(tmp_path, "m.safetensors")]
+    monkeypatch.setattr(sys, "argv", ["dpm", *argv])
+    assert cli_main(argv) == 0
+    if kernels.key() is None:
+        pytest.skip("no C compiler: nothing to compare the plain path with")
+    assert audit.reproduce("m.safetensors") == []
+    monkeypatch.setenv("DPM_IMPLEMENTATION", "plain")
+    (problem,) = audit.reproduce("m.safetensors")
+    assert "differs from the rerun's bytes" in problem
+    assert "the backend differs: implementation fast -> plain" in problem

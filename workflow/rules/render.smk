@@ -1,5 +1,6 @@
 # Stage render: the thesis' Tables 4.1-4.6 (CSV) and Figures 4.2, 4.3, 4.5, 4.8, 4.11 (PNG)
 # from the stored predictions; each is a report() output with its caption in workflow/report/.
+import os
 
 
 rule tables:
@@ -21,9 +22,10 @@ rule tables:
     params:
         cfg=section("evaluate"),
         code=code_hash("render"),
+        out_dir=lambda wildcards, output: os.path.dirname(output[0]),
     shell:
         "dpm tables --params {params.cfg:q} --predictions {input.predictions}"
-        " --out-dir results/tables > {log} 2>&1"
+        " --out-dir {params.out_dir} > {log} 2>&1"
 
 
 rule figures:
@@ -47,7 +49,8 @@ rule figures:
     params:
         cfg=section("evaluate"),
         code=code_hash("render"),
+        out_dir=lambda wildcards, output: os.path.dirname(output[0]),
     shell:
         "dpm figures --params {params.cfg:q} --predictions {input.predictions}"
-        " --models {input.models} --data {input.data} --out-dir results/figures"
+        " --models {input.models} --data {input.data} --out-dir {params.out_dir}"
         " --threads {threads} > {log} 2>&1"

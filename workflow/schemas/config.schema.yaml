@@ -143,8 +143,10 @@ properties:
       sequence_length: {type: integer, minimum: 2, description: chunk length in sequence mode}
       precision: {enum: [bf16, fp32], description: bf16 = CPU autocast for convs and linears}
       implementation:
-        enum: [fast, reference]
-        description: reference = the plain fp32 one-step-at-a-time forward (benchmarks only)
+        enum: [fast, plain]
+        description: >-
+          fast = the CPU fast path (dpm/pam/fast/) where it runs, plain = the plain cells
+          everywhere; recorded in the model, so evaluation, saliency and the stream follow it
 
   evaluate:
     type: object

@@ -2,7 +2,7 @@
 fused.py), frames.c (the frames' conv, frames.py) and patches.c (the small maps' patches,
 hidden.py), one shared library.
 
-`make install` builds it (`python -m dpm.pam.fast.kernels`); a run only loads it, and builds it
+`make install` builds it (`python -m dpm.pam.fast`); a run only loads it, and builds it
 only when its cache is gone. Built with the system C compiler (`cc`, or $CC), cached under
 $DPM_CACHE or ~/.cache/dpm by a key over the sources, the flags, the compiler and the CPU (so the
 nodes of a cluster never share a binary built for another CPU), written atomically (parallel jobs
@@ -165,7 +165,7 @@ def call(name: str, dtype: torch.dtype, *args: Any) -> None:
 
 
 def main() -> int:
-    """`python -m dpm.pam.fast.kernels` (make install): build or find the library, say which."""
+    """`python -m dpm.pam.fast` (make install): build or find the library, say which."""
     logging.basicConfig(format="%(message)s", level=logging.INFO)
     if library() is None:
         print("dpm: native kernels not built: models will run the plain cells", file=sys.stderr)
@@ -173,6 +173,3 @@ def main() -> int:
     print(f"dpm: native kernels {key()} (cached in {_cache()})")
     return 0
 
-
-if __name__ == "__main__":
-    sys.exit(main())
