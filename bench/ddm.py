@@ -1,4 +1,4 @@
-"""The DDM and the labels' MC passes: dropout masks and chunk size, side by side (issue 6).
+"""The DDM and the labels' MC passes: dropout masks and chunk size, side by side.
 
 - step: one Adam step of the DDM on a batch of 256 (forward, Euclidean loss, backward), with
   dpm's MaskDropout (PCG64 words) against torch's nn.Dropout (bernoulli_), interleaved.

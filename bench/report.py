@@ -35,7 +35,7 @@ def simulate(res: dict[str, Any]) -> str:
 
 
 def train_speed(res: dict[str, Any]) -> str:
-    variants = ("reference fp32", "fast fp32", "fast bf16", "fast bf16 sequence")
+    variants = ("plain fp32", "fast fp32", "fast bf16", "fast bf16 sequence")
     rows = []
     for r in res["runs"]:
         a, s, x = r["architecture"], r["samples_per_s"], r["speedup_cpu"]
@@ -45,7 +45,7 @@ def train_speed(res: dict[str, Any]) -> str:
         )
     return _table(
         "train_pam samples/s (batch 32, one thread; CPU time, wall in parentheses)",
-        ["architecture", "cell", "reference fp32", "fast fp32", "fast bf16 window"]
+        ["architecture", "cell", "plain fp32", "fast fp32", "fast bf16 window"]
         + ["fast bf16 sequence L=20"],
         rows,
     )
@@ -88,8 +88,8 @@ T95 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8:
        9: 2.262, 10: 2.228, 11: 2.201, 12: 2.179, 13: 2.160, 14: 2.145, 15: 2.131, 16: 2.120,
        17: 2.110, 18: 2.101, 19: 2.093, 20: 2.086, 21: 2.080, 22: 2.074, 23: 2.069, 24: 2.064,
        25: 2.060, 26: 2.056, 27: 2.052, 28: 2.048, 29: 2.045, 30: 2.042}  # fmt: skip
-BASELINE = "reference fp32 window"
-WITHIN = 0.02  # issue 6: test MCC within 0.02 of the reference
+BASELINE = "plain fp32 window"
+WITHIN = 0.02  # the goal: test MCC within 0.02 of plain fp32
 
 
 def paired(runs: list[dict[str, Any]], key: str = "mcc") -> list[dict[str, Any]]:
@@ -139,7 +139,7 @@ def _paired_table(runs: list[dict[str, Any]], key: str) -> str:
             + [f"[{lo:+.3f}, {hi:+.3f}]", f"{p['median_diff']:+.3f}"]
             + [f"{p['within']} / {p['worse']} / {p['better']}"]
         )
-    cols = ["variant", "seeds", "mean", "reference mean", "paired diff", "SE", "95 % CI"]
+    cols = ["variant", "seeds", "mean", "plain mean", "paired diff", "SE", "95 % CI"]
     cols += ["median diff", f"within {WITHIN} / worse / better"]
     return _table(f"{key}: paired against the {BASELINE} run of the same seed", cols, rows)
 

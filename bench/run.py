@@ -1,4 +1,4 @@
-"""`make bench` = `python -m bench.run`: the benchmarks of issue 6, side by side, one thread.
+"""`make bench` = `python -m bench.run`: the benchmarks, side by side, one thread.
 
     python -m bench.run                        # simulate, train speed, streaming, DDM (+ MCC)
     python -m bench.run --only train streaming # a subset

@@ -1,7 +1,7 @@
 """Simulation throughput: physics + both renders against the physics-only and render-only limits.
 
 The limit of a pipeline that does both in one thread is 1 / (1/physics_fps + 1/render_fps); the
-stage's efficiency is its measured fps over that limit (issue 6 goal: >= 80 %). Render-only
+stage's efficiency is its measured fps over that limit (goal: >= 80 %). Render-only
 replays the physics run's poses (qpos set + mj_kinematics, microseconds) and shoots both images
 (grayscale + depth) exactly as the stage does, so it measures rendering and its conversions.
 """

@@ -1,12 +1,12 @@
-"""Training throughput of the PAM implementations, side by side (issue 6).
+"""Training throughput of the PAM implementations, side by side.
 
-    python -m dpm.pam.speed --resolution 64 --channels 32 64 64 128   # thesis architecture
-    python -m dpm.pam.speed --resolution 32 --channels 16 32 32       # quick profile
+    python -m bench.speed --resolution 64 --channels 32 64 64 128   # thesis architecture
+    python -m bench.speed --resolution 32 --channels 16 32 32       # quick profile
 
 Times full training steps (batch gathering, forward, Eq. 3.8 loss, backward, Adam) on synthetic
-episodes for: the plain fp32 reference (dpm/pam/reference.py), the fast path in fp32 and in bf16
-(window mode, the thesis' protocol), and sequence mode; prints samples/s and the ratio to the
-reference. The implementations run interleaved, so load from other processes hits them alike;
+episodes for: the plain model in fp32 (dpm/pam/cells.py, the reference), the fast path in fp32 and
+in bf16 (window mode, the thesis' protocol), and sequence mode; prints samples/s and the ratio to
+plain fp32. The implementations run interleaved, so load from other processes hits them alike;
 both wall time and this process's CPU time are recorded (on a shared machine, CPU time is the
 steadier measure of the work; with one thread it is what a free core would take).
 """
@@ -14,7 +14,10 @@ steadier measure of the work; with one thread it is what a free core would take)
 from __future__ import annotations
 
 import argparse
+import contextlib
 import time
+from collections.abc import Iterator
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -22,24 +25,50 @@ import torch
 from dpm.config import deterministic_torch
 from dpm.memory import keep_freed_memory
 from dpm.pam.data import Samples, normalisation
+from dpm.pam.fast.pieces import PIECES
+from dpm.pam.loss import weighted_bce
 from dpm.pam.model import PAM, precision
-from dpm.pam.reference import ReferencePAM
 from dpm.pam.synthetic import synthetic_episodes
-from dpm.pam.train import adam, model_config, settings, weighted_bce
+from dpm.pam.train import model_config, settings
+
+
+@dataclass(frozen=True)
+class Variant:
+    implementation: str  # fast | plain
+    precision: str  # fp32 | bf16
+    mode: str = "window"
+    off: tuple[str, ...] = ()  # fast-path pieces switched off (dpm/pam/fast/pieces.py)
+    fused_adam: bool | None = None  # None: as training does (fused on the fast path)
+
 
 VARIANTS = {
-    "reference fp32": ("reference", "fp32", "window"),
-    "fast fp32": ("fast", "fp32", "window"),
-    "fast bf16": ("fast", "bf16", "window"),
-    "fast bf16 sequence": ("fast", "bf16", "sequence"),
+    "plain fp32": Variant("plain", "fp32"),
+    "fast fp32": Variant("fast", "fp32"),
+    "fast bf16": Variant("fast", "bf16"),
+    "fast bf16 sequence": Variant("fast", "bf16", "sequence"),
 }
 
 
-def measure(args: argparse.Namespace) -> dict[str, dict[str, float]]:
+@contextlib.contextmanager
+def pieces_off(names: tuple[str, ...]) -> Iterator[None]:
+    """The named fast-path pieces switched off for the block."""
+    saved = {n: getattr(PIECES, n) for n in names}
+    for n in names:
+        setattr(PIECES, n, False)
+    try:
+        yield
+    finally:
+        for n, v in saved.items():
+            setattr(PIECES, n, v)
+
+
+def measure(
+    args: argparse.Namespace, variants: dict[str, Variant] = VARIANTS
+) -> dict[str, dict[str, float]]:
     """{variant: {"wall": samples/s, "cpu": samples/s}}."""
     torch.set_num_threads(args.threads)
     deterministic_torch()  # as train_pam runs
-    keep_freed_memory()  # as every dpm stage runs; the reference's steps get it too
+    keep_freed_memory()  # as every dpm stage runs; the plain model's steps get it too
     data, labels = synthetic_episodes(4, args.steps, args.resolution, seed=0)
     samples = Samples(data, labels, "D", 9, 10, normalisation(data))
     params = settings(
@@ -55,16 +84,20 @@ def measure(args: argparse.Namespace) -> dict[str, dict[str, float]]:
     cfg = model_config(params, args.cell, "SA", "D", args.resolution)
     rng = np.random.default_rng(0)
     nets = {}
-    for name, (impl, prec, mode) in VARIANTS.items():
+    for name, v in variants.items():
         torch.manual_seed(0)
-        model = PAM(cfg)
-        net = ReferencePAM(model) if impl == "reference" else model
-        nets[name] = (net, adam(model, 1e-3, impl), prec, mode)
+        net = PAM(cfg, v.implementation)
+        fused = net.runs_fast() if v.fused_adam is None else v.fused_adam
+        nets[name] = (net, torch.optim.Adam(net.parameters(), lr=1e-3, fused=fused), v)
     chunks = samples.chunks(args.sequence_length)
     per_chunk = args.sequence_length - 9
 
     def one(name: str) -> int:
-        net, opt, prec, mode = nets[name]
+        net, opt, v = nets[name]
+        with pieces_off(v.off):
+            return step(net, opt, v.precision, v.mode)
+
+    def step(net: PAM, opt: torch.optim.Optimizer, prec: str, mode: str) -> int:
         if mode == "sequence":
             n = max(1, round(args.batch_size / per_chunk))
             sel = chunks[rng.choice(len(chunks), n, replace=False)]
@@ -113,7 +146,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1)
     args = ap.parse_args()
     rates = measure(args)
-    ref = rates["reference fp32"]
+    ref = rates["plain fp32"]
     print(
         f"{args.cell} {args.resolution}x{args.resolution} channels {args.channels}, "
         f"batch {args.batch_size}, {args.threads} thread(s); samples/s by CPU time (wall)"

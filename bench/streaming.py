@@ -1,4 +1,4 @@
-"""Streaming inference: ms to update p_t+1..p_t+k when one new frame arrives (issue 6).
+"""Streaming inference: ms to update p_t+1..p_t+k when one new frame arrives.
 
 `StreamingPAM.step` carries every layer's recurrent state, so an update is one step of each
 layer (the window is not recomputed). Measured on one thread at a given architecture with

@@ -1,4 +1,4 @@
-"""Two training studies behind docs/performance.md (issue 6); minutes each, never in the tests.
+"""Two training studies behind docs/performance.md; minutes each, never in the tests.
 
     python -m bench.studies sequence DIR   # why sequence mode loses MCC
     python -m bench.studies epochs DIR     # what a shorter quick profile would cost

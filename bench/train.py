@@ -1,7 +1,7 @@
-"""PAM training: samples/s side by side with the plain reference, and test MCC of both.
+"""PAM training: samples/s side by side with the plain model, and test MCC of both.
 
-`speed`: dpm.pam.speed's interleaved training steps (synthetic episodes, batch 32, one thread)
-at a given architecture: the plain fp32 reference (dpm/pam/reference.py), the fast path in fp32
+`speed`: bench.speed's interleaved training steps (synthetic episodes, batch 32, one thread)
+at a given architecture: the plain model in fp32 (the reference), the fast path in fp32
 and bf16 (window mode) and bf16 sequence mode; samples/s by CPU time and by wall time.
 
 `mcc`: the same configuration trained on the quick profile's bar1_cw train/val data (model
@@ -22,14 +22,14 @@ import numpy as np
 import torch
 import yaml
 
+from bench.speed import measure as speed_measure
 from dpm import metrics
 from dpm.config import derive_seed
 from dpm.evaluate.targets import window_targets
-from dpm.pam import _load, header_for
 from dpm.pam.data import Samples, normalisation
 from dpm.pam.inference import predict
 from dpm.pam.model import parse_name
-from dpm.pam.speed import measure as speed_measure
+from dpm.pam.stage import header_for, load_split
 from dpm.pam.train import model_config, settings, train
 
 THESIS = {"resolution": 64, "channels": [32, 64, 64, 128], "dense": 256, "sa_hidden": 64}
@@ -41,14 +41,14 @@ ROUNDS_FACTOR = {"thesis": 1, "quick": 5}
 
 # name -> pam keys that differ from the profile's (same seed, data, epochs, everything else)
 VARIANTS: dict[str, dict[str, Any]] = {
-    "reference fp32 window": {"implementation": "reference"},
+    "plain fp32 window": {"implementation": "plain", "precision": "fp32", "mode": "window"},
     "fast bf16 window": {"implementation": "fast", "precision": "bf16", "mode": "window"},
-    # the control: the fast path in fp32 computes the reference's math in another order, so its
-    # MCC spread against the reference is what float rounding alone does to a quick training
+    # the control: the fast path in fp32 computes the plain model's math in another order, so its
+    # MCC spread against plain fp32 is what float rounding alone does to a quick training
     "fast fp32 window": {"implementation": "fast", "precision": "fp32", "mode": "window"},
     "fast bf16 sequence": {"implementation": "fast", "precision": "bf16", "mode": "sequence"},
     # sequence mode is ~2x faster per sample than window mode: does 3x the epochs (early
-    # stopping still on) reach window mode's MCC, in less time than the reference?
+    # stopping still on) reach window mode's MCC, in less time than plain fp32?
     "fast bf16 sequence 3x epochs": {"mode": "sequence", "epochs_factor": 3},
 }
 
@@ -69,7 +69,7 @@ def speed(arch: dict[str, Any], cell: str = "ConvLSTM", rounds: int = 3) -> dict
         threads=1,
     )
     rates = speed_measure(args)
-    ref = rates["reference fp32"]
+    ref = rates["plain fp32"]
     return {
         "architecture": {**arch, "cell": cell, "batch_size": 32, "threads": 1, "rounds": rounds},
         "samples_per_s": rates,
@@ -100,14 +100,14 @@ def mcc(
 ) -> dict[str, Any]:
     """Train each variant on `project`'s quick bar1_cw data and score it on bar1_cw test."""
     torch.set_num_threads(1)
-    cfg_yaml = yaml.safe_load((project / "config.yaml").read_text())
+    cfg_yaml = yaml.safeload_split((project / "config.yaml").read_text())
     base = dict(cfg_yaml["pam"])
     if epochs is not None:
         base["epochs"] = epochs
     d = project / "results"
     cell, cond, mod = parse_name(name)
     split = {
-        s: _load(str(d / f"data/bar1_cw/{s}.npz"), str(d / f"labels/bar1_cw/{s}.npz"), mod)
+        s: load_split(str(d / f"data/bar1_cw/{s}.npz"), str(d / f"labels/bar1_cw/{s}.npz"), mod)
         for s in ("train", "val", "test")
     }
     (tr_data, tr_labels), (va_data, va_labels), (te_data, te_labels) = split.values()
