@@ -35,7 +35,6 @@ TRAINING_PIECES = (
     "frames_kernel",
     "small_map_grad",
     "native_patches",
-    "tiny_map_gemm",
 )
 VARIANTS: dict[str, Variant] = {
     "plain fp32": Variant("plain", "fp32"),
@@ -48,7 +47,7 @@ VARIANTS: dict[str, Variant] = {
 SCALES = {"quick": QUICK, "thesis": THESIS}
 
 
-def training(scale: str, cell: str, rounds: int) -> dict[str, float]:
+def training(scale: str, cell: str, rounds: int, names: list[str]) -> dict[str, float]:
     arch = SCALES[scale]
     args = argparse.Namespace(
         resolution=arch["resolution"],
@@ -62,7 +61,8 @@ def training(scale: str, cell: str, rounds: int) -> dict[str, float]:
         rounds=rounds * ROUNDS_FACTOR[scale],
         threads=1,
     )
-    return {name: r["cpu"] for name, r in measure(args, VARIANTS).items()}
+    variants = {n: VARIANTS[n] for n in ["fast bf16", *names] if n in VARIANTS}
+    return {name: r["cpu"] for name, r in measure(args, variants).items()}
 
 
 def prediction(scale: str, cell: str, repeats: int = 3) -> dict[str, float]:
@@ -104,15 +104,19 @@ def main() -> None:
     ap.add_argument("--scales", nargs="+", default=list(SCALES), choices=list(SCALES))
     ap.add_argument("--cells", nargs="+", default=["ConvLSTM", "ConvGRU"])
     ap.add_argument("--rounds", type=int, default=3, help="per variant (x5 at the quick scale)")
+    ap.add_argument("--variants", nargs="+", default=list(VARIANTS), help="training variants")
+    ap.add_argument("--no-inference", action="store_true", help="training steps only")
     args = ap.parse_args()
     for scale in args.scales:
         for cell in args.cells:
-            rates = training(scale, cell, args.rounds)
+            rates = training(scale, cell, args.rounds, args.variants)
             base = rates["fast bf16"]
             print(f"\n{scale} {cell}: training samples/s (CPU time), ratio to fast bf16")
             print("| variant | samples/s | / fast bf16 |\n|---|---:|---:|")
             for name, r in rates.items():
                 print(f"| {name} | {r:.1f} | {r / base:.3f} |")
+            if args.no_inference:
+                continue
             pred = prediction(scale, cell)
             print(f"| predict windows/s, shared windows on / off | {pred['on']:.0f} / "
                   f"{pred['off']:.0f} | {pred['off'] / pred['on']:.3f} |")

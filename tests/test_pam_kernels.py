@@ -27,9 +27,8 @@ native = pytest.mark.skipif(kernels.library() is None, reason="no C compiler")
     ],
 )
 def test_gemm_convolutions_equal_direct_convolution(cin, cout, res, stride, batch) -> None:
-    """The GEMM forms of the fast path (patch gather for 1-2 input channels; unfold for wide
-    convs onto <= 4x4 maps, batches >= 16; the GEMM weight gradient onto <= 16 pixels) compute
-    the direct conv, values and gradients."""
+    """The GEMM forms of the fast path (patch gather for 1-2 input channels; the GEMM weight
+    gradient onto <= 16 pixels) compute the direct conv, values and gradients."""
     torch.manual_seed(0)
     conv = torch.nn.Conv2d(cin, cout, 5, stride, 2).double()
     x = torch.randn(batch, cin, res, res, dtype=torch.float64)
@@ -42,7 +41,7 @@ def test_gemm_convolutions_equal_direct_convolution(cin, cout, res, stride, batc
     rx, rw, rb = torch.autograd.grad((ref * g).sum(), (x, conv.weight, conv.bias))
     for a, b in ((fast, ref), (gx, rx), (gw, rw), (gb, rb)):
         torch.testing.assert_close(a, b, rtol=1e-9, atol=1e-9)
-    small = x[:2].detach()  # a streamed frame (batch < 16) takes the direct conv
+    small = x[:2].detach()  # the forward of every form but the frames' is torch's conv
     if cin > 2:
         torch.testing.assert_close(cell_conv(conv, small), conv(small), rtol=0, atol=0)
 

@@ -154,7 +154,7 @@ class Samples:
         frames = self._frames(keys // self.steps, keys % self.steps)
         return frames, index.reshape(ts.shape), self.sa[e, ts]
 
-    # --- sequence mode (issue 6): chunks of consecutive steps, every step t >= start+j scored
+    # --- sequence mode: chunks of consecutive steps, every step t >= start+j scored
     def chunks(self, length: int) -> np.ndarray:
         """[(episode, start, first scored t)] of chunks of `length` steps overlapping by j, so
         that every valid t is scored exactly once, each after at least j frames of warm-up."""

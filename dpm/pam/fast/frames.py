@@ -41,7 +41,7 @@ def _taps(xp: Tensor, cin: int, k: int, s: int, ho: int, wo: int) -> list[Tensor
 
     With stride 2 the frames are first split into their 4 pixel phases (even / odd rows and
     columns), so that every tap is a unit-stride slice of one phase: the gather of a stride-2
-    slice copies one element at a time, and stacking the taps took 2-3x longer (measured).
+    slice copies one element at a time, which made stacking the taps 2-3x slower.
     """
     if s == 1:
         return [

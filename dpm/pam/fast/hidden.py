@@ -84,13 +84,10 @@ def _joined(blocks: list[Tensor]) -> Tensor:
 def conv_weight_grad(dy: Tensor, x: Tensor, weight: Tensor, stride: int, pad: int) -> Tensor:
     """dL/dW of a "same" KxK conv; onto maps of <= SMALL_MAP pixels as patches + one GEMM.
 
-    Why: oneDNN's weight gradient onto a 4x4 map ran at 120-170 GFLOP/s here, a third of its
-    forward; there the patch matrix is small ([N*16, K*K*C]) and one GEMM over it took 3.2
-    instead of 6.9 ms (32 -> 128 channels, 8x8 -> 4x4, 320 frames) and 2.3 instead of 5.2 ms
-    (the batched hidden conv, 4x4, 288 frames), bf16, measured. Larger maps: oneDNN (the patch
-    matrix grows with the map and the GEMM lost, e.g. 39 vs 5 ms on 16x16), and narrow outputs
-    (the patches cost the same, the GEMM has less to amortise them: 32 -> 32 channels 1.56 vs
-    1.40 ms, 32 -> 64 2.41 vs 2.71, 32 -> 96 2.8 vs 5.4).
+    Why: oneDNN's weight gradient onto a 4x4 map runs at a third of its forward's rate, while
+    there the patch matrix is small ([N*16, K*K*C]) and one GEMM over it about twice as fast.
+    Larger maps stay with oneDNN (the patch matrix grows with the map and the GEMM loses), and
+    so do narrow outputs (the patches cost the same, the GEMM has less to amortise them).
     """
     n, c, _, _ = x.shape
     ho, wo = dy.shape[-2:]

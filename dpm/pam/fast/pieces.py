@@ -13,7 +13,6 @@ class Pieces:
     frames_kernel: bool = True  # native/frames.c: that conv's bf16 forward from the frames
     small_map_grad: bool = True  # hidden.conv_weight_grad: small maps' weight gradient as a GEMM
     native_patches: bool = True  # native/patches.c: that GEMM's patches in one pass
-    tiny_map_gemm: bool = True  # recurrence.cell_conv: wide convs onto 4x4 maps as unfold + GEMM
     sliding_windows: bool = True  # inference: consecutive windows share the first layer's conv
     packed_stream: bool = True  # stream.py: the stream's conv weights packed for oneDNN once
 

@@ -26,15 +26,6 @@ from dpm.pam.fast.pieces import PIECES
 
 Cell = ConvLSTMCell | ConvGRUCell
 
-# Convs onto maps this small (the thesis' 4x4 top layer) that are this wide go through unfold +
-# GEMM (measured per shape, bf16 fwd+bwd, batch 32: 128 -> 512 42 -> 21 ms, 128 -> 256 15 -> 13,
-# but 128 -> 128 6 -> 12, so narrow ones stay direct).
-# Batches only: one streamed frame (batch 1) is 16 GEMM rows, and there the direct conv wins
-# (bf16 stream update 4.8 vs 10.5 ms, measured).
-GEMM_MAX_PIXELS = 16
-GEMM_MIN_IN, GEMM_MIN_OUT, GEMM_MIN_BATCH = 64, 256, 16
-
-
 def _first_layer(conv: nn.Conv2d, x: Tensor, n: int, s: int, ho: int, wo: int) -> Tensor:
     """The 1-2 channel frames' conv (frames.py): patches + one GEMM, in fp32 even under
     autocast (bf16 frames and weights cost test MCC), the output in autocast's dtype. The GEMM
@@ -42,9 +33,10 @@ def _first_layer(conv: nn.Conv2d, x: Tensor, n: int, s: int, ho: int, wo: int) -
     (saliency), and in the ablation's control, it is torch's direct conv, in fp32 too."""
     dev = x.device.type
     if x.requires_grad or not PIECES.frames_gemm:
+        wide = torch.promote_types(x.dtype, torch.float32)  # fp32, or the tests' fp64
         with torch.autocast(dev, enabled=False):
-            y = F.conv2d(x.float(), conv.weight.float(), conv.bias.float(), s, PAD)
-        dtype = torch.get_autocast_dtype(dev) if torch.is_autocast_enabled(dev) else y.dtype
+            y = F.conv2d(x.to(wide), conv.weight.to(wide), conv.bias.to(wide), s, PAD)
+        dtype = torch.get_autocast_dtype(dev) if torch.is_autocast_enabled(dev) else wide
         return y.to(dtype).contiguous(memory_format=torch.channels_last)
     if torch.is_autocast_enabled(dev):
         y = fp32_conv(conv, x, s, ho, wo, torch.get_autocast_dtype(dev))
@@ -56,13 +48,11 @@ def _first_layer(conv: nn.Conv2d, x: Tensor, n: int, s: int, ho: int, wo: int) -
 def cell_conv(conv: nn.Conv2d, x: Tensor) -> Tensor:
     """Any of the cells' 5x5 "same" convs (input or hidden path) -> channels_last output.
 
-    Four forms, the same weights and result up to float rounding, chosen by shape:
+    Three forms, the same weights and result up to float rounding, chosen by shape:
     - 1-2 input channels (the first layer: depth / grayscale): patches + one GEMM, under
-      autocast with fp32's accuracy (dpm/pam/frames.py).
-    - a wide conv onto a tiny map (see GEMM_*): unfold + one GEMM; there the kernel is 44 %
-      padding and the direct conv was up to 2x slower.
+      autocast with fp32's accuracy (frames.py).
     - in training, a conv onto <= 16 pixels with >= 96 outputs: the direct conv whose weight
-      gradient is one GEMM (hidden.SmallMapConv; oneDNN's was 2-2.5x slower there).
+      gradient is one GEMM (hidden.SmallMapConv).
     - otherwise the direct conv.
     """
     n, s = x.shape[0], conv.stride[0]
@@ -70,18 +60,9 @@ def cell_conv(conv: nn.Conv2d, x: Tensor) -> Tensor:
     wo = (x.shape[-1] + 2 * PAD - KERNEL) // s + 1
     if conv.in_channels <= 2:
         return _first_layer(conv, x, n, s, ho, wo)
-    if not _gemm_shape(conv, n, ho * wo):
-        if (
-            torch.is_grad_enabled()
-            and small_map(ho * wo, conv.out_channels)
-            and conv.bias is not None
-        ):
-            return _small_map_conv(conv, x, s)
-        return conv(x)
-    cols = F.unfold(x, KERNEL, padding=PAD, stride=s).transpose(1, 2).reshape(n * ho * wo, -1)
-    w = conv.weight.reshape(conv.out_channels, -1).t()
-    y = cols @ w if conv.bias is None else torch.addmm(conv.bias, cols, w)
-    return y.view(n, ho, wo, -1).permute(0, 3, 1, 2)  # NHWC memory = channels_last
+    if torch.is_grad_enabled() and small_map(ho * wo, conv.out_channels) and conv.bias is not None:
+        return _small_map_conv(conv, x, s)
+    return conv(x)
 
 
 def _small_map_conv(conv: nn.Conv2d, x: Tensor, s: int) -> Tensor:
@@ -92,23 +73,10 @@ def _small_map_conv(conv: nn.Conv2d, x: Tensor, s: int) -> Tensor:
     return SmallMapConv.apply(x.to(dtype), w, b, s)
 
 
-def _gemm_shape(conv: nn.Conv2d, n: int, pixels: int) -> bool:
-    """A wide conv onto a tiny map, in a batch: cell_conv's unfold + GEMM form (GEMM_*)."""
-    return (
-        PIECES.tiny_map_gemm
-        and pixels <= GEMM_MAX_PIXELS
-        and conv.in_channels >= GEMM_MIN_IN
-        and conv.out_channels >= GEMM_MIN_OUT
-        and n >= GEMM_MIN_BATCH
-    )
-
-
-def _hidden_conv(conv: nn.Conv2d, dtype: torch.dtype, gx: Tensor) -> Any:
-    """W_h * H for a sequence's steps (gx: one step's gates, for the shape): in training the
-    direct convs take their weight gradient once for all steps (hidden.HiddenPath); otherwise
-    cell_conv."""
-    direct = not _gemm_shape(conv, gx.shape[0], gx.shape[-2] * gx.shape[-1])
-    if torch.is_grad_enabled() and direct and PIECES.hidden_weight_grad:
+def _hidden_conv(conv: nn.Conv2d, dtype: torch.dtype) -> Any:
+    """W_h * H for a sequence's steps: in training with the weight gradient taken once for all
+    steps (hidden.HiddenPath); otherwise cell_conv."""
+    if torch.is_grad_enabled() and PIECES.hidden_weight_grad:
         return HiddenPath(conv, dtype)
     return lambda h: cell_conv(conv, h)
 
@@ -158,7 +126,7 @@ def run_gates(
 
     hs = []
     if isinstance(cell, ConvLSTMCell):
-        h2h = _hidden_conv(cell.h2h, low, gx0)
+        h2h = _hidden_conv(cell.h2h, low)
         for t in range(steps):
             gh = None if state is None else h2h(state[0].to(low))
             c = None if state is None else state[1]
@@ -167,7 +135,7 @@ def run_gates(
             hs.append(h)
     else:
         h_low = None if state is None else state.to(low)
-        h2zr, h2n = (_hidden_conv(conv, low, gx0) for conv in (cell.h2zr, cell.h2n))
+        h2zr, h2n = (_hidden_conv(conv, low) for conv in (cell.h2zr, cell.h2n))
         # in training the steps' R ⊙ H_t-1 (h2n's inputs) go into one buffer too, for h2n's
         # one weight gradient to read as a view (hidden.HiddenPath)
         rhs = StepOutputs(steps, gx0, cell.channels, low) if torch.is_grad_enabled() else None
