@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import os
 import sys
 
@@ -112,7 +113,7 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
         ],
     ),
     "train-pam": (
-        "dpm.pam",
+        "dpm.pam.stage",
         "train one Perceptual Anticipation Model configuration (§3.2, Eq. 3.5-3.8)",
         [
             _PARAMS,
@@ -213,6 +214,7 @@ def without_configfile(words: list[str]) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    logging.basicConfig(format="%(message)s", level=logging.WARNING)  # one line a warning
     keep_freed_memory()  # every stage: see dpm/memory.py
     module = importlib.import_module(COMMANDS[args.command][0])
     try:

@@ -50,7 +50,6 @@ TERMS = {
 SOFTWARE = ("python", "numpy", "torch", "mujoco", "snakemake")
 USAGE = {"wall_s": "wall-clock seconds", "cpu_s": "CPU seconds", "max_rss_mb": "peak RSS, MB"}
 FORMATS = {".npz": "application/x-npz", ".safetensors": "application/octet-stream"}
-LICENSE = "not stated by the dpm project"
 
 
 def runs(results: Path, root: Path) -> list[dict[str, Any]]:
@@ -69,7 +68,7 @@ def runs(results: Path, root: Path) -> list[dict[str, Any]]:
     return sorted(grouped.values(), key=lambda r: (r.get("started", ""), r["stage"]))
 
 
-def build(results: Path, out: Path, license_: str = LICENSE) -> Any:
+def build(results: Path, out: Path) -> Any:
     """The crate of the run under `results` (its project root is results' parent)."""
     from rocrate.model.contextentity import ContextEntity
     from rocrate.rocrate import ROCrate
@@ -83,7 +82,17 @@ def build(results: Path, out: Path, license_: str = LICENSE) -> Any:
     crate.metadata.extra_terms.update(TERMS)
     crate.name = f"dpm run: {results}"
     crate.description = "Provenance of a dpm workflow run, from its .prov.json sidecars."
-    crate.license = license_
+    spdx = _license(root)
+    if spdx:
+        crate.license = crate.add(
+            ContextEntity(
+                crate,
+                f"https://spdx.org/licenses/{spdx}",
+                {"@type": "CreativeWork", "name": f"{spdx} License"},
+            )
+        )
+    else:
+        crate.license = "not stated (no license in the project's pyproject.toml)"
     for name, uri in PROFILES.items():  # add_workflow adds Workflow RO-Crate's
         profile = {"@type": "CreativeWork", "name": f"{name.title()} Run Crate", "version": "0.5"}
         crate.root_dataset.append_to("conformsTo", crate.add(ContextEntity(crate, uri, profile)))
@@ -210,6 +219,18 @@ def _write_atomically(crate: Any, out: Path) -> None:
         os.replace(tmp, out)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _license(root: Path) -> str | None:
+    """The SPDX identifier of the project's license (pyproject.toml's [project] license)."""
+    import tomllib
+
+    try:
+        project = tomllib.loads((root / "pyproject.toml").read_text()).get("project", {})
+    except (OSError, tomllib.TOMLDecodeError):
+        return None
+    value = project.get("license")
+    return value if isinstance(value, str) and value else None
 
 
 def _file_props(path: Path) -> dict[str, Any]:

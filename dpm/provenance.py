@@ -1,4 +1,4 @@
-"""Provenance sidecars and per-stage code hashes (DESIGN.md §3).
+"""Provenance sidecars and per-stage code hashes (docs/architecture.md, Conventions).
 
 `Stage` wraps one stage run: when its block succeeds it writes `<output>.prov.json` next to every
 output, recording what went in (sha256 of each input), what came out, the params and their hash,
@@ -142,6 +142,9 @@ class Stage:
         self.inputs = [str(p) for p in inputs]
         self.outputs = [str(p) for p in outputs]
         self.seeds = dict(seeds or {})
+        # how the stage's numbers were computed, where that can differ between machines (set
+        # inside the block; train_pam: implementation, native library, precision, threads)
+        self.numerics: dict[str, Any] | None = None
 
     def __enter__(self) -> Stage:
         # A SIGKILLed earlier run can leave its atomic-write temporaries behind: sweep them.
@@ -176,6 +179,7 @@ class Stage:
             "params_hash": params_hash(self.params),
             "code_hash": code_hash(self.stage),  # KeyError: a stage missing from STAGE_SOURCES
             "seeds": self.seeds,
+            **({"numerics": self.numerics} if self.numerics is not None else {}),
             "inputs": {p: sha256(p) for p in self.inputs},
             "outputs": {p: sha256(p) for p in self.outputs},
             "versions": _versions(),

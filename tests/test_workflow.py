@@ -392,7 +392,9 @@ def test_the_runs_crate_holds_every_artifact_and_validates(project, tmp_path):
         text=True,
     )
     assert res.returncode == 0, res.stderr[-2000:]
-    files = {e.id: e for e in ROCrate(out).get_entities() if "File" in e.type}
+    back = ROCrate(out)
+    assert back.root_dataset["license"].id == "https://spdx.org/licenses/MIT"
+    files = {e.id: e for e in back.get_entities() if "File" in e.type}
     for path in (project / "results").rglob("*"):
         if path.is_file():
             rel = str(path.relative_to(project))
