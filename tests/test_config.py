@@ -134,3 +134,11 @@ def test_misspelled_and_missing_keys_are_reported_at_once(tmp_path, monkeypatch,
         ("pam.epoch", "pam.epochs"),
     ):
         assert f"'{key}': unknown key (did you mean '{near}'?)" in lines[0]
+
+
+def test_params_without_a_seed_is_refused(capsys):
+    from dpm.cli import main
+
+    io = ["--ddm", "d", "--thresholds", "t", "--data", "x", "--out", "y"]
+    assert main(["label", "--params", "{}", *io]) == 2
+    assert "--seed: required" in capsys.readouterr().err

@@ -1,4 +1,4 @@
-"""The whole DAG on configs/tiny.yaml, in a throwaway copy of the project.
+"""The whole DAG on configs/tiny.yaml, in a throwaway copy of the project (conftest's `project`).
 
 One full run is shared by the tests below: table shapes, audit, reruns of only what a change
 touches, refusal of truncated inputs, recovery after SIGKILL; a second fresh run checks that the
@@ -11,7 +11,6 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -19,33 +18,22 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
-from workflow_helpers import TINY, artifacts, copy_project, env_for, planned_jobs, snakemake
+from workflow_helpers import (
+    TINY,
+    artifacts,
+    audit,
+    copy_project,
+    env_for,
+    planned_jobs,
+    snakemake,
+    tiny_config,
+)
 
-from dpm.io import sha256
 from dpm.scenarios import SCENARIOS
 
 pytestmark = pytest.mark.slow
 
 UPSTREAM = {"babble", "simulate", "train_ddm", "label"}
-
-
-@pytest.fixture(scope="module")
-def project(tmp_path_factory) -> Path:
-    proj = copy_project(tmp_path_factory.mktemp("tiny"))
-    t0 = time.time()
-    snakemake(proj)
-    (proj / "wall_s.txt").write_text(f"{time.time() - t0:.1f}\n")
-    return proj
-
-
-def tiny_config(proj: Path) -> dict:
-    merged = yaml.safe_load((proj / "config.yaml").read_text())
-    for key, value in yaml.safe_load((proj / TINY).read_text()).items():
-        if isinstance(value, dict):
-            merged[key].update(value)
-        else:
-            merged[key] = value
-    return merged
 
 
 def test_tables_have_the_thesis_shapes(project):
@@ -122,21 +110,11 @@ def test_ddm_section_reruns_ddm_onward_not_simulation(project):
     assert "simulate" not in jobs and "babble" not in jobs
 
 
-def _audit(project: Path, *args: str, overlay: bool = True) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        ["dpm", "audit", *args, *(["--configfile", TINY] if overlay else [])],
-        cwd=project,
-        env=env_for(project),
-        capture_output=True,
-        text=True,
-    )
-
-
 def test_audit_walks_back_to_the_simulator(project):
-    res = _audit(project, "results/tables/test.csv")
+    res = audit(project, "results/tables/test.csv")
     assert res.returncode == 0, res.stdout[-3000:]
     assert "results/data/bar1_cw/test.npz" in res.stdout and "[simulate" in res.stdout
-    report = json.loads(_audit(project, "results/tables/test.csv", "--json").stdout)
+    report = json.loads(audit(project, "results/tables/test.csv", "--json").stdout)
     assert report["ok"] and "results/data/babble.npz" in report["artifacts"]
 
 
@@ -145,7 +123,7 @@ def test_audit_names_a_file_whose_bytes_changed(project):
     original = victim.read_bytes()
     try:
         victim.write_bytes(original + b"\0")
-        res = _audit(project, "results/tables/test.csv")
+        res = audit(project, "results/tables/test.csv")
     finally:
         victim.write_bytes(original)
     assert res.returncode == 1
@@ -153,92 +131,9 @@ def test_audit_names_a_file_whose_bytes_changed(project):
 
 
 def test_audit_reproduce_reruns_the_recorded_command(project):
-    res = _audit(project, "results/tables/test.csv", "--reproduce")
+    res = audit(project, "results/tables/test.csv", "--reproduce")
     assert res.returncode == 0, res.stdout[-3000:]
     assert "reproduced: bytes identical" in res.stdout
-
-
-def test_audit_names_the_config_it_assumed_and_the_profile_that_fits(project):
-    res = _audit(project, "results/tables/test.csv", overlay=False)
-    assert res.returncode == 1
-    lines = res.stdout.splitlines()
-    assert lines[0] == "config: config.yaml (no --configfile overlay)"
-    summary = next(ln for ln in lines if " artifacts checked: " in ln)
-    n_problems = sum(1 for ln in lines if ln.startswith("  results/"))
-    assert summary.endswith(f": {n_problems} problems in {n_problems} artifacts"), summary
-    assert f"the run with --configfile {TINY}; audit with that" in res.stdout
-
-
-def test_audit_fix_run_rebuilds_a_truncated_artifact(project):
-    table = project / "results" / "tables" / "labels.csv"
-    original = table.read_bytes()
-    try:
-        table.write_bytes(original[: len(original) // 2])
-        res = _audit(project, "results/tables/labels.csv", "--fix")
-        assert res.returncode == 1
-        fix = "snakemake -j2 results/tables/labels.csv --forcerun results/tables/labels.csv"
-        assert f"fix: {fix} --configfile {TINY}" in res.stdout.splitlines()
-        res = _audit(project, "results/tables/labels.csv", "--fix", "--run")
-        assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-3000:]
-        assert "after the fix: " in res.stdout and res.stdout.rstrip().endswith("all match")
-        assert table.read_bytes() == original
-    finally:
-        table.write_bytes(original)
-
-
-def _rerun(project: Path, command: str, inp: str, bad: Path, out_dir: Path):
-    """The recorded `dpm <command>` of the tiny run with input `inp` replaced by `bad`."""
-    rec = _command_reading(project, command, inp)
-    outs = set(rec["outputs"])
-    argv = [str(bad) if a == inp else a for a in rec["argv"][1:]]
-    argv = [str(out_dir / Path(a).name) if a in outs else a for a in argv]
-    return subprocess.run(
-        ["dpm", *argv], cwd=project, env=env_for(project), capture_output=True, text=True
-    )
-
-
-def _command_reading(project: Path, command: str, inp: str) -> dict:
-    """The sidecar record of a `dpm <command>` run of the tiny run that read `inp`."""
-    for side in sorted((project / "results").rglob("*.prov.json")):
-        rec = json.loads(side.read_text())
-        if rec["argv"][1] == command and inp in rec["inputs"]:
-            return rec
-    raise AssertionError(f"no dpm {command} read {inp}")
-
-
-def test_a_truncated_episode_file_fails_label_naming_the_rebuild(project, tmp_path):
-    data = "results/data/bar1_ccw/test.npz"
-    rec = _command_reading(project, "label", data)
-    victim = project / data
-    original = victim.read_bytes()
-    argv = [str(tmp_path / "out.npz") if a in rec["outputs"] else a for a in rec["argv"][1:]]
-    try:
-        victim.write_bytes(original[: len(original) // 2])
-        res = subprocess.run(
-            ["dpm", *argv], cwd=project, env=env_for(project), capture_output=True, text=True
-        )
-    finally:
-        victim.write_bytes(original)
-    lines = res.stderr.strip().splitlines()
-    assert res.returncode == 2 and len(lines) == 1, res.stderr[-2000:]
-    assert lines[0].startswith(f"dpm label: error: {data}: not a readable .npz file")
-    assert lines[0].endswith(f"; rebuild it: snakemake -j2 --force {data} --configfile {TINY}")
-
-
-def test_a_nan_joint_velocity_is_refused_by_every_stage_that_reads_it(project, tmp_path):
-    data = "results/data/bar1_cw/test.npz"
-    with np.load(project / data) as npz:
-        arrays = {k: npz[k] for k in npz.files}
-    arrays["states"][0, 5, 7] = np.nan  # joint 1's velocity, episode 0, step 5
-    bad = tmp_path / "test.npz"
-    np.savez(bad, **arrays)
-    for command in ("label", "evaluate"):
-        out_dir = tmp_path / command
-        res = _rerun(project, command, data, bad, out_dir)
-        lines = res.stderr.strip().splitlines()
-        assert res.returncode == 2 and len(lines) == 1, (command, res.stderr[-2000:])
-        assert f"{bad}: array 'states' holds nan at index (0, 5, 7)" in lines[0]
-        assert not out_dir.exists() or not any(out_dir.iterdir())
 
 
 def _stage_commands(project: Path) -> dict[str, dict]:
@@ -339,66 +234,3 @@ def test_two_fresh_runs_give_identical_artifacts(project, tmp_path_factory):
     assert first.keys() == second.keys()
     differ = [k for k in first if first[k] != second[k]]
     assert differ == []
-
-
-def test_the_venvs_snakemake_runs_without_activation(project):
-    """`.venv/bin/snakemake` with no venv on PATH: the rules run the dpm of its Python."""
-    table = project / "results" / "tables" / "labels.csv"
-    before = table.read_bytes()
-    env = dict(env_for(project), PATH="/usr/bin:/bin")
-    snakemake_script = Path(sys.executable).parent / "snakemake"
-    res = subprocess.run(
-        [
-            str(snakemake_script),
-            "-j2",
-            "--forcerun",
-            "results/tables/labels.csv",
-            "--configfile",
-            TINY,
-        ],
-        cwd=project,
-        env=env,
-        capture_output=True,
-        text=True,
-    )
-    assert res.returncode == 0, res.stderr[-3000:]
-    assert "label_report" in res.stderr and table.read_bytes() == before
-
-
-def test_a_stage_run_by_hand_from_the_configfile_repeats_the_workflow(project, tmp_path):
-    out = tmp_path / "thresholds.json"
-    argv = ["label-threshold", "--configfile", TINY, "--ddm", "results/models/ddm.safetensors"]
-    argv += ["--babble", "results/data/babble.npz", "--out", str(out)]
-    res = subprocess.run(
-        ["dpm", *argv], cwd=project, env=env_for(project), capture_output=True, text=True
-    )
-    assert res.returncode == 0, res.stderr[-2000:]
-    assert out.read_bytes() == (project / "results" / "labels" / "thresholds.json").read_bytes()
-    recorded = json.loads(Path(f"{out}.prov.json").read_text())["argv"]
-    assert "--configfile" not in recorded and recorded[recorded.index("--seed") + 1] == "0"
-    assert json.loads(recorded[recorded.index("--params") + 1]) == tiny_config(project)["label"]
-
-
-def test_the_runs_crate_holds_every_artifact_and_validates(project, tmp_path):
-    from crate_validator import seed_cache, validate
-    from rocrate.rocrate import ROCrate
-
-    out = tmp_path / "crate"
-    res = subprocess.run(
-        ["dpm", "crate", "results", str(out)],
-        cwd=project,
-        env=env_for(project),
-        capture_output=True,
-        text=True,
-    )
-    assert res.returncode == 0, res.stderr[-2000:]
-    back = ROCrate(out)
-    assert back.root_dataset["license"].id == "https://spdx.org/licenses/MIT"
-    files = {e.id: e for e in back.get_entities() if "File" in e.type}
-    for path in (project / "results").rglob("*"):
-        if path.is_file():
-            rel = str(path.relative_to(project))
-            assert files[rel]["sha256"] == sha256(path), rel
-    seed_cache(tmp_path / "http_cache")
-    check = validate(out, tmp_path / "http_cache")
-    assert check.returncode == 0, check.stdout[-4000:]

@@ -7,6 +7,8 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import yaml
+
 ROOT = Path(__file__).resolve().parents[1]
 TINY = "configs/tiny.yaml"
 
@@ -86,3 +88,25 @@ def artifacts(project: Path) -> dict[str, bytes]:
         if p.is_file() and not p.name.endswith(".prov.json"):
             out[str(p.relative_to(project))] = p.read_bytes()
     return out
+
+
+def tiny_config(proj: Path) -> dict:
+    """config.yaml overlaid with configs/tiny.yaml, as the tiny run sees it."""
+    merged = yaml.safe_load((proj / "config.yaml").read_text())
+    for key, value in yaml.safe_load((proj / TINY).read_text()).items():
+        if isinstance(value, dict):
+            merged[key].update(value)
+        else:
+            merged[key] = value
+    return merged
+
+
+def audit(project: Path, *args: str, overlay: bool = True) -> subprocess.CompletedProcess:
+    """`dpm audit ARGS` in the project (with the tiny overlay unless told otherwise)."""
+    return subprocess.run(
+        ["dpm", "audit", *args, *(["--configfile", TINY] if overlay else [])],
+        cwd=project,
+        env=env_for(project),
+        capture_output=True,
+        text=True,
+    )
