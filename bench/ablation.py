@@ -34,7 +34,6 @@ TRAINING_PIECES = (
     "frames_gemm",
     "frames_kernel",
     "small_map_grad",
-    "native_patches",
 )
 VARIANTS: dict[str, Variant] = {
     "plain fp32": Variant("plain", "fp32"),

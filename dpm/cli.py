@@ -147,6 +147,17 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             (("--threads",), {"type": int, "default": 1, "help": "torch threads (saliency)"}),
         ],
     ),
+    "predict": (
+        "dpm.predict",
+        "run a trained PAM on recordings without labels (frames, states, actions)",
+        [
+            _req("--model", "model .safetensors"),
+            _req("--data", "recording .npz: states, actions, depth and/or frame"),
+            _req("--out", "predictions .npz"),
+            (("--batch-size",), {"type": int, "default": 256, "help": "windows a batch"}),
+            _THREADS,
+        ],
+    ),
     "audit": (
         "dpm.audit",
         "walk an artifact's provenance back to the simulator and re-hash every file",

@@ -37,6 +37,7 @@ STAGE_SOURCES: dict[str, tuple[str, ...]] = {
     "label": ("label", "ddm"),
     "label_report": ("label", "ddm"),
     "train_pam": ("pam",),
+    "predict": ("pam", "predict.py"),
     "evaluate": ("evaluate", "pam", "metrics.py"),
     "render": ("render", "pam", "metrics.py"),
 }

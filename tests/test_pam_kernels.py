@@ -1,5 +1,5 @@
 """The fast path's kernels (dpm/pam/fast/) piece by piece: each conv form against torch's conv,
-the native frames and patches kernels against the GEMMs they replace (bit for bit), the packed
+the native frames kernel against the GEMM it replaces (bit for bit), the packed
 oneDNN convs against torch's, and the native library's build and argument checks."""
 
 from __future__ import annotations
@@ -218,16 +218,12 @@ def test_the_frames_kernel_gives_the_patches_gemms_bits(
     assert torch.equal(torch.cat([g.reshape(cout, -1) for g in grads], dim=1), rw)
 
 
-@native
 @pytest.mark.parametrize("dtype", [torch.bfloat16, torch.float32])
 @pytest.mark.parametrize("size,stride,channels_last", [(8, 2, True), (4, 1, True), (5, 2, False)])
-def test_the_small_map_patches_kernel_gives_the_same_weight_gradient(
-    monkeypatch, dtype, size, stride, channels_last
-) -> None:
-    """hidden.conv_weight_grad onto a small map builds its GEMM's patches with patches.c: the
-    weight gradient is the one of the padded copy's strided view, bit for bit (the same
-    patches, zero padding included, 8x8 -> 4x4 stride 2, 4x4 stride 1, an odd 5x5 input in
-    NCHW), and a 5x5 conv's within fp32 / bf16 rounding of the fp64 one."""
+def test_the_small_map_weight_gradient_is_the_convs(dtype, size, stride, channels_last) -> None:
+    """hidden.conv_weight_grad onto a small map (patches of the padded input + one GEMM; 8x8 ->
+    4x4 stride 2, 4x4 stride 1, an odd 5x5 input in NCHW) is a 5x5 conv's weight gradient
+    within fp32 / bf16 rounding of the fp64 one."""
     torch.manual_seed(0)
     x = torch.randn(6, 32, size, size).to(dtype)
     if channels_last:
@@ -237,8 +233,6 @@ def test_the_small_map_patches_kernel_gives_the_same_weight_gradient(
     dy = torch.randn(6, 96, ho, ho).to(dtype).contiguous(memory_format=torch.channels_last)
     assert hidden.small_map(ho * ho, 96)
     dw = hidden.conv_weight_grad(dy, x, w, stride, 2)
-    monkeypatch.setattr(hidden.PIECES, "native_patches", False)
-    assert torch.equal(dw, hidden.conv_weight_grad(dy, x, w, stride, 2))
     x64 = x.double().requires_grad_()
     w64 = w.double().requires_grad_()
     y = torch.nn.functional.conv2d(x64, w64, None, stride, 2)

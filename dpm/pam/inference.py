@@ -23,10 +23,18 @@ import numpy as np
 import torch
 
 from dpm.errors import InputError
-from dpm.io import load_safetensors
-from dpm.pam.data import Samples, scale_frames, scale_sa
+from dpm.io import check_shapes, load_safetensors
+from dpm.pam.data import Samples, episode_shapes, scale_frames, scale_sa
 from dpm.pam.loss import weighted_bce
-from dpm.pam.model import PAM, PAMConfig, device, implementation, precision
+from dpm.pam.model import (
+    ACTION_DIM,
+    PAM,
+    STATE_DIM,
+    PAMConfig,
+    device,
+    implementation,
+    precision,
+)
 
 HEADER_KEYS = ("name", "cell", "conditioning", "modality", "window", "horizons", "channels")
 
@@ -53,7 +61,35 @@ def load_model(
     return model, header
 
 
+def check_data(header: dict[str, Any], data: dict[str, np.ndarray], where: str = "data") -> None:
+    """The recording fits the model: the arrays its modality needs (depth [E, T, R, R] metres,
+    frame [E, T, R, R] uint8), states [E, T, 28] and actions [E, T, 7], at the resolution it was
+    trained at and long enough for its window and horizons. InputError: one line naming what."""
+    r = header["config"]["resolution"]
+    shapes = {
+        key: tuple(r if d == "R" else d for d in shape)
+        for key, shape in episode_shapes(header["modality"]).items()
+    }
+    name = f"{header.get('name', 'the model')} ({header['modality']})"
+    for key in shapes:
+        if key not in data:
+            raise InputError(f"{where}: no array '{key}', which {name} needs")
+        if data[key].ndim == 4 and data[key].shape[-2:] != (r, r):
+            raise InputError(
+                f"{where}: '{key}' is {data[key].shape[-2]}x{data[key].shape[-1]} px; "
+                f"{name} was trained on {r}x{r}"
+            )
+    check_shapes(data, shapes, where)
+    steps, need = data["states"].shape[1], header["window"] + header["horizons"] + 1
+    if steps < need:
+        raise InputError(
+            f"{where}: episodes of {steps} steps; {name} needs at least {need} "
+            f"(window j+1 = {header['window'] + 1} frames, then {header['horizons']} horizons)"
+        )
+
+
 def _samples(header: dict[str, Any], data: dict[str, np.ndarray], labels=None) -> Samples:
+    check_data(header, data)
     return Samples(
         data,
         labels,
@@ -195,6 +231,24 @@ class StreamingPAM:
         self.state: dict[str, Any] = {}
         self.steps = 0
 
+    def _check(self, state: Any, action: Any, depth: Any, frame: Any) -> None:
+        h, r = self.header, self.header["config"]["resolution"]
+        name = h.get("name", "the model")
+        for key, value, shape in (
+            ("state", state, (STATE_DIM,)),
+            ("action", action, (ACTION_DIM,)),
+            ("depth", depth, (r, r)),
+            ("frame", frame, (r, r)),
+        ):
+            if key in ("depth", "frame") and key[0].upper() not in h["modality"]:
+                continue
+            if value is None:
+                raise InputError(f"StreamingPAM.step: {name} ({h['modality']}) needs `{key}`")
+            if np.shape(value) != shape:
+                raise InputError(
+                    f"StreamingPAM.step: `{key}` has shape {np.shape(value)}, {name} needs {shape}"
+                )
+
     def step(
         self,
         state: np.ndarray,
@@ -204,6 +258,7 @@ class StreamingPAM:
     ) -> np.ndarray:
         """depth [R, R] metres and/or frame [R, R] uint8 (as the modality needs)."""
         h = self.header
+        self._check(state, action, depth, frame)
         x = scale_frames(depth, frame, h["modality"], h["normalisation"])[None]  # [1, c, R, R]
         sa = None
         if h["conditioning"] == "SA":

@@ -19,8 +19,6 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from dpm.pam.fast import kernels
-from dpm.pam.fast.buffers import dense
 from dpm.pam.fast.pieces import PIECES
 
 
@@ -94,17 +92,12 @@ def conv_weight_grad(dy: Tensor, x: Tensor, weight: Tensor, stride: int, pad: in
     if not small_map(ho * wo, weight.shape[0]):
         return _conv_backward(dy, x, weight, stride, pad, "weight")
     k = weight.shape[-1]
-    if PIECES.native_patches and kernels.usable(x):  # the same rows, one pass, no padded copy
-        patches = torch.empty(n * ho * wo, k * k * c, dtype=x.dtype)
-        h, w = x.shape[-2:]
-        kernels.call("conv_patches", x.dtype, n, h, w, c, k, stride, pad, ho, wo, dense(x), patches)
-    else:
-        xp = F.pad(x, (pad, pad, pad, pad)).contiguous(memory_format=torch.channels_last)
-        hp, wp = xp.shape[-2:]
-        # patches[n, y, x, ky, kx, c] = xp[n, c, s*y + ky, s*x + kx], as rows of channels_last xp
-        patches = xp.as_strided(
-            (n, ho, wo, k, k, c), (hp * wp * c, stride * wp * c, stride * c, wp * c, c, 1)
-        ).reshape(n * ho * wo, k * k * c)
+    xp = F.pad(x, (pad, pad, pad, pad)).contiguous(memory_format=torch.channels_last)
+    hp, wp = xp.shape[-2:]
+    # patches[n, y, x, ky, kx, c] = xp[n, c, s*y + ky, s*x + kx], as rows of channels_last xp
+    patches = xp.as_strided(
+        (n, ho, wo, k, k, c), (hp * wp * c, stride * wp * c, stride * c, wp * c, c, 1)
+    ).reshape(n * ho * wo, k * k * c)
     rows = dy.permute(0, 2, 3, 1).reshape(n * ho * wo, -1)
     return (rows.t() @ patches).view(-1, k, k, c).permute(0, 3, 1, 2)
 

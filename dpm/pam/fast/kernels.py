@@ -1,6 +1,5 @@
 """Building, loading and calling the native kernels in native/: gates.c (the gate arithmetic,
-fused.py), frames.c (the frames' conv, frames.py) and patches.c (the small maps' patches,
-hidden.py), one shared library.
+fused.py) and frames.c (the frames' conv, frames.py), one shared library.
 
 `make install` builds it (`python -m dpm.pam.fast`); a run only loads it, and builds it
 only when its cache is gone. Built with the system C compiler (`cc`, or $CC), cached under
@@ -31,7 +30,7 @@ from torch import Tensor
 log = logging.getLogger(__name__)
 
 NATIVE = Path(__file__).with_name("native")
-SOURCES = tuple(NATIVE / f for f in ("gates.c", "frames.c", "patches.c"))
+SOURCES = tuple(NATIVE / f for f in ("gates.c", "frames.c"))
 HEADERS = (NATIVE / "bf16.h",)  # in the build key, not on the command line
 # -ffast-math lets gcc call glibc's vectorised expf / tanhf (libmvec). The gate kernels have no
 # reductions, and frames.c's dot products are explicit fused multiply-adds in tap order with the

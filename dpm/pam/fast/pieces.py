@@ -12,7 +12,6 @@ class Pieces:
     frames_gemm: bool = True  # frames.py: the frames' conv as patches + GEMM (else direct, fp32)
     frames_kernel: bool = True  # native/frames.c: that conv's bf16 forward from the frames
     small_map_grad: bool = True  # hidden.conv_weight_grad: small maps' weight gradient as a GEMM
-    native_patches: bool = True  # native/patches.c: that GEMM's patches in one pass
     sliding_windows: bool = True  # inference: consecutive windows share the first layer's conv
     packed_stream: bool = True  # stream.py: the stream's conv weights packed for oneDNN once
 
