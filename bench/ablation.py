@@ -22,7 +22,7 @@ import torch
 
 from bench.speed import Variant, measure, pieces_off
 from bench.streaming import measure as stream_measure
-from bench.train import QUICK, ROUNDS_FACTOR, THESIS
+from bench.train import QUICK, THESIS, speed_args
 from dpm.pam.data import normalisation
 from dpm.pam.inference import predict
 from dpm.pam.model import PAM
@@ -47,20 +47,9 @@ SCALES = {"quick": QUICK, "thesis": THESIS}
 
 
 def training(scale: str, cell: str, rounds: int, names: list[str]) -> dict[str, float]:
-    arch = SCALES[scale]
-    args = argparse.Namespace(
-        resolution=arch["resolution"],
-        channels=arch["channels"],
-        cell=cell,
-        dense=arch["dense"],
-        sa_hidden=arch["sa_hidden"],
-        batch_size=32,
-        sequence_length=20,
-        steps=100,
-        rounds=rounds * ROUNDS_FACTOR[scale],
-        threads=1,
-    )
+    """samples/s by CPU time of fast bf16 and the named variants, interleaved."""
     variants = {n: VARIANTS[n] for n in ["fast bf16", *names] if n in VARIANTS}
+    args = speed_args(SCALES[scale], cell, rounds)
     return {name: r["cpu"] for name, r in measure(args, variants).items()}
 
 

@@ -53,10 +53,10 @@ VARIANTS: dict[str, dict[str, Any]] = {
 }
 
 
-def speed(arch: dict[str, Any], cell: str = "ConvLSTM", rounds: int = 3) -> dict[str, Any]:
-    """Interleaved training steps at `arch`: `rounds` per variant (x ROUNDS_FACTOR)."""
+def speed_args(arch: dict[str, Any], cell: str, rounds: int) -> argparse.Namespace:
+    """bench.speed's arguments for `arch`: `rounds` per variant (x ROUNDS_FACTOR)."""
     rounds *= ROUNDS_FACTOR["quick" if arch == QUICK else "thesis"]
-    args = argparse.Namespace(
+    return argparse.Namespace(
         resolution=arch["resolution"],
         channels=arch["channels"],
         cell=cell,
@@ -68,10 +68,16 @@ def speed(arch: dict[str, Any], cell: str = "ConvLSTM", rounds: int = 3) -> dict
         rounds=rounds,
         threads=1,
     )
+
+
+def speed(arch: dict[str, Any], cell: str = "ConvLSTM", rounds: int = 3) -> dict[str, Any]:
+    """Interleaved training steps at `arch`, every variant of bench.speed."""
+    args = speed_args(arch, cell, rounds)
     rates = speed_measure(args)
     ref = rates["plain fp32"]
     return {
-        "architecture": {**arch, "cell": cell, "batch_size": 32, "threads": 1, "rounds": rounds},
+        "architecture": {**arch, "cell": cell, "batch_size": 32, "threads": 1,
+                         "rounds": args.rounds},
         "samples_per_s": rates,
         "speedup_cpu": {k: v["cpu"] / ref["cpu"] for k, v in rates.items()},
         "speedup_wall": {k: v["wall"] / ref["wall"] for k, v in rates.items()},
