@@ -42,7 +42,8 @@ STAGE_SOURCES: dict[str, tuple[str, ...]] = {
     "render": ("render", "pam", "metrics.py"),
 }
 
-# The config section each stage records as its params (dpm audit checks them against the config).
+# The config section each stage records as its params (dpm audit checks them against the config);
+# predict has none (a model and a recording, no --params).
 SECTION_OF: dict[str, str] = {
     "babble": "babble",
     "simulate": "simulate",

@@ -78,16 +78,18 @@ def test_code_hash_tracks_only_the_stage_sources(tmp_path, monkeypatch):
         f.write("# a comment\n")
     after = {s: code_hash(s) for s in provenance.STAGE_SOURCES}
     changed = {s for s in before if before[s] != after[s]}
-    assert changed == {"train_pam", "evaluate", "render"}
+    pam_users = {"train_pam", "evaluate", "render", "predict"}
+    assert changed == pam_users
     # the fused gate kernel's C source is code too: editing it reruns train_pam onward
     with open(pkg / "pam" / "gates.c", "a") as f:
         f.write("/* a comment */\n")
     again = {s: code_hash(s) for s in provenance.STAGE_SOURCES}
-    assert {s for s in after if after[s] != again[s]} == {"train_pam", "evaluate", "render"}
+    assert {s for s in after if after[s] != again[s]} == pam_users
 
 
 def test_every_stage_has_sources_and_a_config_section():
     # audit checks params and code drift per stage: a stage missing from either map goes unchecked
-    assert set(audit.SECTION_OF) == set(provenance.STAGE_SOURCES)
+    # (predict reads no config section: a model and a recording, no --params)
+    assert set(audit.SECTION_OF) == set(provenance.STAGE_SOURCES) - {"predict"}
     with pytest.raises(KeyError), Stage("no_such_stage", {}, inputs=[], outputs=[]):
         pass
