@@ -56,3 +56,5 @@ evaluate:
   saliency_config: ConvLSTM-SA-D   # Fig. 4.8
   saliency_horizon: 5             # p_t+5, as Fig. 4.8
   batch_size: 256
+  bootstrap: {samples: 1000, level: 0.95}   # intervals: whole episodes resampled
+  lead_quiet: 5    # lead_times.csv: a firing in the 5 steps before the run-up is a false alarm

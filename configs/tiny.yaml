@@ -4,7 +4,7 @@ babble:
 simulate:
   resolution: 16
   steps: 60
-  episodes: {train: 2, val: 1, test: 1}
+  episodes: {train: 2, val: 1, test: 2}   # two test episodes: the bootstrap intervals have a spread
 ddm:
   epochs: 10
   batch_size: 64   # 25 steps an epoch on tiny's 1600 triplets: a usable model in ~1 s

@@ -130,6 +130,7 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
         "the thesis' tables (4.1-4.6) from stored predictions",
         [
             _PARAMS,
+            _SEED,
             _req("--predictions", "predictions .npz files", nargs="+"),
             _req("--out-dir", "folder for the CSV tables"),
         ],
@@ -139,6 +140,7 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
         "the thesis' figures (4.2, 4.3, 4.5, 4.8, 4.11) from predictions and models",
         [
             _PARAMS,
+            _SEED,
             _req("--predictions", "predictions .npz files", nargs="+"),
             _req("--models", "PAM .safetensors files", nargs="+"),
             _req("--data", "bar1_cw test episodes .npz"),

@@ -178,3 +178,55 @@ def summary(y: np.ndarray, score: np.ndarray, threshold: float | None = None) ->
         "threshold": float(threshold),
         "AUC": auc(y, score),
     }
+
+
+# --- 95 % intervals: a bootstrap over episodes ------------------------------------------------
+# The windows of one episode are strongly correlated (one bar passage spans ~10 consecutive
+# samples and all k horizons), so the resampling unit is the whole episode: each replicate
+# draws the evaluated set's E episodes with replacement and sums their confusion counts. The
+# threshold stays the one the protocol chose (it is not re-searched per replicate), so the
+# interval is that of the reported operating point.
+
+
+def group_counts(
+    y: np.ndarray, score: np.ndarray, threshold: float, groups: np.ndarray, n_groups: int
+) -> np.ndarray:
+    """Confusion counts (tp, fp, fn, tn) per group, [G, 4] int64; `groups` [N] labels the rows
+    of a [N] or [N, k] pair (every horizon of a sample belongs to its episode)."""
+    yf, sf = _flat(y, score)
+    g = np.asarray(groups, np.int64).reshape(-1, *([1] * (np.ndim(y) - 1)))
+    g = np.broadcast_to(g, np.shape(y)).reshape(-1)
+    pred = sf >= threshold
+    out = np.empty((n_groups, 4), np.int64)
+    for i, cell in enumerate((pred & yf, pred & ~yf, ~pred & yf, ~pred & ~yf)):
+        out[:, i] = np.bincount(g[cell], minlength=n_groups)[:n_groups]
+    return out
+
+
+def resample_weights(n_groups: int, samples: int, seed: int) -> np.ndarray:
+    """[samples, G]: how often each group is drawn in each bootstrap replicate (rows sum to G)."""
+    rng = np.random.default_rng(seed)
+    draws = rng.integers(0, n_groups, size=(samples, n_groups))
+    weights = np.zeros((samples, n_groups), np.float64)
+    np.add.at(weights, (np.arange(samples)[:, None], draws), 1.0)
+    return weights
+
+
+def intervals(
+    counts: np.ndarray, weights: np.ndarray, level: float = 0.95
+) -> dict[str, tuple[float, float]]:
+    """Percentile bootstrap intervals of precision, recall and MCC from per-group counts [G, 4]
+    and resampling weights [B, G]: {name: (lo, hi)} at the central `level`."""
+    boot = weights @ np.asarray(counts, np.float64)  # [B, 4] counts of each replicate
+    tp, fp, fn, tn = boot.T
+    values = {
+        "precision": precision(tp, fp),
+        "recall": recall(tp, fn),
+        "MCC": mcc(tp, fp, fn, tn),
+    }
+    q = [(1 - level) / 2, (1 + level) / 2]
+    out = {}
+    for name, v in values.items():
+        lo, hi = np.quantile(v, q)
+        out[name] = (float(lo), float(hi))
+    return out

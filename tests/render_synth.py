@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dpm.evaluate.targets import window_targets
+from dpm.evaluate.targets import recent_targets, window_targets
 from dpm.io import save_npz
 from dpm.scenarios import SCENARIOS, splits
 
@@ -58,6 +58,8 @@ def write_predictions(
                         "prob": prob,
                         "label": lab,
                         "contact": con,
+                        "label_recent": recent_targets(label, ep, t),
+                        "contact_recent": recent_targets(contact, ep, t),
                         "episode": ep,
                         "t": t,
                         "config": np.array(config),

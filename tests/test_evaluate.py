@@ -45,11 +45,23 @@ def test_build_predictions_keeps_labels_and_contact_apart() -> None:
     pred = {"prob": np.full((ep.size, k), 0.5), "episode": ep.ravel(), "t": t.ravel()}
     out = build_predictions(pred, {"contact": contact}, {"label": label}, "x")
     assert out["prob"].dtype == np.float32
-    assert set(out) == {"prob", "label", "contact", "episode", "t"}
+    assert set(out) == {
+        "prob",
+        "label",
+        "contact",
+        "label_recent",
+        "contact_recent",
+        "episode",
+        "t",
+    }
     # sample (0, t=3) sees the contact at step 6 in its 3rd horizon, the label at 7 not at all
     i = int(np.flatnonzero((out["episode"] == 0) & (out["t"] == 3))[0])
     assert out["contact"][i].tolist() == [0, 0, 1] and out["label"][i].tolist() == [0, 0, 0]
     assert out["label"][i + 1].tolist() == [0, 0, 1]
+    # steps t-1, t: sample (0, t=7) has the contact at 6 behind it, the label at 7 now
+    i7 = int(np.flatnonzero((out["episode"] == 0) & (out["t"] == 7))[0])
+    assert out["contact_recent"][i7].tolist() == [1, 0]
+    assert out["label_recent"][i7].tolist() == [0, 1]
     assert out["contact"].sum() == 3 * 2 and out["label"].sum() == 3 + 2  # label 10 in ep 1 is cut
     bad = dict(pred, prob=np.full((ep.size, k), np.nan))
     with pytest.raises(InputError, match="NaN"):

@@ -127,3 +127,40 @@ def test_bad_inputs_are_refused() -> None:
         metrics.confusion(np.zeros(3), np.zeros(4), 0.5)
     with pytest.raises(ValueError, match="NaN"):
         metrics.best_threshold(np.zeros(3), np.array([0.1, np.nan, 0.2]))
+
+
+def test_group_counts_split_the_pooled_counts_by_episode() -> None:
+    y = np.stack([Y, Y[::-1]], axis=1)  # [8, 2]: both horizons of a sample share its episode
+    s = np.stack([S, S[::-1]], axis=1)
+    groups = np.array([0, 0, 0, 1, 1, 1, 2, 2])
+    per = metrics.group_counts(y, s, 0.5, groups, 4)
+    assert per.shape == (4, 4) and per[3].tolist() == [0, 0, 0, 0]  # an empty group
+    pooled = metrics.confusion(y, s, 0.5)
+    assert per.sum(axis=0).tolist() == [pooled.tp, pooled.fp, pooled.fn, pooled.tn]
+    # episode 0 = samples 0-2: horizon 0 has tp 0.9, 0.8 and fp 0.7; horizon 1 (reversed) 0.05,
+    # 0.4, 0.1 against labels 0, 0, 0: three tn
+    assert per[0].tolist() == [2, 1, 0, 3]
+
+
+def test_bootstrap_resamples_whole_groups_deterministically() -> None:
+    w = metrics.resample_weights(5, 200, seed=11)
+    assert w.shape == (200, 5) and (w.sum(axis=1) == 5).all()
+    assert np.array_equal(w, metrics.resample_weights(5, 200, seed=11))
+    assert not np.array_equal(w, metrics.resample_weights(5, 200, seed=12))
+    # a single episode has nothing to resample: the interval is the point
+    one = metrics.intervals(np.array([[3, 1, 1, 5]]), metrics.resample_weights(1, 50, 0))
+    point = metrics.Counts(3, 1, 1, 5)
+    assert one["MCC"] == (pytest.approx(point.mcc),) * 2
+    assert one["precision"] == (0.75, 0.75)
+
+
+def test_bootstrap_interval_matches_a_naive_loop() -> None:
+    rng = np.random.default_rng(3)
+    counts = rng.integers(0, 30, size=(6, 4))
+    w = metrics.resample_weights(6, 400, seed=5)
+    got = metrics.intervals(counts, w, level=0.9)
+    draws = np.random.default_rng(5).integers(0, 6, size=(400, 6))  # the same draws, by hand
+    mccs = [metrics.Counts(*(int(v) for v in counts[d].sum(axis=0))).mcc for d in draws]
+    assert got["MCC"] == pytest.approx(tuple(np.quantile(mccs, [0.05, 0.95])))
+    lo, hi = got["MCC"]
+    assert lo < metrics.Counts(*(int(v) for v in counts.sum(axis=0))).mcc < hi

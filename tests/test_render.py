@@ -14,8 +14,16 @@ from render_synth import evaluated_workspace, write_episodes, write_model, write
 from dpm import metrics
 from dpm.errors import InputError
 from dpm.io import sha256
-from dpm.render import figures, tables
-from dpm.render.common import Predictions, load_predictions, onsets, prob_grid, timeline
+from dpm.render import figures, lead, tables
+from dpm.render.common import (
+    Bootstrap,
+    Predictions,
+    load_predictions,
+    onsets,
+    prob_grid,
+    ranking,
+    timeline,
+)
 
 CONFIGS = {"ConvLSTM-SA-D": 0.6, "ConvGRU-F": 1.5, "ConvLSTM-D": 1.0}
 PARAMS = json.dumps({"saliency_config": "ConvLSTM-SA-D", "batch_size": 8})
@@ -26,14 +34,19 @@ def synth(tmp_path_factory) -> list[Path]:
     return write_predictions(tmp_path_factory.mktemp("pred"), CONFIGS, k=4, window=3)
 
 
-def _run(prob: list[float], label: list[int]) -> dict[str, np.ndarray]:
+def _run(
+    prob: list[float], label: list[int], episode: list[int] | None = None
+) -> dict[str, np.ndarray]:
     p = np.asarray(prob, np.float32)[:, None]
     y = np.asarray(label, np.uint8)[:, None]
+    recent = np.zeros((len(p), 2), np.uint8)
     return {
         "prob": p,
         "label": y,
         "contact": 1 - y,
-        "episode": np.zeros(len(p)),
+        "label_recent": recent,
+        "contact_recent": recent,
+        "episode": np.zeros(len(p)) if episode is None else np.asarray(episode),
         "t": np.arange(len(p)),
     }
 
@@ -61,14 +74,19 @@ def test_val_threshold_is_chosen_on_val_and_applied_to_test() -> None:
 def test_table_shapes_and_columns(synth: list[Path]) -> None:
     preds = load_predictions(synth)
     out = tables.build_tables(preds)
+    models = len(CONFIGS)
     for name in ("test", "train"):
         df = out[name]
         assert list(df.columns) == tables.MAIN_COLUMNS
-        assert len(df) == len(CONFIGS) and set(df["config"]) == set(CONFIGS)
-        assert df["MCC"].is_monotonic_decreasing
+        assert list(df["config"]) == [c for c, _ in ranking(preds)] + ["persistence"]
+        assert df["val_MCC"].iloc[:models].is_monotonic_decreasing  # selection order
+        for col in ("precision", "recall", "MCC", "MCC_onset", "MCC_set"):
+            assert (df[f"{col}_lo"] <= df[col] + 1e-12).all(), col
+            assert (df[col] <= df[f"{col}_hi"] + 1e-12).all(), col
+        assert (df["MCC_hi"] > df["MCC_lo"]).iloc[:models].all()  # two episodes: a real spread
     assert out["test"]["config"].iloc[0] == "ConvLSTM-SA-D"  # the least noisy config wins
     prot = out["test_protocols"]
-    assert len(prot) == len(CONFIGS) * 4
+    assert len(prot) == (len(CONFIGS) + 1) * 4
     assert set(zip(prot["labels"], prot["threshold_from"], strict=True)) == {
         ("ddm", "set"),
         ("ddm", "val"),
@@ -80,8 +98,9 @@ def test_table_shapes_and_columns(synth: list[Path]) -> None:
         mcc = dict(zip(grp["threshold_from"], grp["MCC"], strict=True))
         assert mcc["set"] >= mcc["val"] - 1e-12
     gen = out["generalization"]
-    assert len(gen) == len(CONFIGS) * 6 and gen["scenario"].nunique() == 6
-    assert {"config", "scenario", "precision", "recall", "MCC", "MCC_val"} <= set(gen.columns)
+    assert len(gen) == (len(CONFIGS) + 1) * 6 and gen["scenario"].nunique() == 6
+    assert {"config", "scenario", *tables.RATE_COLUMNS, "MCC_set", "MCC_onset"} <= set(gen.columns)
+    assert (gen["MCC_set"] >= gen["MCC"] - 1e-12).all()
     assert "1-Bar Anti-Clockwise" in set(gen["scenario"])
 
 
@@ -90,21 +109,15 @@ def test_horizons_rows_add_up_to_the_pooled_counts(synth: list[Path]) -> None:
     hz = tables.horizons_table(preds, "ConvLSTM-SA-D")
     k = 4
     assert list(hz["horizon"]) == [f"p_t+{h}" for h in range(1, k + 1)] + ["Overall"]
-    assert list(hz.columns[:7]) == [
-        "horizon",
-        "true+",
-        "pred+",
-        "precision",
-        "recall",
-        "MCC",
-        "AUC",
-    ]
-    pooled = preds.row("ConvLSTM-SA-D", "bar1_cw", "test")
+    assert list(hz.columns[:4]) == ["config", "horizon", "true+", "pred+"]
+    assert {*tables.RATE_COLUMNS, "MCC_onset", "AUC", "MCC_set", "MCC_own"} <= set(hz.columns)
+    pooled = preds.row("ConvLSTM-SA-D", "bar1_cw", "test")  # the val protocol: the headline
     rows, overall = hz.iloc[:k], hz.iloc[k]
     assert rows["true+"].sum() == pooled["true+"] and rows["pred+"].sum() == pooled["pred+"]
     assert overall["true+"] == pooled["true+"] / k and overall["MCC"] == pooled["MCC"]
     assert (rows["threshold"] == pooled["threshold"]).all()
     assert (rows["MCC_own"] >= rows["MCC"] - 1e-12).all()
+    assert (rows["MCC_own"] >= rows["MCC_set"] - 1e-12).all()
     # synthetic noise grows with the horizon: p_t+1 beats p_t+k, as Table 4.3
     assert rows["AUC"].iloc[0] > rows["AUC"].iloc[-1]
 
@@ -116,14 +129,14 @@ def test_tables_main_writes_every_table_with_sidecars_deterministically(
     for rep in range(2):
         out = tmp_path / f"t{rep}"
         args = argparse.Namespace(
-            params=PARAMS, predictions=[str(p) for p in synth], out_dir=str(out)
+            params=PARAMS, seed=0, predictions=[str(p) for p in synth], out_dir=str(out)
         )
         assert tables.main(args) == 0
         for name in tables.TABLES:
             assert (out / f"{name}.csv").is_file()
             assert (out / f"{name}.csv.prov.json").is_file()
         hashes.append([sha256(out / f"{n}.csv") for n in tables.TABLES])
-        assert len(pd.read_csv(out / "test.csv")) == len(CONFIGS)
+        assert len(pd.read_csv(out / "test.csv")) == len(CONFIGS) + 1  # and persistence
     assert hashes[0] == hashes[1]
 
 
@@ -153,27 +166,56 @@ def test_timeline_and_onsets_rebuild_the_episode() -> None:
     assert np.isnan(prob_grid(run)[0, 1]).all() and not np.isnan(prob_grid(run)[0, 2]).any()
 
 
-def test_anticipation_rules_by_hand() -> None:
-    k, c = 3, 6
-    probs = np.zeros((10, k))
-    for h in range(1, k + 1):  # a perfect anticipator: p_t+h fires exactly at t = c - h
-        probs[c - h, h - 1] = 0.9
-    assert figures.anticipated(probs, c, k, 0.5) == (True, True)
-    probs[c - 2, 1] = 0.0  # p_t+2 fires one step late instead (t = c - 1): early, not on time
-    probs[c - 1, 1] = 0.9
-    assert figures.anticipated(probs, c, k, 0.5) == (True, False)
-    probs[:, 2] = 0.0  # p_t+3 never fires
-    assert figures.anticipated(probs, c, k, 0.5) == (False, False)
+def _fired(k: int, steps: int, at: list[tuple[int, int]]) -> np.ndarray:
+    fired = np.zeros((1, steps, k), bool)
+    for t, h in at:
+        fired[0, t, h - 1] = True
+    return fired
+
+
+def test_lead_times_by_hand_penalise_false_alarms() -> None:
+    k, quiet, c, steps = 3, 2, 10, 16
+    contact = np.zeros((1, steps), np.int8)
+    contact[0, c : c + 2] = 1
+    contact[0, :2] = -1  # unknown steps before the first sample
+    perfect = lead.events(_fired(k, steps, [(c - h, h) for h in (1, 2, 3)]), contact, 2, quiet)
+    assert len(perfect) == 1 and perfect[0].onset == c
+    assert perfect[0].lead.tolist() == [1, 2, 3] and not perfect[0].quiet_fired.any()
+    # p_t+2 fires one step late, p_t+3 never: leads 1, 1, 0 (missed)
+    late = lead.events(_fired(k, steps, [(c - 1, 1), (c - 1, 2)]), contact, 2, quiet)
+    assert late[0].lead.tolist() == [1, 1, 0]
+    # always firing: a false alarm in the quiet window t in [c-k-quiet, c-k-1] for every p_t+h
+    always = lead.events(np.ones((1, steps, k), bool), contact, 2, quiet)
+    assert always[0].quiet_fired.all() and always[0].lead.tolist() == [3, 3, 3]
+    # a firing before the quiet window is not this onset's business
+    early = lead.events(_fired(k, steps, [(c - k - quiet - 1, 1), (c - 1, 1)]), contact, 2, quiet)
+    assert not early[0].quiet_fired.any() and early[0].lead.tolist() == [1, 0, 0]
+    # an onset without k + quiet contact-free steps (and known predictions) before is skipped
+    assert lead.events(_fired(k, steps, []), contact, c - k - quiet + 1, quiet) == []
+    contact[0, c - k - 1] = 1
+    assert lead.events(_fired(k, steps, []), contact, 2, quiet) == []
+
+
+def test_lead_table_always_fires_fails_and_the_thesis_reading_passes_it(synth: list[Path]) -> None:
+    preds = load_predictions(synth)
+    table = lead.lead_table(preds, quiet=2)
+    k = 4
+    assert set(table["config"]) == set(CONFIGS) | {"persistence", lead.ALWAYS}
+    assert table.groupby(["config", "scenario"]).size().eq(k + 1).all()
+    always = table[table["config"] == lead.ALWAYS]
+    assert (always["onsets"] > 0).all()
+    assert (always["anticipated_share"] == 0).all() and (always["fired_share"] == 1).all()
+    assert (always["false_alarm"] == always["onsets"]).all()
+    best = table[(table["config"] == "ConvLSTM-SA-D") & (table["horizon"] != "all")]
+    assert best["anticipated_share"].mean() > 0.5  # the least noisy config anticipates
+    counts = best[[f"lead_{s}" for s in range(1, k + 1)]].sum(axis=1)
+    assert (counts == best["anticipated"]).all()
+    parts = table["anticipated"] + table["missed"] + table["false_alarm"]
+    assert (parts == table["onsets"]).all()
 
 
 def test_figure_helpers_on_synthetic_predictions(synth: list[Path]) -> None:
     preds = load_predictions(synth)
-    shares = figures.anticipation_shares(preds)
-    assert len(shares) == 2
-    for per in shares.values():
-        assert len(per) == len(CONFIGS) * 6
-        for share, n in per.values():
-            assert n > 0 and 0.0 <= share <= 1.0
     panels = figures.collision_panels(preds)
     assert [("missing" in p) for p in panels] == [False, False]
     assert panels[0]["title"].startswith("ConvLSTM-SA-D") and panels[1]["title"].startswith(
@@ -196,6 +238,7 @@ def test_figures_main_draws_every_figure_from_real_models(tmp_path: Path) -> Non
         data=str(tmp_path / "data" / "bar1_cw" / "test.npz"),
         out_dir=str(out),
         threads=1,
+        seed=0,
     )
     assert figures.main(args) == 0
     for name in figures.FIGURES:
@@ -233,3 +276,81 @@ def test_saliency_is_the_gradient_of_the_chosen_predictor(tmp_path: Path) -> Non
     with torch.no_grad():
         fd = (torch.sigmoid(model(hi, sat)[0, 2]) - torch.sigmoid(model(lo, sat)[0, 2])) / (2 * eps)
     assert abs(float(fd)) == pytest.approx(float(s3[-1, r, c]), rel=2e-2)
+
+
+def test_the_best_configuration_is_chosen_on_validation() -> None:
+    # A is perfect on test and poor on val; B the other way round: B is "the best"
+    good, bad = [0.9, 0.8, 0.2, 0.1], [0.2, 0.9, 0.8, 0.1]
+    labels = [1, 1, 0, 0]
+    runs = {
+        ("A-D", "bar1_cw", "val"): _run(bad, labels),
+        ("A-D", "bar1_cw", "test"): _run(good, labels),
+        ("B-D", "bar1_cw", "val"): _run(good, labels),
+        ("B-D", "bar1_cw", "test"): _run(bad, labels),
+    }
+    preds = Predictions(runs=runs, configs=["A-D", "B-D"])
+    assert [c for c, _ in ranking(preds)] == ["B-D", "A-D"]
+    table = tables.config_table(preds, "test")
+    assert list(table["config"]) == ["B-D", "A-D", "persistence"]
+    a = table.set_index("config").loc["A-D"]
+    assert a["MCC_set"] == 1.0 and a["MCC"] < 1.0  # the thesis' protocol stays beside it
+
+
+def test_persistence_and_onset_windows_by_hand() -> None:
+    # one episode, k = 2; label[t-1], label[t] in label_recent
+    run = {
+        "prob": np.array([[0.9, 0.9], [0.1, 0.9], [0.8, 0.1], [0.1, 0.1]], np.float32),
+        "label": np.array([[1, 1], [1, 1], [1, 0], [0, 0]], np.uint8),
+        "label_recent": np.array([[0, 0], [0, 1], [1, 1], [1, 1]], np.uint8),
+        "episode": np.zeros(4, np.int64),
+        "t": np.arange(3, 7),
+    }
+    run["contact"], run["contact_recent"] = run["label"], run["label_recent"]
+    preds = Predictions(runs={("M-D", "bar1_cw", "test"): run}, configs=["M-D"])
+    score = preds.scores("persistence", run, "ddm")
+    assert score.tolist() == [[0, 0], [0, 0], [1, 1], [1, 1]]  # label[t-1] at every horizon
+    row = preds.row("persistence", "bar1_cw", "test", threshold=0.5)
+    assert (row["true+"], row["pred+"]) == (1, 4)
+    # only sample 0 has no perturbation at t-1 and t: its targets [1, 1], the model's [.9, .9]
+    model = preds.row("M-D", "bar1_cw", "test", threshold=0.5)
+    assert model["onset_windows"] == 1
+    assert row["MCC_onset"] == 0.0 and model["MCC_onset"] == 0.0  # one class only: undefined
+
+
+def test_table_thresholds_reproduce_their_counts_exactly(synth: list[Path], tmp_path: Path) -> None:
+    args = argparse.Namespace(
+        params=PARAMS, seed=0, predictions=[str(p) for p in synth], out_dir=str(tmp_path)
+    )
+    assert tables.main(args) == 0
+    preds = load_predictions(synth)
+    checked = 0
+    for name, split in (("test", "test"), ("train", "train")):
+        frame = pd.read_csv(tmp_path / f"{name}.csv")
+        for _, row in frame.iterrows():
+            run = preds.get(row["config"], "bar1_cw", split)
+            score = preds.scores(row["config"], run, "ddm")
+            for col, tp_col in (("threshold", "true+"), ("threshold_set", None)):
+                c = metrics.confusion(run["label"], score, float(row[col]))
+                if tp_col:
+                    assert (c.true_pos, c.pred_pos) == (row["true+"], row["pred+"])
+                assert c.mcc == pytest.approx(row["MCC" if tp_col else "MCC_set"], abs=5e-5)
+                checked += 1
+    assert checked == 2 * 2 * (len(CONFIGS) + 1)
+    # written as the float's repr, not '%.4f'; persistence's rule needs no threshold: 1
+    written = pd.read_csv(tmp_path / "test.csv", dtype=str).set_index("config")["threshold"]
+    assert all(len(v.split(".")[-1]) > 4 for v in written[list(CONFIGS)])
+    assert written["persistence"] == "1.0"
+
+
+def test_intervals_are_paired_and_seeded(tmp_path: Path) -> None:
+    files = write_predictions(tmp_path, CONFIGS, k=4, window=3, n_ep=5)
+    a = load_predictions(files, Bootstrap(samples=200, seed=1))
+    b = load_predictions(files, Bootstrap(samples=200, seed=1))
+    c = load_predictions(files, Bootstrap(samples=200, seed=2))
+    ra, rb, rc = (p.row("ConvGRU-F", "bar1_cw", "test") for p in (a, b, c))
+    assert (ra["MCC_lo"], ra["MCC_hi"]) == (rb["MCC_lo"], rb["MCC_hi"])
+    assert (ra["MCC_lo"], ra["MCC_hi"]) != (rc["MCC_lo"], rc["MCC_hi"])
+    assert ra["MCC"] == rc["MCC"]  # the point estimate does not depend on the resampling
+    # paired: every config on one set sees the same episode draws
+    assert np.array_equal(a.weights("bar1_cw", "test", 5), a._weights[("bar1_cw", "test")])
+    assert not np.array_equal(a.weights("bar1_cw", "test", 5), a.weights("bar1_ccw", "test", 5))

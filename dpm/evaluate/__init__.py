@@ -1,7 +1,9 @@
 """`dpm evaluate`: run one trained PAM over scenario splits and store its predictions.
 
 Output (docs/architecture.md): `prob` [N,k] f32, `label` [N,k] u8 (DDM labels at t+1..t+k),
-`contact` [N,k] u8 (simulator truth at t+1..t+k), `episode` [N], `t` [N], plus the scalars
+`contact` [N,k] u8 (simulator truth at t+1..t+k), `label_recent` / `contact_recent` [N,2] u8
+(the same series at t-1 and t: onset windows and the persistence baseline), `episode` [N],
+`t` [N], plus the scalars
 `config` and `scenario` so that a predictions file says what it holds. Metrics are computed
 later, by `dpm tables` / `dpm figures`, from these files: the thresholds of the "val" protocol
 need another split's predictions, which one evaluate job does not see.
@@ -16,7 +18,7 @@ import numpy as np
 
 from dpm.config import parse_params
 from dpm.errors import InputError
-from dpm.evaluate.targets import window_targets
+from dpm.evaluate.targets import recent_targets, window_targets
 from dpm.io import load_npz, save_npz
 from dpm.provenance import Stage
 
@@ -29,7 +31,8 @@ def build_predictions(
     labels: dict[str, np.ndarray],
     where: str,
 ) -> dict[str, np.ndarray]:
-    """Attach the DDM-label and contact targets to the model's `prob`, `episode`, `t`."""
+    """Attach the DDM-label and contact targets (t+1..t+k, and t-1..t) to the model's `prob`,
+    `episode`, `t`."""
     prob = np.asarray(pred["prob"], np.float32)
     if prob.ndim != 2:
         raise InputError(f"{where}: model returned prob of shape {prob.shape}, expected [N, k]")
@@ -42,6 +45,8 @@ def build_predictions(
         "prob": prob,
         "label": window_targets(labels["label"], episode, t, k, where),
         "contact": window_targets(data["contact"], episode, t, k, where),
+        "label_recent": recent_targets(labels["label"], episode, t),
+        "contact_recent": recent_targets(data["contact"], episode, t),
         "episode": episode,
         "t": t,
     }

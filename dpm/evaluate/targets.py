@@ -28,3 +28,17 @@ def window_targets(
         raise InputError(f"{where}: sample steps need t+{k} <= {steps - 1} (T = {steps})")
     cols = t[:, None] + 1 + np.arange(k)[None, :]  # [N, k]: steps t+1..t+k
     return series[episode[:, None], cols].astype(np.uint8)
+
+
+def recent_targets(series: np.ndarray, episode: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """series[e, t-1..t] for every sample, as uint8 [N, 2]: what happened just before the
+    horizons (step t-1 is the last label whose s_t the model has seen). A step before the
+    episode's start counts as 0 (nothing happened). Used by the onset-only scores and the
+    persistence baseline (label[t+h] := label[t-1]) of dpm/render."""
+    series = np.asarray(series)
+    episode = np.asarray(episode, np.int64)
+    t = np.asarray(t, np.int64)
+    cols = t[:, None] + np.array([-1, 0])[None, :]  # [N, 2]: steps t-1, t
+    vals = series[episode[:, None], np.maximum(cols, 0)].astype(np.uint8)
+    vals[cols < 0] = 0
+    return vals

@@ -1,10 +1,17 @@
-"""Predictions as the tables and figures see them: loading, indexing, and the two protocols.
+"""Predictions as the tables and figures see them: loading, indexing, protocols, intervals.
 
 A predictions file lives at `.../{config}/{scenario}/{split}.npz` (the evaluate rule's layout);
 the three path parts say which it is. Protocols (DESIGN.md §1): the MCC-maximising threshold is
-chosen on the evaluated set itself (`set`, the thesis' protocol, §4.1.2) or on the training
-scenario's validation split of the same configuration and label kind, then applied (`val`).
-Labels: `ddm` (the DDM's self-supervised labels, the thesis) or `contact` (simulator truth).
+chosen on the training scenario's validation split of the same configuration and label kind,
+then applied (`val`, the headline), or on the evaluated set itself (`set`, the thesis'
+protocol, §4.1.2). Labels: `ddm` (the DDM's self-supervised labels, the thesis) or `contact`
+(simulator truth). Every rate carries a 95 % bootstrap interval over the set's episodes at the
+protocol's threshold (dpm.metrics.intervals), and an onset-only MCC over the windows with no
+perturbation at t-1 and t. "The best configuration" is chosen on validation data only.
+
+Baselines: `persistence` predicts label[t+h] := label[t-1] for every h (from the labels alone,
+no model), scored on the same sets, windows and intervals as the models; its predictions are
+0/1, so it has no threshold to choose (1 under both protocols).
 """
 
 from __future__ import annotations
@@ -16,20 +23,35 @@ from pathlib import Path
 import numpy as np
 
 from dpm import metrics
+from dpm.config import derive_seed
 from dpm.errors import InputError
 from dpm.io import load_npz
 from dpm.scenarios import SCENARIOS, TRAIN_SCENARIO, splits
 
 LABELS = ("ddm", "contact")
-PROTOCOLS = ("set", "val")
+PROTOCOLS = ("val", "set")
+PERSISTENCE = "persistence"
+BASELINES = (PERSISTENCE,)
 _KEY = {"ddm": "label", "contact": "contact"}
 SHAPES = {
     "prob": ("N", "K"),
     "label": ("N", "K"),
     "contact": ("N", "K"),
+    "label_recent": ("N", 2),
+    "contact_recent": ("N", 2),
     "episode": ("N",),
     "t": ("N",),
 }
+RATES = ("precision", "recall", "MCC")
+
+
+@dataclass(frozen=True)
+class Bootstrap:
+    """Episode bootstrap settings (config `evaluate.bootstrap`; seed from the global seed)."""
+
+    samples: int = 1000
+    level: float = 0.95
+    seed: int = 0
 
 
 @dataclass
@@ -38,46 +60,115 @@ class Predictions:
 
     runs: dict[tuple[str, str, str], dict[str, np.ndarray]] = field(default_factory=dict)
     configs: list[str] = field(default_factory=list)
+    bootstrap: Bootstrap = field(default_factory=Bootstrap)
     _thresholds: dict[tuple[str, str], float] = field(default_factory=dict)
+    _weights: dict[tuple[str, str], np.ndarray] = field(default_factory=dict)
 
     def get(self, config: str, scenario: str, split: str) -> dict[str, np.ndarray]:
+        """One file's arrays; a baseline reads the first model's file (same samples, targets)."""
+        key = (self.configs[0] if config in BASELINES and self.configs else config, scenario, split)
         try:
-            return self.runs[(config, scenario, split)]
+            return self.runs[key]
         except KeyError:
             raise InputError(
                 f"--predictions: no file for config {config}, scenario {scenario}, split {split}"
             ) from None
 
     def has(self, config: str, scenario: str, split: str) -> bool:
+        if config in BASELINES:
+            return bool(self.configs) and self.has(self.configs[0], scenario, split)
         return (config, scenario, split) in self.runs
 
+    def scores(self, config: str, run: dict[str, np.ndarray], labels: str) -> np.ndarray:
+        """The scores [N, k] that `config` gives `run`'s samples (the model's prob, or a
+        baseline's 0/1 predictions from the same label kind)."""
+        if config == PERSISTENCE:  # label[t+h] := label[t-1] for every h
+            prev = run[f"{_KEY[labels]}_recent"][:, :1].astype(np.float32)
+            return np.repeat(prev, run["prob"].shape[1], axis=1)
+        return run["prob"]
+
     def val_threshold(self, config: str, labels: str) -> float:
-        """The MCC-maximising threshold on bar1_cw val, pooled over horizons (`val` protocol)."""
+        """The MCC-maximising threshold on bar1_cw val, pooled over horizons (`val` protocol).
+        A baseline's predictions are 0/1 and used as they are: threshold 1."""
+        if config in BASELINES:
+            return 1.0
         key = (config, labels)
         if key not in self._thresholds:
             run = self.get(config, TRAIN_SCENARIO, "val")
-            self._thresholds[key] = metrics.best_threshold(target(run, labels), run["prob"])[0]
+            score = self.scores(config, run, labels)
+            self._thresholds[key] = metrics.best_threshold(target(run, labels), score)[0]
         return self._thresholds[key]
+
+    def val_mcc(self, config: str, labels: str = "ddm") -> float:
+        """The selection criterion: MCC on bar1_cw val at the val threshold (pooled)."""
+        run = self.get(config, TRAIN_SCENARIO, "val")
+        score = self.scores(config, run, labels)
+        return metrics.confusion(target(run, labels), score, self.val_threshold(config, labels)).mcc
 
     def threshold(self, config: str, labels: str, protocol: str) -> float | None:
         """None for `set` (choose on the evaluated set itself), a number for `val`."""
         if protocol not in PROTOCOLS:
             raise ValueError(f"unknown threshold protocol {protocol}")
+        if config in BASELINES:
+            return 1.0  # nothing to choose: both protocols apply the baseline's own rule
         return None if protocol == "set" else self.val_threshold(config, labels)
 
+    def weights(self, scenario: str, split: str, n_episodes: int) -> np.ndarray:
+        """Bootstrap weights [B, E] of one set; the same draws for every config and protocol,
+        so the intervals of two rows on one set are paired."""
+        key = (scenario, split)
+        if key not in self._weights:
+            seed = derive_seed(self.bootstrap.seed, "bootstrap", scenario, split)
+            self._weights[key] = metrics.resample_weights(n_episodes, self.bootstrap.samples, seed)
+        return self._weights[key]
+
     def row(
-        self, config: str, scenario: str, split: str, labels: str = "ddm", protocol: str = "set"
+        self,
+        config: str,
+        scenario: str,
+        split: str,
+        labels: str = "ddm",
+        protocol: str = "val",
+        horizon: int | None = None,
+        threshold: float | None = None,
     ) -> dict[str, float]:
-        """metrics.summary of one file under one protocol (pooled over the k horizons)."""
+        """metrics.summary of one set under one protocol (pooled over the k horizons, or only
+        p_t+h's column with `horizon` = h - 1), with 95 % intervals and the onset-only MCC.
+        `threshold` overrides the protocol's."""
         run = self.get(config, scenario, split)
-        thr = self.threshold(config, labels, protocol)
-        return metrics.summary(target(run, labels), run["prob"], thr)
+        y, score = target(run, labels), self.scores(config, run, labels)
+        if threshold is None:
+            threshold = self.threshold(config, labels, protocol)
+        if horizon is not None:
+            y, score = y[:, horizon], score[:, horizon]
+        out = metrics.summary(y, score, threshold)
+        thr = out["threshold"]
+        episode = run["episode"].astype(np.int64)
+        n_ep = int(episode.max()) + 1 if episode.size else 0
+        w = self.weights(scenario, split, n_ep)
+        level = self.bootstrap.level
+        counts = metrics.group_counts(y, score, thr, episode, n_ep)
+        for name, (lo, hi) in metrics.intervals(counts, w, level).items():
+            out[f"{name}_lo"], out[f"{name}_hi"] = lo, hi
+        quiet = onset_windows(run, labels)
+        onset = metrics.group_counts(y[quiet], score[quiet], thr, episode[quiet], n_ep)
+        out["MCC_onset"] = metrics.Counts(*(int(v) for v in onset.sum(axis=0))).mcc
+        lo, hi = metrics.intervals(onset, w, level)["MCC"]
+        out["MCC_onset_lo"], out["MCC_onset_hi"] = lo, hi
+        out["onset_windows"] = int(quiet.sum())
+        return out
 
 
 def target(run: dict[str, np.ndarray], labels: str) -> np.ndarray:
     if labels not in LABELS:
         raise ValueError(f"unknown label kind {labels}")
     return run[_KEY[labels]].astype(bool)
+
+
+def onset_windows(run: dict[str, np.ndarray], labels: str) -> np.ndarray:
+    """[N] bool: samples with no perturbation (of that label kind) at t-1 and t, where every
+    positive target is a perturbation still to come, not one already under way."""
+    return ~run[f"{_KEY[labels]}_recent"].astype(bool).any(axis=1)
 
 
 def parse_path(path: str | Path) -> tuple[str, str, str]:
@@ -89,11 +180,15 @@ def parse_path(path: str | Path) -> tuple[str, str, str]:
     config, scenario, split = p.parts[-3], p.parts[-2], p.stem
     if scenario not in SCENARIOS or split not in splits(scenario):
         raise InputError(f"{p}: '{scenario}/{split}' is not a scenario split of dpm.scenarios")
+    if config in BASELINES:
+        raise InputError(f"{p}: '{config}' is a baseline's name, not a configuration")
     return config, scenario, split
 
 
-def load_predictions(paths: Iterable[str | Path]) -> Predictions:
-    preds = Predictions()
+def load_predictions(
+    paths: Iterable[str | Path], bootstrap: Bootstrap | None = None
+) -> Predictions:
+    preds = Predictions(bootstrap=bootstrap or Bootstrap())
     for path in paths:
         key = parse_path(path)
         if key in preds.runs:
@@ -113,16 +208,25 @@ def load_predictions(paths: Iterable[str | Path]) -> Predictions:
     return preds
 
 
-def ranking(preds: Predictions) -> list[tuple[str, dict[str, float]]]:
-    """Configs by Table 4.2's protocol (bar1_cw test, DDM labels, threshold on the set):
-    MCC descending, ties by name, so 'the best configuration' is defined once for all outputs."""
-    rows = [(c, preds.row(c, TRAIN_SCENARIO, "test")) for c in preds.configs]
-    return sorted(rows, key=lambda cr: (-cr[1]["MCC"], cr[0]))
+def bootstrap_from(params: dict, seed: int) -> Bootstrap:
+    """Bootstrap settings from the evaluate section and the global seed."""
+    cfg = params.get("bootstrap", {})
+    return Bootstrap(
+        samples=int(cfg.get("samples", 1000)), level=float(cfg.get("level", 0.95)), seed=seed
+    )
+
+
+def ranking(preds: Predictions) -> list[tuple[str, float]]:
+    """Configs by validation MCC (bar1_cw val, DDM labels, at the val threshold), descending,
+    ties by name: 'the best configuration' is chosen on validation data only (DESIGN.md §1),
+    once for all tables and figures. Baselines are never ranked."""
+    rows = [(c, preds.val_mcc(c)) for c in preds.configs]
+    return sorted(rows, key=lambda cr: (-cr[1], cr[0]))
 
 
 def best_config(preds: Predictions, modality: str | None = None) -> str | None:
     """The best config overall, or the best with the given modality suffix (D, F, DF)."""
-    for config, _row in ranking(preds):
+    for config, _mcc in ranking(preds):
         if modality is None or config.split("-")[-1] == modality:
             return config
     return None

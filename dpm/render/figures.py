@@ -3,11 +3,12 @@
 collision_example.png  Fig. 4.2: predictions over time around a contact, best D and best F model
 roc_horizons.png       Fig. 4.3: ROC per predictor of the best configuration (bar1_cw test)
 spikes.png             Fig. 4.5: thresholded predictions per scenario, best configuration
-anticipation.png       Fig. 4.11: share of contact onsets all k predictors anticipate
+anticipation.png       Fig. 4.11: contact onsets anticipated without a false alarm, lead times
 saliency.png           Fig. 4.8: gradient saliency of p_t+h for evaluate.saliency_config
 
-"Best" is test.csv's first row (dpm.render.common.ranking). Thresholds for the binarised
-figures (4.5, 4.11) are the `val` protocol's: chosen on bar1_cw val (DDM labels), then applied.
+"Best" is the configuration with the highest validation MCC (dpm.render.common.ranking), test.csv's
+first row. Thresholds for the binarised figures (4.5, 4.11) are the `val` protocol's: chosen on
+bar1_cw val (DDM labels), then applied.
 """
 
 from __future__ import annotations
@@ -25,8 +26,10 @@ from dpm.io import load_npz, save_figure
 from dpm.provenance import Stage
 from dpm.render import plots
 from dpm.render.common import (
+    BASELINES,
     Predictions,
     best_config,
+    bootstrap_from,
     load_predictions,
     onsets,
     prob_grid,
@@ -34,6 +37,7 @@ from dpm.render.common import (
     target,
     timeline,
 )
+from dpm.render.lead import ALWAYS, DEFAULT_QUIET, lead_table
 from dpm.scenarios import SCENARIOS, TRAIN_SCENARIO
 
 FIGURES = ("collision_example", "roc_horizons", "spikes", "anticipation", "saliency")
@@ -52,46 +56,6 @@ def pick_onset(contact: np.ndarray, lo: int, hi: int, before: int, after: int) -
         if c - before >= lo and c + after <= hi:
             return e, c
     return events[0] if events else (0, (lo + hi) // 2)
-
-
-def anticipated(probs: np.ndarray, c: int, k: int, thr: float) -> tuple[bool, bool]:
-    """Did all k predictors anticipate the onset at step c? probs: [T, k] by prediction time.
-
-    early: every p_t+h fired (prob >= thr) at least once in the k steps before the onset,
-           t in [c-k, c-1], i.e. before the contact began.
-    on time: every p_t+h fired exactly when its target was the onset, t = c-h.
-    """
-    block = probs[c - k : c] >= thr  # rows t = c-k..c-1
-    early = bool(block.any(axis=0).all())
-    on_time = all(probs[c - h, h - 1] >= thr for h in range(1, k + 1))
-    return early, on_time
-
-
-def anticipation_shares(preds: Predictions) -> dict[str, dict[str, tuple[float, int]]]:
-    rules = {"early": "fired within the k steps before onset", "on time": "fired at t = c - h"}
-    shares: dict[str, dict[str, tuple[float, int]]] = {r: {} for r in rules.values()}
-    for config in preds.configs:
-        thr = preds.val_threshold(config, "ddm")
-        for slug in SCENARIOS:
-            if not preds.has(config, slug, "test"):
-                continue
-            run = preds.get(config, slug, "test")
-            j, k = _window(run)
-            probs, contact = prob_grid(run), timeline(run, "contact")
-            last_t = probs.shape[1] - 1 - k  # the last prediction time with a sample
-            hits = [
-                anticipated(probs[e], c, k, thr)
-                for e, c in onsets(contact)
-                if c - k >= j and c - 1 <= last_t  # every prediction about the onset exists
-            ]
-            for i, rule in enumerate(rules.values()):
-                share = float(np.mean([h[i] for h in hits])) if hits else float("nan")
-                shares[rule][f"{config}|{SCENARIOS[slug]}"] = (share, len(hits))
-    return {f"all {preds_k(preds)} predictors {name}": v for name, v in shares.items()}
-
-
-def preds_k(preds: Predictions) -> int:
-    return next(iter(preds.runs.values()))["prob"].shape[1]
 
 
 def collision_panels(preds: Predictions) -> list[dict[str, Any]]:
@@ -192,11 +156,11 @@ def main(args: argparse.Namespace) -> int:
     torch.manual_seed(0)  # saliency is deterministic; this only pins any stray randomness
     out_dir = Path(args.out_dir)
     outputs = [out_dir / f"{name}.png" for name in FIGURES]
-    preds = load_predictions(args.predictions)
+    preds = load_predictions(args.predictions, bootstrap_from(params, args.seed))
     data = load_npz(args.data, {"contact": ("E", "T")})
     rate = float(data.get("rate_hz", 5.0))
     inputs = [*args.predictions, *args.models, args.data]
-    with Stage("render", params, inputs=inputs, outputs=outputs):
+    with Stage("render", params, inputs=inputs, outputs=outputs, seeds={"seed": args.seed}):
         best = ranking(preds)[0][0]
         run = preds.get(best, TRAIN_SCENARIO, "test")
         figs = {
@@ -206,7 +170,9 @@ def main(args: argparse.Namespace) -> int:
             ),
             "spikes": plots.spikes_figure(spike_panels(preds, best), rate),
             "anticipation": plots.anticipation_figure(
-                anticipation_shares(preds), preds.configs, list(SCENARIOS.values())
+                lead_table(preds, params.get("lead_quiet", DEFAULT_QUIET)),
+                [c for c, _ in ranking(preds)] + [*BASELINES, ALWAYS],
+                list(SCENARIOS.values()),
             ),
             "saliency": plots.saliency_figure(
                 **saliency_inputs(preds, params, args.models, args.data)

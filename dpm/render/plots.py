@@ -117,37 +117,58 @@ def spikes_figure(panels: list[dict[str, Any]], rate_hz: float) -> Any:
     return fig
 
 
-def anticipation_figure(
-    shares: dict[str, dict[str, tuple[float, int]]], configs: list[str], scenarios: list[str]
-) -> Any:
-    """Fig. 4.11: % of contact onsets that all k predictors anticipate, per scenario x config.
-
-    shares[rule][f"{config}|{scenario}"] = (share in [0, 1] or NaN, number of onsets).
-    """
-    rules = list(shares)
-    fig, axes = plt.subplots(len(rules), 1, figsize=(10, 3.2 * len(rules)), squeeze=False)
+def anticipation_figure(table: Any, configs: list[str], scenarios: list[str]) -> Any:
+    """Fig. 4.11 from lead_times.csv's rows (dpm/render/lead.py): per scenario x config the
+    share of contact onsets that all k predictors anticipate without a false alarm (top, with
+    95 % intervals), the thesis' reading that ignores false alarms (middle), and on 1-Bar
+    Clockwise the median lead time of each predictor against the ideal lead h (bottom)."""
+    fig, axes = plt.subplots(3, 1, figsize=(10, 10.5))
     width = 0.8 / max(len(configs), 1)
     x = np.arange(len(scenarios))
     colors = plt.get_cmap("tab10")(np.arange(len(configs)) % 10)
-    for ax, rule in zip(axes[:, 0], rules, strict=True):
+    rows = table[table["horizon"] == "all"].set_index(["config", "scenario"])
+    panels = (
+        ("anticipated_share", "all predictors fired in the run-up, none in the quiet window"),
+        ("fired_share", "the thesis' reading: all fired in the k steps before (false alarms free)"),
+    )
+    for ax, (col, title) in zip(axes[:2], panels, strict=True):
         for i, config in enumerate(configs):
-            vals = [shares[rule].get(f"{config}|{s}", (np.nan, 0))[0] for s in scenarios]
-            ax.bar(
-                x + (i - (len(configs) - 1) / 2) * width,
-                100 * np.asarray(vals),
-                width,
-                color=colors[i],
-                label=config,
-            )
-        n = [max(shares[rule].get(f"{c}|{s}", (np.nan, 0))[1] for c in configs) for s in scenarios]
+            vals = [rows[col].get((config, s), np.nan) for s in scenarios]
+            pos = x + (i - (len(configs) - 1) / 2) * width
+            ax.bar(pos, 100 * np.asarray(vals, float), width, color=colors[i], label=config)
+            if col == "anticipated_share":
+                lo = [rows["anticipated_share_lo"].get((config, s), np.nan) for s in scenarios]
+                hi = [rows["anticipated_share_hi"].get((config, s), np.nan) for s in scenarios]
+                v, lo, hi = (100 * np.asarray(a, float) for a in (vals, lo, hi))
+                err = np.nan_to_num(np.stack([v - lo, hi - v]), nan=0.0)
+                ax.errorbar(pos, np.nan_to_num(v), yerr=err, fmt="none", ecolor="0.3", lw=0.7)
+        n = [int(rows["onsets"].get((configs[0], s), 0)) for s in scenarios]
         ax.set_xticks(x)
         names = [s.replace(", ", ",\n") for s in scenarios]  # two-bar names on two lines
         ax.set_xticklabels(
             [f"{s}\n({m} onsets)" for s, m in zip(names, n, strict=True)], fontsize=7
         )
-        ax.set_ylim(0, 100)
-        ax.set(ylabel="% of contact onsets", title=rule)
-        ax.legend(fontsize=6, ncol=4, loc="upper right")
+        ax.set_ylim(0, 105)
+        ax.set(ylabel="% of contact onsets", title=title)
+        ax.legend(fontsize=6, ncol=5, loc="upper right")
+    ax = axes[2]
+    first = table[table["scenario"] == scenarios[0]]
+    per_h = first[first["horizon"] != "all"]
+    k = int(per_h["horizon"].str.removeprefix("p_t+").astype(int).max()) if len(per_h) else 0
+    hs = np.arange(1, k + 1)
+    for i, config in enumerate(configs):
+        sel = per_h[per_h["config"] == config]
+        if not len(sel):
+            continue
+        ax.plot(hs, sel["lead_median"].to_numpy(float), "o-", color=colors[i], label=config)
+    ax.plot(hs, hs, "k--", lw=1, label="ideal: p_t+h first fires h steps ahead")
+    ax.set(
+        xlabel="predictor p_t+h",
+        ylabel="median lead (steps) of anticipated onsets",
+        title=f"{scenarios[0]} test: lead time per predictor",
+    )
+    ax.set_xticks(hs)
+    ax.legend(fontsize=6, ncol=3, loc="upper left")
     fig.tight_layout()
     return fig
 

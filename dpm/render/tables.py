@@ -1,10 +1,16 @@
 """`dpm tables`: the thesis' Tables 4.1-4.6 as CSV, from the stored predictions.
 
-test.csv        Table 4.2: bar1_cw test, DDM labels, threshold chosen on the set; one row per config
+test.csv        Table 4.2: bar1_cw test, DDM labels; one row per config, then the baselines
 train.csv       Table 4.1: likewise on bar1_cw train
-test_protocols.csv  every config x labels {ddm, contact} x threshold chosen on {set, val}
-horizons.csv    Table 4.3: the best config (by test.csv), rows p_t+1 .. p_t+k and Overall
+test_protocols.csv  every config x labels {ddm, contact} x threshold chosen on {val, set}
+horizons.csv    Table 4.3: the best config (by validation MCC), rows p_t+1 .. p_t+k and Overall
 generalization.csv  Tables 4.4-4.6: config x the six scenarios' test splits, both protocols
+lead_times.csv  Fig. 4.11's events as a table: how far ahead each predictor fired per onset
+
+Headline columns (precision, recall, MCC) use the threshold chosen on bar1_cw val (the honest
+protocol); `*_set` the one chosen on the set itself (the thesis'). Every rate has `_lo` / `_hi`,
+its 95 % episode-bootstrap interval at that threshold. Thresholds are written as the float's
+repr, so applying a table's threshold to its predictions gives its counts exactly.
 """
 
 from __future__ import annotations
@@ -14,126 +20,188 @@ from pathlib import Path
 
 import pandas as pd
 
-from dpm import metrics
 from dpm.config import parse_params
 from dpm.io import save_csv
 from dpm.provenance import Stage
 from dpm.render.common import (
+    BASELINES,
     LABELS,
     PROTOCOLS,
     Predictions,
+    bootstrap_from,
     load_predictions,
     ranking,
-    target,
 )
+from dpm.render.lead import DEFAULT_QUIET, lead_table
 from dpm.scenarios import SCENARIOS, TRAIN_SCENARIO
 
-TABLES = ("test", "train", "test_protocols", "horizons", "generalization")
-MAIN_COLUMNS = ["config", "true+", "pred+", "precision", "recall", "MCC", "threshold", "AUC"]
+TABLES = ("test", "train", "test_protocols", "horizons", "generalization", "lead_times")
+
+
+def ci(name: str) -> list[str]:
+    return [name, f"{name}_lo", f"{name}_hi"]
+
+
+RATE_COLUMNS = [*ci("precision"), *ci("recall"), *ci("MCC")]
+MAIN_COLUMNS = [
+    "config",
+    "true+",
+    "pred+",
+    *RATE_COLUMNS,
+    "threshold",
+    *ci("MCC_onset"),
+    *ci("MCC_set"),
+    "threshold_set",
+    "val_MCC",
+    "AUC",
+]
+THRESHOLDS = ("threshold", "threshold_set")
+
+
+def _set_columns(row: dict[str, float], names: list[str]) -> dict[str, float]:
+    """The `set` protocol's values of `names`, renamed with a `_set` suffix."""
+    out = {}
+    for name in names:
+        base, _, bound = name.partition("_") if name.endswith(("_lo", "_hi")) else (name, "", "")
+        out[f"{base}_set{'_' + bound if bound else ''}"] = row[name]
+    return out
+
+
+def ordered(preds: Predictions) -> list[str]:
+    """Configs in selection order (validation MCC), then the baselines."""
+    return [c for c, _ in ranking(preds)] + list(BASELINES)
 
 
 def config_table(preds: Predictions, split: str) -> pd.DataFrame:
-    """Tables 4.1 / 4.2: one row per config, sorted by MCC (descending; ties by name)."""
-    rows = [{"config": c, **preds.row(c, TRAIN_SCENARIO, split)} for c in preds.configs]
-    frame = pd.DataFrame(rows)[MAIN_COLUMNS]
-    return frame.sort_values(["MCC", "config"], ascending=[False, True], kind="stable")
+    """Tables 4.1 / 4.2: one row per config in selection order (validation MCC, descending;
+    ties by name), then the baselines; headline at the val threshold, the thesis' beside it."""
+    rows = []
+    for config in ordered(preds):
+        val = preds.row(config, TRAIN_SCENARIO, split, "ddm", "val")
+        own = preds.row(config, TRAIN_SCENARIO, split, "ddm", "set")
+        rows.append(
+            {
+                "config": config,
+                **val,
+                **_set_columns(own, [*ci("MCC"), "threshold"]),
+                "val_MCC": preds.val_mcc(config),
+            }
+        )
+    return pd.DataFrame(rows)[MAIN_COLUMNS]
 
 
 def protocols_table(preds: Predictions) -> pd.DataFrame:
     """bar1_cw test under every labels x threshold protocol (beyond the thesis)."""
     rows = []
-    for config in preds.configs:
+    for config in ordered(preds):
         for labels in LABELS:
             for protocol in PROTOCOLS:
                 row = preds.row(config, TRAIN_SCENARIO, "test", labels, protocol)
                 rows.append({"config": config, "labels": labels, "threshold_from": protocol, **row})
     cols = ["config", "labels", "threshold_from", "true+", "pred+", "positives", "n"]
-    return pd.DataFrame(rows)[cols + MAIN_COLUMNS[3:]]
+    extra = [*ci("MCC_onset"), "onset_windows", "threshold", "AUC"]
+    return pd.DataFrame(rows)[cols + RATE_COLUMNS + extra]
 
 
 def horizons_table(preds: Predictions, config: str) -> pd.DataFrame:
     """Table 4.3 for one config on bar1_cw test (DDM labels).
 
-    Every p_t+h row applies the pooled ("Overall") MCC-optimal threshold, so the rows describe
-    one operating point and their counts add up to the pooled counts; the Overall row's true+
+    Every p_t+h row applies the pooled val threshold (the headline protocol), so the rows
+    describe one operating point and their counts add up to test.csv's; the Overall row's true+
     and pred+ are those pooled counts divided by k, as in the thesis (Table 4.3's Overall 311 is
-    Table 4.2's 3114 / 10). `MCC_own` is each predictor at its own MCC-optimal threshold.
+    Table 4.2's 3114 / 10). `MCC_set`: at the pooled threshold chosen on this set (the thesis'
+    protocol); `MCC_own`: each predictor at its own MCC-optimal threshold on this set.
     """
-    run = preds.get(config, TRAIN_SCENARIO, "test")
-    y, prob = target(run, "ddm"), run["prob"]
-    k = prob.shape[1]
-    overall = metrics.summary(y, prob)
+    k = preds.get(config, TRAIN_SCENARIO, "test")["prob"].shape[1]
+    overall = preds.row(config, TRAIN_SCENARIO, "test", "ddm", "val")
+    pooled_set = preds.row(config, TRAIN_SCENARIO, "test", "ddm", "set")
     rows = []
     for h in range(k):
-        row = metrics.summary(y[:, h], prob[:, h], overall["threshold"])
-        own = metrics.best_threshold(y[:, h], prob[:, h])
-        rows.append({"horizon": f"p_t+{h + 1}", **row, "MCC_own": own[1].mcc})
+        row = preds.row(config, TRAIN_SCENARIO, "test", "ddm", "val", horizon=h)
+        at_set = preds.row(
+            config, TRAIN_SCENARIO, "test", horizon=h, threshold=pooled_set["threshold"]
+        )
+        own = preds.row(config, TRAIN_SCENARIO, "test", "ddm", "set", horizon=h)
+        rows.append(
+            {"horizon": f"p_t+{h + 1}", **row, "MCC_set": at_set["MCC"], "MCC_own": own["MCC"]}
+        )
     rows.append(
         {
             "horizon": "Overall",
             **overall,
             "true+": overall["true+"] / k,
             "pred+": overall["pred+"] / k,
-            "MCC_own": overall["MCC"],
+            "MCC_set": pooled_set["MCC"],
+            "MCC_own": pooled_set["MCC"],
         }
     )
-    cols = ["horizon", "true+", "pred+", "precision", "recall", "MCC", "AUC", "threshold"]
-    frame = pd.DataFrame(rows)[[*cols, "MCC_own"]]
+    cols = ["horizon", "true+", "pred+", *RATE_COLUMNS, *ci("MCC_onset"), "AUC", "threshold"]
+    frame = pd.DataFrame(rows)[[*cols, "MCC_set", "MCC_own"]]
     for col in ("true+", "pred+"):  # whole counts stay integers; only Overall is a mean
         frame[col] = pd.Series(
             [int(v) if float(v).is_integer() else v for v in frame[col]], dtype=object
         )
+    frame.insert(0, "config", config)
     return frame
 
 
 def generalization_table(preds: Predictions) -> pd.DataFrame:
-    """Tables 4.4-4.6: each config on each scenario's test split, DDM labels.
+    """Tables 4.4-4.6: each config (and baseline) on each scenario's test split, DDM labels.
 
-    precision/recall/MCC: threshold chosen on that test set (the thesis' protocol);
-    *_val: the config's bar1_cw-val threshold applied (no tuning on the new scenario).
+    precision/recall/MCC: the config's bar1_cw-val threshold applied unchanged (no tuning on
+    the new scenario); *_set: threshold chosen on that test set (the thesis' protocol).
     """
     rows = []
-    for config in preds.configs:
+    for config in ordered(preds):
         for slug, name in SCENARIOS.items():
             if not preds.has(config, slug, "test"):
                 continue
-            s = preds.row(config, slug, "test", "ddm", "set")
             v = preds.row(config, slug, "test", "ddm", "val")
+            s = preds.row(config, slug, "test", "ddm", "set")
+            names = [*ci("precision"), *ci("recall"), *ci("MCC"), "threshold"]
             rows.append(
                 {
                     "config": config,
                     "scenario": name,
-                    "precision": s["precision"],
-                    "recall": s["recall"],
-                    "MCC": s["MCC"],
-                    "precision_val": v["precision"],
-                    "recall_val": v["recall"],
-                    "MCC_val": v["MCC"],
-                    "positives": s["positives"],
-                    "n": s["n"],
+                    **{c: v[c] for c in [*RATE_COLUMNS, "threshold", *ci("MCC_onset")]},
+                    **_set_columns(s, names),
+                    "positives": v["positives"],
+                    "n": v["n"],
                 }
             )
     return pd.DataFrame(rows)
 
 
-def build_tables(preds: Predictions) -> dict[str, pd.DataFrame]:
+def exact_thresholds(frame: pd.DataFrame) -> pd.DataFrame:
+    """Threshold columns as the float's repr (round-trips exactly; '%.4f' would not)."""
+    frame = frame.copy()
+    for col in THRESHOLDS:
+        if col in frame:
+            frame[col] = [repr(float(v)) for v in frame[col]]
+    return frame
+
+
+def build_tables(preds: Predictions, lead_quiet: int = DEFAULT_QUIET) -> dict[str, pd.DataFrame]:
     best = ranking(preds)[0][0]
-    return {
+    tables = {
         "test": config_table(preds, "test"),
         "train": config_table(preds, "train"),
         "test_protocols": protocols_table(preds),
         "horizons": horizons_table(preds, best),
         "generalization": generalization_table(preds),
+        "lead_times": lead_table(preds, lead_quiet),
     }
+    return {name: exact_thresholds(frame) for name, frame in tables.items()}
 
 
 def main(args: argparse.Namespace) -> int:
     params = parse_params(args.params, "evaluate")
     out_dir = Path(args.out_dir)
     outputs = [out_dir / f"{name}.csv" for name in TABLES]
-    preds = load_predictions(args.predictions)
-    with Stage("render", params, inputs=args.predictions, outputs=outputs):
-        tables = build_tables(preds)
+    preds = load_predictions(args.predictions, bootstrap_from(params, args.seed))
+    seeds = {"seed": args.seed}
+    with Stage("render", params, inputs=args.predictions, outputs=outputs, seeds=seeds):
+        tables = build_tables(preds, params.get("lead_quiet", DEFAULT_QUIET))
         for name, path in zip(TABLES, outputs, strict=True):
             save_csv(path, tables[name])
     return 0

@@ -75,6 +75,7 @@ TABLES = {
     "test_protocols": "Test set under every label x threshold protocol",
     "horizons": "Table 4.3: each predictor of the best configuration",
     "generalization": "Tables 4.4-4.6: generalization scenarios",
+    "lead_times": "Fig. 4.11 as a table: lead times of each predictor per contact onset",
 }
 FIGURES = ("collision_example", "roc_horizons", "spikes", "anticipation", "saliency")
 

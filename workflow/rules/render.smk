@@ -20,9 +20,10 @@ rule tables:
         runtime=10,
     params:
         cfg=section("evaluate"),
+        seed=config["seed"],
         code=code_hash("render"),
     shell:
-        "dpm tables --params {params.cfg:q} --predictions {input.predictions}"
+        "dpm tables --params {params.cfg:q} --seed {params.seed} --predictions {input.predictions}"
         " --out-dir results/tables > {log} 2>&1"
 
 
@@ -46,8 +47,9 @@ rule figures:
         runtime=15,
     params:
         cfg=section("evaluate"),
+        seed=config["seed"],
         code=code_hash("render"),
     shell:
-        "dpm figures --params {params.cfg:q} --predictions {input.predictions}"
+        "dpm figures --params {params.cfg:q} --seed {params.seed} --predictions {input.predictions}"
         " --models {input.models} --data {input.data} --out-dir results/figures"
         " --threads {threads} > {log} 2>&1"

@@ -161,3 +161,16 @@ properties:
         type: integer
         minimum: 1
         description: samples per inference batch in dpm evaluate (memory only, not results)
+      bootstrap:
+        type: object
+        additionalProperties: false
+        description: 95 % intervals of every rate; episodes resampled with replacement, seeded
+          by derive_seed(seed, "bootstrap", scenario, split), the protocol's threshold fixed
+        properties:
+          samples: {type: integer, minimum: 1, description: bootstrap replicates}
+          level: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, description: coverage}
+      lead_quiet:
+        type: integer
+        minimum: 1
+        description: steps before an onset's k-step run-up in which a firing is a false alarm
+          (lead_times.csv, Fig. 4.11)
