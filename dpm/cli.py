@@ -148,6 +148,18 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             (("--threads",), {"type": int, "default": 1, "help": "torch threads (saliency)"}),
         ],
     ),
+    "results-md": (
+        "dpm.render.markdown",
+        "results.md: every table with its caption, the machine and the config, from the CSVs",
+        [
+            _PARAMS,
+            _req("--tables", "CSV tables (each with its provenance sidecar)", nargs="+"),
+            _req("--captions", "caption .rst files, in the same order", nargs="+"),
+            _req("--run-config", "the whole config the workflow ran with, as JSON"),
+            _req("--out", "the Markdown page"),
+            (("--threads",), {"type": int, "default": 1, "help": "threads per job (reported)"}),
+        ],
+    ),
     "audit": (
         "dpm.audit",
         "walk an artifact's provenance back to the simulator and re-hash every file",

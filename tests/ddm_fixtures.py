@@ -13,8 +13,15 @@ import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
 BABBLE_STEPS = 3000
-DDM_PARAMS = {"hidden": 128, "depth": 2, "dropout": 0.05, "epochs": 25, "lr": 0.002,
-              "batch_size": 128, "grid": {}}
+DDM_PARAMS = {
+    "hidden": 128,
+    "depth": 2,
+    "dropout": 0.05,
+    "epochs": 25,
+    "lr": 0.002,
+    "batch_size": 128,
+    "grid": {},
+}
 
 
 @functools.cache
@@ -22,8 +29,7 @@ def babble_arrays() -> dict[str, np.ndarray]:
     from dpm.babble import generate
 
     # the quick profile's babbling, only shorter
-    params = {**yaml.safe_load((ROOT / "config.yaml").read_text())["babble"],
-              "steps": BABBLE_STEPS}
+    params = {**yaml.safe_load((ROOT / "config.yaml").read_text())["babble"], "steps": BABBLE_STEPS}
     out = generate(params, seed=7)
     return {k: np.asarray(out[k]) for k in ("states", "actions", "next_states", "val")}
 
@@ -42,5 +48,11 @@ def trained(tmp_dir: str) -> dict[str, Any]:
     model, norm, table, record = grid_search(DDM_PARAMS, babble, seed=0)
     path = Path(tmp_dir) / "ddm.safetensors"
     save_ddm(path, model, norm, record)
-    return {"model": model, "norm": norm, "table": table, "record": record, "path": path,
-            "babble_path": babble_path}
+    return {
+        "model": model,
+        "norm": norm,
+        "table": table,
+        "record": record,
+        "path": path,
+        "babble_path": babble_path,
+    }

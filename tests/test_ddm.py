@@ -59,14 +59,29 @@ def test_model_file_round_trips(small_ddm) -> None:
 def test_grid_axes_default_to_the_section() -> None:
     cfgs = grid_configs({**DDM_PARAMS, "grid": {"hidden": [8, 16], "dropout": [0.1, 0.2]}})
     assert [(c.hidden, c.depth, c.dropout) for c in cfgs] == [
-        (8, 2, 0.1), (8, 2, 0.2), (16, 2, 0.1), (16, 2, 0.2)]
+        (8, 2, 0.1),
+        (8, 2, 0.2),
+        (16, 2, 0.1),
+        (16, 2, 0.2),
+    ]
 
 
 def test_train_ddm_cli(tmp_path, small_ddm) -> None:
     params = {**DDM_PARAMS, "epochs": 2, "grid": {"hidden": [16, 32]}}
     out, table = tmp_path / "ddm.safetensors", tmp_path / "grid.csv"
-    argv = ["train-ddm", "--params", json.dumps(params), "--seed", "0", "--babble",
-            str(small_ddm["babble_path"]), "--out", str(out), "--grid-table", str(table)]
+    argv = [
+        "train-ddm",
+        "--params",
+        json.dumps(params),
+        "--seed",
+        "0",
+        "--babble",
+        str(small_ddm["babble_path"]),
+        "--out",
+        str(out),
+        "--grid-table",
+        str(table),
+    ]
     assert cli_main(argv) == 0
     grid = pd.read_csv(table)
     assert len(grid) == 2 and grid.winner.sum() == 1
@@ -78,9 +93,19 @@ def test_train_ddm_cli(tmp_path, small_ddm) -> None:
     assert cli_main(argv) == 0
     assert (out.read_bytes(), table.read_bytes()) == first  # deterministic
     # bad config: one line, exit 2, nothing written
-    bad = ["train-ddm", "--params", json.dumps({**params, "lr": -1}), "--seed", "0",
-           "--babble", str(small_ddm["babble_path"]), "--out", str(tmp_path / "x.st"),
-           "--grid-table", str(tmp_path / "x.csv")]
+    bad = [
+        "train-ddm",
+        "--params",
+        json.dumps({**params, "lr": -1}),
+        "--seed",
+        "0",
+        "--babble",
+        str(small_ddm["babble_path"]),
+        "--out",
+        str(tmp_path / "x.st"),
+        "--grid-table",
+        str(tmp_path / "x.csv"),
+    ]
     assert cli_main(bad) == 2 and not (tmp_path / "x.st").exists()
 
 

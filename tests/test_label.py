@@ -32,7 +32,8 @@ def test_score_thesis_hand_computed() -> None:
     assert score_thesis(np.zeros((1, 28)), np.zeros((1, 28)))[0] == pytest.approx(math.sqrt(28))
     # (3, 0) with Var (1, 0): r = (e, 1)
     assert score_thesis(np.array([[3.0, 0.0]]), np.array([[1.0, 0.0]]))[0] == pytest.approx(
-        math.sqrt(math.e**2 + 1))
+        math.sqrt(math.e**2 + 1)
+    )
 
 
 def test_score_bound_hand_computed() -> None:
@@ -42,7 +43,8 @@ def test_score_bound_hand_computed() -> None:
     # inside the bound everywhere: exactly zero; the sign of delta does not matter
     assert score_bound(np.array([[0.3, -0.3]]), np.array([[1.0, 1.0]]))[0] == 0.0
     assert score_bound(np.array([[-3.0, 0.0]]), np.array([[1.0, 0.0]]))[0] == pytest.approx(
-        math.e - 1)
+        math.e - 1
+    )
     both = score_bound(np.array([[3.0, -4.0]]), np.array([[0.0, 0.0]]))[0]
     assert both == pytest.approx(math.hypot(math.expm1(3.0), math.expm1(4.0)))
 
@@ -96,38 +98,103 @@ def test_label_cli_and_report(tmp_path, small_babble, small_ddm) -> None:
     contact = np.zeros((2, 20), bool)
     contact[0, 5] = True
     data = tmp_path / "data" / "bar1_cw" / "test.npz"
-    save_npz(data, {"states": states, "actions": actions, "contact": contact,
-                    "scenario": np.array("bar1_cw")})
+    save_npz(
+        data,
+        {"states": states, "actions": actions, "contact": contact, "scenario": np.array("bar1_cw")},
+    )
     out = tmp_path / "labels" / "bar1_cw" / "test.npz"
     thr = tmp_path / "labels" / "thresholds.json"
-    rc = cli_main(["label-threshold", "--params", json.dumps(LABEL), "--seed", "0", "--ddm",
-                   str(small_ddm["path"]), "--babble", str(small_babble["path"]),
-                   "--out", str(thr)])
+    rc = cli_main(
+        [
+            "label-threshold",
+            "--params",
+            json.dumps(LABEL),
+            "--seed",
+            "0",
+            "--ddm",
+            str(small_ddm["path"]),
+            "--babble",
+            str(small_babble["path"]),
+            "--out",
+            str(thr),
+        ]
+    )
     assert rc == 0 and (tmp_path / "labels" / "thresholds.json.prov.json").is_file()
-    rc = cli_main(["label", "--params", json.dumps(LABEL), "--seed", "0", "--ddm",
-                   str(small_ddm["path"]), "--thresholds", str(thr),
-                   "--data", str(data), "--out", str(out)])
+    rc = cli_main(
+        [
+            "label",
+            "--params",
+            json.dumps(LABEL),
+            "--seed",
+            "0",
+            "--ddm",
+            str(small_ddm["path"]),
+            "--thresholds",
+            str(thr),
+            "--data",
+            str(data),
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0
-    lab = load_npz(out, {"score": (2, 20), "score_thesis": (2, 20), "score_bound": (2, 20),
-                         "label": (2, 20), "mean": (2, 20, 28), "var": (2, 20, 28)})
+    lab = load_npz(
+        out,
+        {
+            "score": (2, 20),
+            "score_thesis": (2, 20),
+            "score_bound": (2, 20),
+            "label": (2, 20),
+            "mean": (2, 20, 28),
+            "var": (2, 20, 28),
+        },
+    )
     assert (lab["score"] == lab["score_bound"]).all()
     assert not lab["label"][:, -1].any() and (lab["score"][:, -1] == 0).all()
     assert (out.parent / "test.npz.prov.json").is_file()
     table, fig = tmp_path / "labels.csv", tmp_path / "fig.png"
-    rc = cli_main(["label-report", "--params", json.dumps(LABEL), "--data", str(data),
-                   "--labels", str(out), "--table", str(table), "--figure", str(fig)])
+    rc = cli_main(
+        [
+            "label-report",
+            "--params",
+            json.dumps(LABEL),
+            "--data",
+            str(data),
+            "--labels",
+            str(out),
+            "--table",
+            str(table),
+            "--figure",
+            str(fig),
+        ]
+    )
     assert rc == 0 and fig.stat().st_size > 1000
     head = table.read_text().splitlines()[0].split(",")
     assert head[:7] == ["score", "scenario", "split", "precision", "recall", "F1", "default"]
     # bad input: one line, exit 2, no output
-    rc = cli_main(["label", "--params", json.dumps({**LABEL, "mc_passes": 0}), "--seed", "0",
-                   "--ddm", str(small_ddm["path"]), "--thresholds", str(thr),
-                   "--data", str(data), "--out", str(tmp_path / "x.npz")])
+    rc = cli_main(
+        [
+            "label",
+            "--params",
+            json.dumps({**LABEL, "mc_passes": 0}),
+            "--seed",
+            "0",
+            "--ddm",
+            str(small_ddm["path"]),
+            "--thresholds",
+            str(thr),
+            "--data",
+            str(data),
+            "--out",
+            str(tmp_path / "x.npz"),
+        ]
+    )
     assert rc == 2 and not (tmp_path / "x.npz").exists()
 
 
-def test_threshold_once_gives_what_each_split_computed(tmp_path, small_babble, small_ddm,
-                                                       capsys) -> None:
+def test_threshold_once_gives_what_each_split_computed(
+    tmp_path, small_babble, small_ddm, capsys
+) -> None:
     """thresholds.json holds exactly the per-variant nominal thresholds (same seed, same MC
     passes), `dpm label` applies them, and a file made with other params is refused."""
     from dpm.ddm.model import load_ddm
@@ -137,9 +204,24 @@ def test_threshold_once_gives_what_each_split_computed(tmp_path, small_babble, s
     babble = load_npz(small_babble["path"])
     direct = babble_thresholds(model, norm, babble, LABEL, derive_seed(0, "label", "babble_val"))
     thr = tmp_path / "thresholds.json"
-    assert cli_main(["label-threshold", "--params", json.dumps(LABEL), "--seed", "0", "--ddm",
-                     str(small_ddm["path"]), "--babble", str(small_babble["path"]),
-                     "--out", str(thr)]) == 0
+    assert (
+        cli_main(
+            [
+                "label-threshold",
+                "--params",
+                json.dumps(LABEL),
+                "--seed",
+                "0",
+                "--ddm",
+                str(small_ddm["path"]),
+                "--babble",
+                str(small_babble["path"]),
+                "--out",
+                str(thr),
+            ]
+        )
+        == 0
+    )
     saved = json.loads(thr.read_text())
     assert saved["thresholds"] == direct and set(direct) == set(VARIANTS)
     assert saved["quantile"] == LABEL["quantile"] and saved["mc_passes"] == LABEL["mc_passes"]
@@ -151,8 +233,21 @@ def test_threshold_once_gives_what_each_split_computed(tmp_path, small_babble, s
     save_npz(data, {"states": states, "actions": actions, "scenario": np.array("bar1_cw")})
     out = tmp_path / "labels.npz"
     args = ["--seed", "0", "--ddm", str(small_ddm["path"]), "--data", str(data)]
-    assert cli_main(["label", "--params", json.dumps(LABEL), *args, "--thresholds", str(thr),
-                     "--out", str(out)]) == 0
+    assert (
+        cli_main(
+            [
+                "label",
+                "--params",
+                json.dumps(LABEL),
+                *args,
+                "--thresholds",
+                str(thr),
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     lab = load_npz(out)
     for v in VARIANTS:
         assert float(lab[f"threshold_{v}"]) == direct[v]
@@ -161,16 +256,31 @@ def test_threshold_once_gives_what_each_split_computed(tmp_path, small_babble, s
     capsys.readouterr()
     bad = tmp_path / "bad.npz"
     other = json.dumps({**LABEL, "quantile": 0.9})
-    assert cli_main(["label", "--params", other, *args, "--thresholds", str(thr),
-                     "--out", str(bad)]) == 2
+    assert (
+        cli_main(["label", "--params", other, *args, "--thresholds", str(thr), "--out", str(bad)])
+        == 2
+    )
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "thresholds.json" in err and "label.quantile" in err
     assert not bad.exists()
     # a thresholds file without a variant's number
     broken = tmp_path / "broken.json"
     broken.write_text(json.dumps({**saved, "thresholds": {"thesis": 1.0}}))
-    assert cli_main(["label", "--params", json.dumps(LABEL), *args, "--thresholds",
-                     str(broken), "--out", str(bad)]) == 2
+    assert (
+        cli_main(
+            [
+                "label",
+                "--params",
+                json.dumps(LABEL),
+                *args,
+                "--thresholds",
+                str(broken),
+                "--out",
+                str(bad),
+            ]
+        )
+        == 2
+    )
     assert "broken.json" in capsys.readouterr().err and not bad.exists()
 
 

@@ -127,8 +127,11 @@ def test_sliding_windows_read_the_shared_rows_in_place(monkeypatch, name: str, p
     shared, index, sa_w = samples.window_batch(across)
     seen.clear()
     with torch.inference_mode():
-        model.forward_windows(torch.from_numpy(shared), torch.from_numpy(index),
-                              torch.from_numpy(sa_w) if cond == "SA" else None)
+        model.forward_windows(
+            torch.from_numpy(shared),
+            torch.from_numpy(index),
+            torch.from_numpy(sa_w) if cond == "SA" else None,
+        )
     assert not any(seen)
 
 

@@ -354,3 +354,36 @@ def test_intervals_are_paired_and_seeded(tmp_path: Path) -> None:
     # paired: every config on one set sees the same episode draws
     assert np.array_equal(a.weights("bar1_cw", "test", 5), a._weights[("bar1_cw", "test")])
     assert not np.array_equal(a.weights("bar1_cw", "test", 5), a.weights("bar1_ccw", "test", 5))
+
+
+def test_results_page_is_rendered_from_checked_tables(synth: list[Path], tmp_path: Path) -> None:
+    from dpm.render import markdown
+
+    out = tmp_path / "tables"
+    args = argparse.Namespace(
+        params=PARAMS, seed=0, predictions=[str(p) for p in synth], out_dir=str(out)
+    )
+    assert tables.main(args) == 0
+    root = Path(__file__).resolve().parents[1] / "workflow" / "report"
+    names = ["test", "horizons", "lead_times"]
+    page_args = argparse.Namespace(
+        params=PARAMS,
+        tables=[str(out / f"{n}.csv") for n in names],
+        captions=[str(root / f"{n}.rst") for n in names],
+        run_config=json.dumps({"seed": 0, "threads": 1}),
+        out=str(tmp_path / "results.md"),
+        threads=1,
+    )
+    assert markdown.main(page_args) == 0
+    page = (tmp_path / "results.md").read_text()
+    row = pd.read_csv(out / "test.csv", dtype=str).iloc[0]
+    assert f"{row['MCC']} [{row['MCC_lo']}, {row['MCC_hi']}]" in page  # the CSV's own text
+    lead_part = page.split("## lead_times.csv")[1]
+    assert "| all |" in lead_part and "| p_t+1 |" not in lead_part  # only its `all` rows
+    assert "seed: 0" in page and (tmp_path / "results.md.prov.json").is_file()
+    # a table edited after the fact no longer matches its sidecar: refused, nothing written
+    (out / "test.csv").write_text((out / "test.csv").read_text().replace(row["MCC"], "0.9999"))
+    page_args.out = str(tmp_path / "again.md")
+    with pytest.raises(InputError, match="differ from what its sidecar"):
+        markdown.main(page_args)
+    assert not (tmp_path / "again.md").exists()

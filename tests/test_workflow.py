@@ -20,6 +20,10 @@ import pytest
 import yaml
 from workflow_helpers import TINY, artifacts, copy_project, env_for, planned_jobs, snakemake
 
+from dpm import metrics
+from dpm.render.common import load_predictions
+from dpm.render.tables import MAIN_COLUMNS
+
 pytestmark = pytest.mark.slow
 
 UPSTREAM = {"babble", "simulate", "train_ddm", "label"}
@@ -52,21 +56,72 @@ def test_tables_have_the_thesis_shapes(project):
         * len(cfg["pam"]["grid"]["modalities"])
     )
     tables = project / "results" / "tables"
-    cols = ["config", "true+", "pred+", "precision", "recall", "MCC", "threshold", "AUC"]
     for name in ("test.csv", "train.csv"):
         df = pd.read_csv(tables / name)
-        assert list(df.columns) == cols and len(df) == n_cfg
-        assert df["MCC"].is_monotonic_decreasing
+        assert list(df.columns) == MAIN_COLUMNS and len(df) == n_cfg + 1
+        assert df["val_MCC"].iloc[:n_cfg].is_monotonic_decreasing  # selected on validation
+        assert df["config"].iloc[-1] == "persistence"
+        _check_intervals(df, ("precision", "recall", "MCC", "MCC_onset", "MCC_set"))
     protocols = pd.read_csv(tables / "test_protocols.csv")
-    assert len(protocols) == n_cfg * 4
+    assert len(protocols) == (n_cfg + 1) * 4
+    _check_intervals(protocols, ("precision", "recall", "MCC", "MCC_onset"))
     horizons = pd.read_csv(tables / "horizons.csv")
     assert len(horizons) == cfg["pam"]["horizons"] + 1
     assert horizons["horizon"].iloc[-1] == "Overall"
+    assert horizons["config"].iloc[0] == pd.read_csv(tables / "test.csv")["config"].iloc[0]
+    _check_intervals(horizons, ("precision", "recall", "MCC", "MCC_onset"))
     gen = pd.read_csv(tables / "generalization.csv")
-    assert gen["scenario"].nunique() == 6 and {"precision", "recall", "MCC"} <= set(gen.columns)
+    assert gen["scenario"].nunique() == 6 and len(gen) == (n_cfg + 1) * 6
+    _check_intervals(gen, ("precision", "recall", "MCC", "MCC_onset", "MCC_set"))
+    lead = pd.read_csv(tables / "lead_times.csv")
+    k = cfg["pam"]["horizons"]
+    assert len(lead) == (n_cfg + 2) * 6 * (k + 1)
+    assert {"anticipated_share", "fired_share", "lead_median", f"lead_{k}"} <= set(lead.columns)
+    always = lead[(lead["config"] == "always-fires") & (lead["onsets"] > 0)]
+    assert len(always) and (always["anticipated_share"] == 0).all()
+    assert (always["fired_share"] == 1).all()
     labels = pd.read_csv(tables / "labels.csv")
     assert set(labels["score"]) == {"thesis", "bound"}
     assert list(pd.read_csv(tables / "ddm_grid.csv").columns)
+
+
+def _check_intervals(df: pd.DataFrame, names: tuple[str, ...]) -> None:
+    for name in names:
+        lo, mid, hi = df[f"{name}_lo"], df[name], df[f"{name}_hi"]
+        assert ((lo <= mid + 1e-4) & (mid <= hi + 1e-4)).all(), name
+
+
+def test_table_thresholds_reproduce_the_counts_of_the_saved_predictions(project):
+    """Each row's threshold applied to the predictions it came from gives its counts exactly."""
+    tables = project / "results" / "tables"
+    runs = load_predictions(sorted((project / "results" / "predictions").rglob("*.npz")))
+    for name, split in (("test", "test"), ("train", "train")):
+        for _, row in pd.read_csv(tables / f"{name}.csv").iterrows():
+            run = runs.get(row["config"], "bar1_cw", split)
+            score = runs.scores(row["config"], run, "ddm")
+            counts = metrics.confusion(run["label"], score, float(row["threshold"]))
+            assert (counts.true_pos, counts.pred_pos) == (row["true+"], row["pred+"]), row
+    prot = pd.read_csv(tables / "test_protocols.csv")
+    for _, row in prot.iterrows():
+        run = runs.get(row["config"], "bar1_cw", "test")
+        y = run["label" if row["labels"] == "ddm" else "contact"]
+        score = runs.scores(row["config"], run, row["labels"])
+        counts = metrics.confusion(y, score, float(row["threshold"]))
+        assert (counts.true_pos, counts.pred_pos) == (row["true+"], row["pred+"]), row
+
+
+def test_results_page_renders_every_table_from_the_csvs(project):
+    page = (project / "results" / "results.md").read_text()
+    for name in ("test", "train", "test_protocols", "horizons", "generalization", "lead_times"):
+        assert f"## {name}.csv" in page
+    assert "## labels.csv" in page and "## ddm_grid.csv" in page
+    assert "MCC [95 % CI]" in page and "threads per job: 1" in page and "```yaml" in page
+    assert "logical CPUs" in page
+    best = pd.read_csv(project / "results" / "tables" / "test.csv", dtype=str).iloc[0]
+    assert f"| {best['config']} | {best['true+']} | {best['pred+']} |" in page
+    assert f"{best['MCC']} [{best['MCC_lo']}, {best['MCC_hi']}]" in page
+    caption = (project / "workflow" / "report" / "test.rst").read_text().split()[:8]
+    assert " ".join(caption) in page
 
 
 def test_wall_time_is_within_the_tiny_budget(project):
@@ -170,6 +225,8 @@ def _wrong_shape(src: Path, dst: Path) -> None:
         with np.load(src) as npz:
             arrays = {k: npz[k].reshape(-1)[: max(1, npz[k].size // 2)] for k in npz.files}
         np.savez(dst, **arrays)
+    elif src.suffix == ".csv":  # a table: valid CSV, columns missing
+        pd.read_csv(src).iloc[:, :1].to_csv(dst, index=False)
     elif src.suffix == ".json":  # the label thresholds: valid JSON, numbers missing
         dst.write_text(json.dumps({"thresholds": []}))
     else:
@@ -186,7 +243,8 @@ def _wrong_shape(src: Path, dst: Path) -> None:
 def test_bad_inputs_are_refused_with_one_line(project, tmp_path, corrupt):
     """Every input of every stage, corrupted in turn: exit 2, one line naming it, no output."""
     commands = _stage_commands(project)
-    assert {"train-ddm", "label", "train-pam", "evaluate", "tables", "figures"} <= set(commands)
+    expected = {"train-ddm", "label", "train-pam", "evaluate", "tables", "figures", "results-md"}
+    assert expected <= set(commands)
     for command, rec in commands.items():
         # one input of each kind (results/<kind>/...) per stage: the 32 predictions of `tables`
         # are read by the same code

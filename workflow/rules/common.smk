@@ -78,13 +78,17 @@ TABLES = {
     "lead_times": "Fig. 4.11 as a table: lead times of each predictor per contact onset",
 }
 FIGURES = ("collision_example", "roc_horizons", "spikes", "anticipation", "saliency")
+# results/results.md shows these tables, in this order, each with its caption.
+RESULTS_TABLES = [*TABLES, "labels", "ddm_grid"]
 
 
 def render_targets():
     """Every table and figure the render rules produce (all_targets() includes them)."""
-    return [f"results/tables/{t}.csv" for t in TABLES] + [
-        f"results/figures/{f}.png" for f in FIGURES
-    ]
+    return (
+        [f"results/tables/{t}.csv" for t in TABLES]
+        + [f"results/figures/{f}.png" for f in FIGURES]
+        + ["results/results.md"]
+    )
 
 
 def saliency_model():

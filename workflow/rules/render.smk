@@ -1,5 +1,6 @@
 # Stage render: the thesis' Tables 4.1-4.6 (CSV) and Figures 4.2, 4.3, 4.5, 4.8, 4.11 (PNG)
-# from the stored predictions; each is a report() output with its caption in workflow/report/.
+# from the stored predictions, and results/results.md from the tables; each is a report() output
+# with its caption in workflow/report/.
 
 
 rule tables:
@@ -53,3 +54,39 @@ rule figures:
         "dpm figures --params {params.cfg:q} --seed {params.seed} --predictions {input.predictions}"
         " --models {input.models} --data {input.data} --out-dir results/figures"
         " --threads {threads} > {log} 2>&1"
+
+
+# results/results.md: every table with its caption, the machine and the whole config, rendered
+# from the CSVs (each checked against its sidecar). The captions are inputs so that an edit
+# rerenders the page; they are documentation, not data, so the sidecar hashes only the tables.
+rule results_page:
+    input:
+        tables=[f"results/tables/{t}.csv" for t in RESULTS_TABLES],
+        tables_prov=[f"results/tables/{t}.csv.prov.json" for t in RESULTS_TABLES],
+        captions=[f"workflow/report/{t}.rst" for t in RESULTS_TABLES],
+    output:
+        page=report(
+            "results/results.md",
+            caption="../report/results.rst",
+            category="Results",
+        ),
+        page_prov="results/results.md.prov.json",
+    log:
+        "logs/results_page.log",
+    benchmark:
+        "benchmarks/results_page.tsv"
+    conda:
+        "../../envs/dpm.yaml"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    params:
+        cfg=section("evaluate"),
+        run_config=json.dumps(config, sort_keys=True),
+        threads=THREADS,
+        code=code_hash("render"),
+    shell:
+        "dpm results-md --params {params.cfg:q} --tables {input.tables}"
+        " --captions {input.captions} --run-config {params.run_config:q}"
+        " --threads {params.threads} --out {output.page} > {log} 2>&1"
