@@ -129,7 +129,10 @@ def anticipation_figure(table: Any, configs: list[str], scenarios: list[str]) ->
     rows = table[table["horizon"] == "all"].set_index(["config", "scenario"])
     panels = (
         ("anticipated_share", "all predictors fired in the run-up, none in the quiet window"),
-        ("fired_share", "the thesis' reading: all fired in the k steps before (false alarms free)"),
+        (
+            "fired_share",
+            "the thesis' reading: all fired in the k steps before, false alarms ignored",
+        ),
     )
     for ax, (col, title) in zip(axes[:2], panels, strict=True):
         for i, config in enumerate(configs):
