@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -14,9 +15,11 @@ import torch
 from dpm.cli import main as cli_main
 from dpm.io import load_safetensors, save_npz
 from dpm.pam.data import Samples, normalisation
+from dpm.pam.fast import kernels
 from dpm.pam.inference import load_model, predict, val_loss
+from dpm.pam.loss import weighted_bce
 from dpm.pam.synthetic import synthetic_episodes
-from dpm.pam.train import model_config, settings, train, weighted_bce
+from dpm.pam.train import model_config, settings, train
 
 
 def test_weighted_bce_matches_hand_computation() -> None:
@@ -210,6 +213,25 @@ def test_train_pam_cli_deterministic_with_provenance(tmp_path) -> None:
     assert header["training"]["epochs_run"] == 2 and model.cfg.in_channels == 2
     tensors, _ = load_safetensors(a)
     assert any(k.startswith("sa.") for k in tensors)
+    # the numerics, in the header and the sidecar: the fast path with this machine's library
+    numerics = {"implementation": "fast", "native": kernels.key(), "device": "cpu",
+                "precision": PARAMS.get("precision", "bf16"), "threads": 1}
+    if kernels.key() is None:
+        numerics.update(implementation="plain", native=None)
+    assert header["numerics"] == prov["numerics"] == numerics
+    assert header["implementation"] == numerics["implementation"]
+
+
+def test_train_pam_cli_plain_records_plain(tmp_path, monkeypatch) -> None:
+    """DPM_IMPLEMENTATION=plain trains the plain model and says so; it loads plain."""
+    monkeypatch.setenv("DPM_IMPLEMENTATION", "plain")
+    out = str(tmp_path / "plain.safetensors")
+    assert cli_main(_argv(tmp_path, out)) == 0
+    prov = json.loads(open(out + ".prov.json").read())
+    assert prov["numerics"]["implementation"] == "plain" and prov["numerics"]["native"] is None
+    monkeypatch.delenv("DPM_IMPLEMENTATION")
+    model, header = load_model(out)
+    assert header["implementation"] == "plain" and not model.runs_fast()
 
 
 def test_train_pam_cli_bad_input_one_line(tmp_path, capsys) -> None:
@@ -222,3 +244,22 @@ def test_train_pam_cli_bad_input_one_line(tmp_path, capsys) -> None:
     assert not (tmp_path / "m.safetensors").exists()
     assert cli_main(_argv(tmp_path, out, params={**PARAMS, "mode": "batch"})) == 2
     assert "pam.mode" in capsys.readouterr().err
+
+
+def test_audit_reproduce_names_a_backend_difference(tmp_path, monkeypatch) -> None:
+    """A model trained on the fast path, reproduced where only the plain path runs: the bytes
+    differ and `dpm audit --reproduce` says the backend is why; reproduced as trained, no
+    difference."""
+    from dpm import audit
+
+    monkeypatch.chdir(tmp_path)
+    argv = [a.replace(f"{tmp_path}/", "") for a in _argv(tmp_path, "m.safetensors")]
+    monkeypatch.setattr(sys, "argv", ["dpm", *argv])
+    assert cli_main(argv) == 0
+    if kernels.key() is None:
+        pytest.skip("no C compiler: nothing to compare the plain path with")
+    assert audit.reproduce("m.safetensors") == []
+    monkeypatch.setenv("DPM_IMPLEMENTATION", "plain")
+    (problem,) = audit.reproduce("m.safetensors")
+    assert "differs from the rerun's bytes" in problem
+    assert "the backend differs: implementation fast -> plain" in problem

@@ -1,13 +1,14 @@
 """Predictions as the tables and figures see them: loading, indexing, protocols, intervals.
 
 A predictions file lives at `.../{config}/{scenario}/{split}.npz` (the evaluate rule's layout);
-the three path parts say which it is. Protocols (DESIGN.md §1): the MCC-maximising threshold is
-chosen on the training scenario's validation split of the same configuration and label kind,
-then applied (`val`, the headline), or on the evaluated set itself (`set`, the thesis'
-protocol, §4.1.2). Labels: `ddm` (the DDM's self-supervised labels, the thesis) or `contact`
-(simulator truth). Every rate carries a 95 % bootstrap interval over the set's episodes at the
-protocol's threshold (dpm.metrics.intervals), and an onset-only MCC over the windows with no
-perturbation at t-1 and t. "The best configuration" is chosen on validation data only.
+the three path parts say which it is. Protocols (docs/architecture.md, evaluate): the
+MCC-maximising threshold is chosen on the training scenario's validation split of the same
+configuration and label kind, then applied (`val`, the headline), or on the evaluated set itself
+(`set`, the thesis' protocol, §4.1.2). Labels: `ddm` (the DDM's self-supervised labels, the
+thesis) or `contact` (simulator truth). Every rate carries a 95 % bootstrap interval over the
+set's episodes at the protocol's threshold (dpm.metrics.intervals), and an onset-only MCC over
+the windows with no perturbation at t-1 and t. "The best configuration" is chosen on validation
+data only.
 
 Baselines: `persistence` predicts label[t+h] := label[t-1] for every h (from the labels alone,
 no model), scored on the same sets, windows and intervals as the models; its predictions are
@@ -218,8 +219,8 @@ def bootstrap_from(params: dict, seed: int) -> Bootstrap:
 
 def ranking(preds: Predictions) -> list[tuple[str, float]]:
     """Configs by validation MCC (bar1_cw val, DDM labels, at the val threshold), descending,
-    ties by name: 'the best configuration' is chosen on validation data only (DESIGN.md §1),
-    once for all tables and figures. Baselines are never ranked."""
+    ties by name: 'the best configuration' is chosen on validation data only, once for all
+    tables and figures. Baselines are never ranked."""
     rows = [(c, preds.val_mcc(c)) for c in preds.configs]
     return sorted(rows, key=lambda cr: (-cr[1], cr[0]))
 

@@ -1,6 +1,7 @@
 # Stage render: the thesis' Tables 4.1-4.6 (CSV) and Figures 4.2, 4.3, 4.5, 4.8, 4.11 (PNG)
 # from the stored predictions, and results/results.md from the tables; each is a report() output
 # with its caption in workflow/report/.
+import os
 
 
 rule tables:
@@ -23,9 +24,10 @@ rule tables:
         cfg=section("evaluate"),
         seed=config["seed"],
         code=code_hash("render"),
+        out_dir=lambda wildcards, output: os.path.dirname(output[0]),
     shell:
         "dpm tables --params {params.cfg:q} --seed {params.seed} --predictions {input.predictions}"
-        " --out-dir results/tables > {log} 2>&1"
+        " --out-dir {params.out_dir} > {log} 2>&1"
 
 
 rule figures:
@@ -50,9 +52,10 @@ rule figures:
         cfg=section("evaluate"),
         seed=config["seed"],
         code=code_hash("render"),
+        out_dir=lambda wildcards, output: os.path.dirname(output[0]),
     shell:
         "dpm figures --params {params.cfg:q} --seed {params.seed} --predictions {input.predictions}"
-        " --models {input.models} --data {input.data} --out-dir results/figures"
+        " --models {input.models} --data {input.data} --out-dir {params.out_dir}"
         " --threads {threads} > {log} 2>&1"
 
 
