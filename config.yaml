@@ -14,7 +14,7 @@ babble:
 simulate:
   resolution: 32   # thesis: 64 (configs/paper.yaml)
   steps: 200       # 40 s at 5 Hz
-  episodes: {train: 8, val: 2, test: 3}
+  episodes: {train: 8, val: 2, test: 10}   # 10 test episodes a scenario: intervals over episodes
   bar_speed: {mean: 1.2, std: 0.35, corr: 0.9}   # rad/s; AR(1) around the mean (§4.1)
 
 ddm:
@@ -58,4 +58,5 @@ evaluate:
   saliency_horizon: 5             # p_t+5, as Fig. 4.8
   batch_size: 256
   bootstrap: {samples: 1000, level: 0.95}   # intervals: whole episodes resampled
-  lead_quiet: 5    # lead_times.csv: a firing in the 5 steps before the run-up is a false alarm
+  lead_quiet: 5      # lead_times.csv: a firing whose target is a contact-free step in the 5
+  lead_tolerance: 1  # steps before the onset, more than 1 step early, is a false alarm

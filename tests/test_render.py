@@ -174,26 +174,35 @@ def _fired(k: int, steps: int, at: list[tuple[int, int]]) -> np.ndarray:
 
 
 def test_lead_times_by_hand_penalise_false_alarms() -> None:
-    k, quiet, c, steps = 3, 2, 10, 16
+    k, quiet, c, steps = 3, 3, 10, 16
     contact = np.zeros((1, steps), np.int8)
     contact[0, c : c + 2] = 1
     contact[0, :2] = -1  # unknown steps before the first sample
     perfect = lead.events(_fired(k, steps, [(c - h, h) for h in (1, 2, 3)]), contact, 2, quiet)
     assert len(perfect) == 1 and perfect[0].onset == c
     assert perfect[0].lead.tolist() == [1, 2, 3] and not perfect[0].quiet_fired.any()
+    assert perfect[0].early.all()
     # p_t+2 fires one step late, p_t+3 never: leads 1, 1, 0 (missed)
     late = lead.events(_fired(k, steps, [(c - 1, 1), (c - 1, 2)]), contact, 2, quiet)
-    assert late[0].lead.tolist() == [1, 1, 0]
-    # always firing: a false alarm in the quiet window t in [c-k-quiet, c-k-1] for every p_t+h
+    assert late[0].lead.tolist() == [1, 1, 0] and late[0].early.tolist() == [True, True, False]
+    # one step early (target c-1) is within the tolerance: lead h + 1, no alarm
+    early = lead.events(_fired(k, steps, [(c - 3, 2)]), contact, 2, quiet)
+    assert early[0].lead.tolist() == [0, 3, 0] and not early[0].quiet_fired.any()
+    # two steps early (target c-2, contact-free): a false alarm, whatever follows
+    alarm = lead.events(_fired(k, steps, [(c - 4, 2), (c - 2, 2)]), contact, 2, quiet)
+    assert alarm[0].quiet_fired.tolist() == [False, True, False]
+    # always firing: a false alarm for every p_t+h, though the thesis' reading passes it
     always = lead.events(np.ones((1, steps, k), bool), contact, 2, quiet)
-    assert always[0].quiet_fired.all() and always[0].lead.tolist() == [3, 3, 3]
-    # a firing before the quiet window is not this onset's business
-    early = lead.events(_fired(k, steps, [(c - k - quiet - 1, 1), (c - 1, 1)]), contact, 2, quiet)
-    assert not early[0].quiet_fired.any() and early[0].lead.tolist() == [1, 0, 0]
-    # an onset without k + quiet contact-free steps (and known predictions) before is skipped
+    assert always[0].quiet_fired.all() and always[0].early.all()
+    # a target before the quiet window is not this onset's business
+    before = lead.events(_fired(k, steps, [(c - quiet - 2, 1), (c - 1, 1)]), contact, 2, quiet)
+    assert not before[0].quiet_fired.any() and before[0].lead.tolist() == [1, 0, 0]
+    # an onset without quiet contact-free steps (or predictions t >= c-k-quiet) is skipped
     assert lead.events(_fired(k, steps, []), contact, c - k - quiet + 1, quiet) == []
-    contact[0, c - k - 1] = 1
+    contact[0, c - quiet] = 1
     assert lead.events(_fired(k, steps, []), contact, 2, quiet) == []
+    with pytest.raises(InputError, match="lead_quiet"):
+        lead.events(_fired(k, steps, []), contact, 2, quiet=1, tol=1)
 
 
 def test_lead_table_always_fires_fails_and_the_thesis_reading_passes_it(synth: list[Path]) -> None:
@@ -208,7 +217,7 @@ def test_lead_table_always_fires_fails_and_the_thesis_reading_passes_it(synth: l
     assert (always["false_alarm"] == always["onsets"]).all()
     best = table[(table["config"] == "ConvLSTM-SA-D") & (table["horizon"] != "all")]
     assert best["anticipated_share"].mean() > 0.5  # the least noisy config anticipates
-    counts = best[[f"lead_{s}" for s in range(1, k + 1)]].sum(axis=1)
+    counts = best[[f"lead_{s}" for s in range(1, k + 2)]].sum(axis=1)  # leads 1..k + tol
     assert (counts == best["anticipated"]).all()
     parts = table["anticipated"] + table["missed"] + table["false_alarm"]
     assert (parts == table["onsets"]).all()

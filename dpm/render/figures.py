@@ -37,7 +37,7 @@ from dpm.render.common import (
     target,
     timeline,
 )
-from dpm.render.lead import ALWAYS, DEFAULT_QUIET, lead_table
+from dpm.render.lead import ALWAYS, DEFAULT_QUIET, DEFAULT_TOLERANCE, lead_table
 from dpm.scenarios import SCENARIOS, TRAIN_SCENARIO
 
 FIGURES = ("collision_example", "roc_horizons", "spikes", "anticipation", "saliency")
@@ -170,7 +170,11 @@ def main(args: argparse.Namespace) -> int:
             ),
             "spikes": plots.spikes_figure(spike_panels(preds, best), rate),
             "anticipation": plots.anticipation_figure(
-                lead_table(preds, params.get("lead_quiet", DEFAULT_QUIET)),
+                lead_table(
+                    preds,
+                    params.get("lead_quiet", DEFAULT_QUIET),
+                    params.get("lead_tolerance", DEFAULT_TOLERANCE),
+                ),
                 [c for c, _ in ranking(preds)] + [*BASELINES, ALWAYS],
                 list(SCENARIOS.values()),
             ),

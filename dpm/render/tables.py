@@ -32,7 +32,7 @@ from dpm.render.common import (
     load_predictions,
     ranking,
 )
-from dpm.render.lead import DEFAULT_QUIET, lead_table
+from dpm.render.lead import DEFAULT_QUIET, DEFAULT_TOLERANCE, lead_table
 from dpm.scenarios import SCENARIOS, TRAIN_SCENARIO
 
 TABLES = ("test", "train", "test_protocols", "horizons", "generalization", "lead_times")
@@ -181,7 +181,9 @@ def exact_thresholds(frame: pd.DataFrame) -> pd.DataFrame:
     return frame
 
 
-def build_tables(preds: Predictions, lead_quiet: int = DEFAULT_QUIET) -> dict[str, pd.DataFrame]:
+def build_tables(
+    preds: Predictions, lead_quiet: int = DEFAULT_QUIET, lead_tolerance: int = DEFAULT_TOLERANCE
+) -> dict[str, pd.DataFrame]:
     best = ranking(preds)[0][0]
     tables = {
         "test": config_table(preds, "test"),
@@ -189,7 +191,7 @@ def build_tables(preds: Predictions, lead_quiet: int = DEFAULT_QUIET) -> dict[st
         "test_protocols": protocols_table(preds),
         "horizons": horizons_table(preds, best),
         "generalization": generalization_table(preds),
-        "lead_times": lead_table(preds, lead_quiet),
+        "lead_times": lead_table(preds, lead_quiet, lead_tolerance),
     }
     return {name: exact_thresholds(frame) for name, frame in tables.items()}
 
@@ -201,7 +203,8 @@ def main(args: argparse.Namespace) -> int:
     preds = load_predictions(args.predictions, bootstrap_from(params, args.seed))
     seeds = {"seed": args.seed}
     with Stage("render", params, inputs=args.predictions, outputs=outputs, seeds=seeds):
-        tables = build_tables(preds, params.get("lead_quiet", DEFAULT_QUIET))
+        quiet = params.get("lead_quiet", DEFAULT_QUIET)
+        tables = build_tables(preds, quiet, params.get("lead_tolerance", DEFAULT_TOLERANCE))
         for name, path in zip(TABLES, outputs, strict=True):
             save_csv(path, tables[name])
     return 0

@@ -173,6 +173,10 @@ properties:
           level: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, description: coverage}
       lead_quiet:
         type: integer
-        minimum: 1
-        description: steps before an onset's k-step run-up in which a firing is a false alarm
-          (lead_times.csv, Fig. 4.11)
+        minimum: 2
+        description: contact-free steps before an onset; a firing whose target lies there, more
+          than lead_tolerance steps early, is a false alarm (lead_times.csv, Fig. 4.11)
+      lead_tolerance:
+        type: integer
+        minimum: 0
+        description: steps a firing's target may precede the onset and still count (timing slack)
