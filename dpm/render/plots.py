@@ -128,7 +128,10 @@ def anticipation_figure(table: Any, configs: list[str], scenarios: list[str]) ->
     colors = plt.get_cmap("tab10")(np.arange(len(configs)) % 10)
     rows = table[table["horizon"] == "all"].set_index(["config", "scenario"])
     panels = (
-        ("anticipated_share", "all predictors fired in the run-up, none in the quiet window"),
+        (
+            "anticipated_share",
+            "every predictor fired before the onset, none with a false alarm just before",
+        ),
         (
             "fired_share",
             "the thesis' reading: all fired in the k steps before, false alarms ignored",
