@@ -200,5 +200,5 @@ def test_tiny_profile_through_slurm_matches_local(cluster, tmp_path):
     report = slurm_then_local(cluster, copy_project(tmp_path / "project"), [])
     # every rule of the workflow (but the local target `all`) went through sbatch
     rules = {"babble", "simulate", "simulate_test", "train_ddm", "label", "label_report"}
-    rules |= {"train_pam", "evaluate", "tables", "figures"}
+    rules |= {"train_pam", "evaluate", "tables", "figures", "results_page"}
     assert set(report["per_rule"]) == rules, report["per_rule"]
