@@ -144,6 +144,7 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
         "the thesis' tables (4.1-4.6) from stored predictions",
         [
             _PARAMS,
+            _SEED,
             _req("--predictions", "predictions .npz files", nargs="+"),
             _req("--out-dir", "folder for the CSV tables"),
         ],
@@ -153,11 +154,24 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
         "the thesis' figures (4.2, 4.3, 4.5, 4.8, 4.11) from predictions and models",
         [
             _PARAMS,
+            _SEED,
             _req("--predictions", "predictions .npz files", nargs="+"),
             _req("--models", "PAM .safetensors files", nargs="+"),
             _req("--data", "bar1_cw test episodes .npz"),
             _req("--out-dir", "folder for the PNG figures"),
             (("--threads",), {"type": int, "default": 1, "help": "torch threads (saliency)"}),
+        ],
+    ),
+    "results-md": (
+        "dpm.render.markdown",
+        "results.md: every table with its caption, the machine and the config, from the CSVs",
+        [
+            _PARAMS,
+            _req("--tables", "CSV tables (each with its provenance sidecar)", nargs="+"),
+            _req("--captions", "caption .rst files, in the same order", nargs="+"),
+            _req("--run-config", "the whole config the workflow ran with, as JSON"),
+            _req("--out", "the Markdown page"),
+            (("--threads",), {"type": int, "default": 1, "help": "threads per job (reported)"}),
         ],
     ),
     "predict": (
