@@ -56,3 +56,37 @@ evaluate:
   saliency_config: ConvLSTM-SA-D   # Fig. 4.8
   saliency_horizon: 5             # p_t+5, as Fig. 4.8
   batch_size: 256
+
+hri:             # thesis §4.2: simulated subjects touch or feint the moving arm (dpm/hri)
+  subjects: 6                            # thesis: 13 (configs/paper.yaml)
+  folds: {train: 4, val: 1, test: 1}     # leave-subjects-out; thesis 9/1/3
+  rotate: 0                              # rotating folds: turn the subject order by r test folds
+  steps: 300                             # 60 s at 5 Hz per subject; thesis ~3000 (10 min)
+  resolution: 32
+  grid: {cells: [ConvLSTM, ConvGRU], conditioning: [SA, none], modalities: [D, F]}  # Tab. 4.7/4.8
+  feint_fraction: 0.45                   # thesis: 40-50 % of the interactions
+  divergence_steps: [3, 10]              # a feint leaves its touch's plan d steps before contact
+  state_noise: 0.0                       # std of Gaussian noise on every state component
+  force_range: [2.0, 80.0]               # N: every touch's peak force lies inside (tested)
+  contact:                               # the palm: soft contact on a sprung 0.4 kg sphere
+    solref: [0.02, 1.0]
+    solimp: [0.9, 0.95, 0.005]
+    palm_stiffness: 800.0                # N/m: a human arm's compliance
+  people:                                # per-subject draws, uniform in these ranges
+    stature: [1.55, 1.95]                # m
+    arm_ratio: [0.31, 0.35]              # shoulder-to-palm / stature
+    leg_ratio: [0.50, 0.55]              # hip height / stature
+    girth: [0.12, 0.19]                  # torso radius, m
+    walk_speed: [0.8, 1.4]               # m/s
+    sector: [-80, -20]                   # deg: centre of a subject's approach sector
+    sector_width: 30                     # deg
+    right_handed: 0.85
+    reach_s: [0.9, 1.6]                  # s
+    push_depth: [0.01, 0.03]             # m: planned press into the arm's surface
+    grey: [0.15, 0.85]                   # clothing grey levels
+    skin: [0.45, 0.80]
+  timing:
+    idle_s: [0.5, 2.0]
+    walk_m: [1.2, 2.0]
+    hold_s: [0.4, 1.0]
+    wait_s: [0.5, 2.0]

@@ -17,3 +17,9 @@ pam:
     modalities: [D, F, DF]
   channels: [32, 64, 64, 128]   # Fig. 3.5: 64x64x1 -> 32x32x32 -> 16x16x64 -> 8x8x64 -> 4x4x128
   epochs: 30
+hri:
+  subjects: 13
+  folds: {train: 9, val: 1, test: 3}   # §4.2
+  steps: 3000                          # ~10 min a subject at 5 Hz
+  resolution: 64
+  grid: {cells: [ConvLSTM, ConvGRU], conditioning: [SA, none], modalities: [D, F]}

@@ -20,3 +20,10 @@ pam:
   channels: [4, 8]
   epochs: 1
   batch_size: 16
+hri:
+  subjects: 3
+  folds: {train: 1, val: 1, test: 1}
+  steps: 100
+  resolution: 16
+  grid: {cells: [ConvLSTM], conditioning: [SA], modalities: [D, F]}
+  timing: {idle_s: [0.2, 0.6], walk_m: [0.8, 1.2], hold_s: [0.4, 0.8], wait_s: [0.2, 0.6]}

@@ -37,6 +37,10 @@ SECTION_OF: dict[str, str] = {
     "train_pam": "pam",
     "evaluate": "evaluate",
     "render": "evaluate",
+    "simulate_hri": "hri",
+    "hri_folds": "hri",
+    "hri_split": "hri",
+    "hri_render": "hri",
 }
 
 

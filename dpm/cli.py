@@ -146,6 +146,56 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             (("--threads",), {"type": int, "default": 1, "help": "torch threads (saliency)"}),
         ],
     ),
+    "simulate-hri": (
+        "dpm.hri",
+        "one simulated subject's session: walks in, touches or feints the moving arm (§4.2)",
+        [
+            _PARAMS,
+            _SEED,
+            _req("--subject", "subject name, S01 .. S{hri.subjects}"),
+            _req("--out", "session .npz"),
+            (("--figure",), {"default": None, "help": "the subject approaching, .png"}),
+        ],
+    ),
+    "hri-folds": (
+        "dpm.hri",
+        "leave-subjects-out folds: train / val / test subjects (§4.2)",
+        [_PARAMS, _SEED, _req("--out", "folds .json")],
+    ),
+    "hri-split": (
+        "dpm.hri",
+        "stack one fold's subject sessions into one episodes file",
+        [
+            _PARAMS,
+            _req("--folds", "folds .json of dpm hri-folds"),
+            _req("--split", "train, val or test"),
+            _req("--subjects", "the fold's subject session .npz files", nargs="+"),
+            _req("--out", "episodes .npz"),
+        ],
+    ),
+    "hri-tables": (
+        "dpm.hri",
+        "the HRI tables (Tables 4.7-4.10, per subject, labels vs contact) from predictions",
+        [
+            _PARAMS,
+            _req("--folds", "folds .json"),
+            _req("--data", "test then val episodes .npz (hri-split)", nargs="+"),
+            _req("--labels", "labels .npz of every HRI split, in --data's order", nargs="+"),
+            _req("--predictions", "predictions .npz, .../{config}/hri/{split}.npz", nargs="+"),
+            _req("--out-dir", "folder for the CSV tables"),
+        ],
+    ),
+    "hri-figures": (
+        "dpm.hri",
+        "the HRI figures (Fig. 4.7, 4.9, 4.11) from predictions and labels",
+        [
+            _PARAMS,
+            _req("--data", "test episodes .npz", nargs=None),
+            _req("--labels", "test labels .npz"),
+            _req("--predictions", "predictions .npz, .../{config}/hri/{split}.npz", nargs="+"),
+            _req("--out-dir", "folder for the PNG figures"),
+        ],
+    ),
     "audit": (
         "dpm.audit",
         "walk an artifact's provenance back to the simulator and re-hash every file",

@@ -39,6 +39,10 @@ STAGE_SOURCES: dict[str, tuple[str, ...]] = {
     "train_pam": ("pam",),
     "evaluate": ("evaluate", "pam", "metrics.py"),
     "render": ("render", "pam", "metrics.py"),
+    "simulate_hri": ("hri", "simulate", "robot"),
+    "hri_folds": ("hri",),
+    "hri_split": ("hri",),
+    "hri_render": ("hri", "render", "label", "pam", "metrics.py"),
 }
 
 

@@ -12,6 +12,8 @@ is steadier than MuJoCo's instantaneous qacc but still shows a push while it las
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import mujoco
 import numpy as np
 
@@ -39,9 +41,14 @@ class Arm:
     `contact_force` is the largest normal force (N) seen in it.
     """
 
-    def __init__(self, bars: tuple[BarSpec, ...] = (), camera: CameraSpec | None = None) -> None:
+    def __init__(
+        self,
+        bars: tuple[BarSpec, ...] = (),
+        camera: CameraSpec | None = None,
+        extra_bodies: str = "",
+    ) -> None:
         self.bars = tuple(bars)
-        self.xml = build_mjcf(self.bars, camera, physics_dt=PHYSICS_DT)
+        self.xml = build_mjcf(self.bars, camera, physics_dt=PHYSICS_DT, extra_bodies=extra_bodies)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         self._q = np.array([self.model.joint(j).qposadr[0] for j in JOINT_NAMES])
@@ -134,11 +141,14 @@ class Arm:
     def bar_angles(self) -> np.ndarray:
         return self.data.qpos[self._bar_q].copy()
 
-    def step(self, action: np.ndarray) -> np.ndarray:
+    def step(
+        self, action: np.ndarray, substep: Callable[[int], None] | None = None
+    ) -> np.ndarray:
         """Apply a_t (change of joint targets, rad) over 0.2 s; return s_t+1.
 
         Targets are clipped to the limits less LIMIT_MARGIN; `self.applied` is the action that
-        was actually applied after clipping.
+        was actually applied after clipping. `substep(k)`, if given, runs before physics step
+        k = 0 .. SUBSTEPS-1 (the HRI experiment poses its mocap person there).
         """
         a = np.asarray(action, float).reshape(7)
         old = self.target
@@ -153,10 +163,12 @@ class Arm:
         ramp = old + (new - old) * (np.arange(1, SUBSTEPS + 1) / SUBSTEPS)[:, None]
         for k in range(1, SUBSTEPS + 1):
             self._arm_ctrl[:] = ramp[k - 1]
+            if substep is not None:
+                substep(k - 1)
             if k == SUBSTEPS - _ACC_WINDOW + 1:
                 v_hist = d.qvel[self._v].copy()
             mujoco.mj_step(m, d)
-            if d.ncon:  # only arm-bar pairs can collide (mjcf.py's collision filter)
+            if d.ncon:  # only arm-bar (or arm-hand) pairs collide (mjcf.py's collision filter)
                 contact = True
                 for i in range(d.ncon):
                     mujoco.mj_contactForce(m, d, i, self._force)

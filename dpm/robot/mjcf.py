@@ -155,8 +155,12 @@ def build_mjcf(
     bars: tuple[BarSpec, ...] = (),
     camera: CameraSpec | None = None,
     physics_dt: float = 0.002,
+    extra_bodies: str = "",
 ) -> str:
-    """The whole scene as an MJCF string (compiles with mujoco.MjModel.from_xml_string)."""
+    """The whole scene as an MJCF string (compiles with mujoco.MjModel.from_xml_string).
+
+    `extra_bodies`: further worldbody elements (the HRI experiment's mocap person, dpm/hri).
+    """
     arm_tree, arm_acts = _arm_xml()
     bar_parts = [_bar_xml(i + 1, b) for i, b in enumerate(bars)]
     cam = ""
@@ -187,7 +191,7 @@ def build_mjcf(
 {arm_tree}
 </body>
 </body>
-{"".join(t for t, _ in bar_parts)}
+{"".join(t for t, _ in bar_parts)}{extra_bodies}
 </worldbody>
 <actuator>
 {arm_acts}

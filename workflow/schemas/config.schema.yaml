@@ -161,3 +161,88 @@ properties:
         type: integer
         minimum: 1
         description: samples per inference batch in dpm evaluate (memory only, not results)
+
+  hri:
+    type: object
+    additionalProperties: false
+    description: the human-robot interaction experiment (thesis §4.2); dpm/hri
+    required: [subjects, folds, steps, resolution, grid, feint_fraction, divergence_steps,
+      state_noise, force_range, contact, people, timing]
+    properties:
+      subjects: {type: integer, minimum: 3, description: "simulated subjects (thesis 13)"}
+      folds:
+        type: object
+        additionalProperties: false
+        required: [train, val, test]
+        description: leave-subjects-out fold sizes; they add up to `subjects` (thesis 9/1/3)
+        properties:
+          train: {type: integer, minimum: 1}
+          val: {type: integer, minimum: 1}
+          test: {type: integer, minimum: 1}
+      rotate: {type: integer, minimum: 0, description: "rotating folds, turn by r test folds"}
+      steps: {type: integer, minimum: 60, description: "control steps (5 Hz) per subject session"}
+      resolution: {type: integer, minimum: 16, maximum: 256, description: "camera R = C, pixels"}
+      grid:
+        type: object
+        additionalProperties: false
+        required: [cells, conditioning, modalities]
+        description: PAM configurations trained on the HRI data (Tables 4.7 / 4.8)
+        properties:
+          cells: {type: array, minItems: 1, uniqueItems: true, items: {enum: [ConvLSTM, ConvGRU]}}
+          conditioning:
+            {type: array, minItems: 1, uniqueItems: true, items: {enum: [SA, none]}}
+          modalities: {type: array, minItems: 1, uniqueItems: true, items: {enum: [D, F, DF]}}
+      feint_fraction: {type: number, minimum: 0, maximum: 1, description: "thesis 0.4-0.5"}
+      divergence_steps:
+        type: array
+        minItems: 2
+        maxItems: 2
+        items: {type: integer, minimum: 1}
+        description: a feint leaves its touch's plan this many control steps before contact
+      state_noise: {type: number, minimum: 0, description: "std of Gaussian state noise"}
+      force_range:
+        &range {type: array, minItems: 2, maxItems: 2, items: {type: number, minimum: 0}}
+      # force_range (N): every touch's peak contact force lies inside (tests/test_hri.py)
+      contact:
+        type: object
+        additionalProperties: false
+        required: [solref, solimp, palm_stiffness]
+        description: the palm's soft contact (MuJoCo solref / solimp) and its spring
+        properties:
+          palm_stiffness: {type: number, exclusiveMinimum: 0, description: "N/m"}
+          solref: {type: array, minItems: 2, maxItems: 2, items: {type: number}}
+          solimp: {type: array, minItems: 3, maxItems: 5, items: {type: number}}
+      people:
+        type: object
+        additionalProperties: false
+        required: [stature, arm_ratio, leg_ratio, girth, walk_speed, sector, sector_width,
+          right_handed, reach_s, push_depth, grey, skin]
+        description: per-subject ranges, drawn uniformly (dpm/hri/subjects.py)
+        properties:
+          stature: {<<: *range, description: "m"}
+          arm_ratio: {<<: *range, description: "shoulder-to-palm length / stature"}
+          leg_ratio: {<<: *range, description: "hip height / stature"}
+          girth: {<<: *range, description: "torso radius, m"}
+          walk_speed: {<<: *range, description: "m/s"}
+          sector:
+            type: array
+            minItems: 2
+            maxItems: 2
+            items: {type: number}
+            description: "deg: azimuth range of the centres of subjects' approach sectors"
+          sector_width: {type: number, minimum: 0, maximum: 180, description: "deg"}
+          right_handed: {type: number, minimum: 0, maximum: 1}
+          reach_s: {<<: *range, description: "s, reach duration"}
+          push_depth: {<<: *range, description: "m, planned press into the arm"}
+          grey: {<<: *range, description: "clothing grey levels, 0-1"}
+          skin: {<<: *range, description: "skin grey level, 0-1"}
+      timing:
+        type: object
+        additionalProperties: false
+        required: [idle_s, walk_m, hold_s, wait_s]
+        properties:
+          idle_s: {<<: *range, description: "s, idle before walking in"}
+          walk_m: {<<: *range, description: "m, walking distance in and out"}
+          hold_s: {<<: *range, description: "s, a touch's hold"}
+          wait_s: {<<: *range, description: "s, waiting after walking away"}
+

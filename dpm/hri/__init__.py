@@ -1,0 +1,65 @@
+"""The human-robot interaction experiment (thesis §4.2, Tables 4.7-4.10) in simulation.
+
+`dpm simulate-hri --subject S03 --out results/hri/subjects/S03.npz`: one simulated subject's
+session (body, habits and interaction plan from the config's `hri` section and seed), with the
+bar experiment's arm, camera and contact truth; the same npz keys as a scenario split, so the
+shared stages (`dpm label`, `dpm train-pam`, `dpm evaluate`) read it unchanged.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from dpm.config import parse_params
+from dpm.errors import InputError
+from dpm.io import save_figure, save_npz
+from dpm.provenance import Stage
+
+
+def subject_index(name: str, params: dict) -> int:
+    """'S03' -> 2, checked against hri.subjects."""
+    n = params["subjects"]
+    if len(name) < 2 or name[0] != "S" or not name[1:].isdigit() or not 1 <= int(name[1:]) <= n:
+        raise InputError(f"--subject: '{name}' is not one of S01..S{n:02d} (hri.subjects = {n})")
+    return int(name[1:]) - 1
+
+
+def main(args: argparse.Namespace) -> int:
+    """cli.py dispatches `dpm simulate-hri`, `hri-folds`, `hri-split`, `hri-tables` and
+    `hri-figures` here."""
+    if args.command in ("hri-folds", "hri-split"):
+        from dpm.hri import folds
+
+        return folds.folds_main(args) if args.command == "hri-folds" else folds.split_main(args)
+    if args.command == "hri-tables":
+        from dpm.hri.tables import main as tables_main
+
+        return tables_main(args)
+    if args.command == "hri-figures":
+        from dpm.hri.figures import main as figures_main
+
+        return figures_main(args)
+    return simulate_main(args)
+
+
+def simulate_main(args: argparse.Namespace) -> int:
+    from dpm.hri.episode import simulate_subject
+
+    params = parse_params(args.params, "hri")
+    index = subject_index(args.subject, params)
+    outputs = [args.out] + ([args.figure] if getattr(args, "figure", None) else [])
+    with Stage("simulate_hri", params, inputs=[], outputs=outputs, seeds={"seed": args.seed}):
+        arrays = simulate_subject(params, args.seed, index)
+        save_npz(args.out, arrays)
+        if len(outputs) > 1:
+            from dpm.hri.figures import approach_figure
+
+            save_figure(args.figure, approach_figure(arrays))
+    contact = arrays["contact"][0]
+    peak = float(arrays["contact_force"][0].max())
+    print(
+        f"simulate-hri {args.subject}: {int(contact.sum())} contact steps of {contact.size},"
+        f" {int((~arrays['plan_feint'][0] & (arrays['plan_t_contact'][0] > 0)).sum())} touches,"
+        f" {int(arrays['plan_feint'][0].sum())} feints, peak force {peak:.1f} N"
+    )
+    return 0
