@@ -59,7 +59,11 @@ def _step(t: float) -> int:
 def test_folds_disjoint_and_cover_every_subject() -> None:
     for n, sizes in ((13, (9, 1, 3)), (6, (4, 1, 1)), (3, (1, 1, 1))):
         for rotate in range(3):
-            params = {"subjects": n, "folds": dict(zip(SPLITS, sizes)), "rotate": rotate}
+            params = {
+                "subjects": n,
+                "folds": dict(zip(SPLITS, sizes, strict=True)),
+                "rotate": rotate,
+            }
             folds = assign(params, 0)
             names = [s for split in SPLITS for s in folds[split]]
             assert sorted(names) == [f"S{i + 1:02d}" for i in range(n)]
