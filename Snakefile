@@ -13,6 +13,7 @@ include: "workflow/rules/label.smk"
 include: "workflow/rules/pam.smk"
 include: "workflow/rules/evaluate.smk"
 include: "workflow/rules/render.smk"
+include: "workflow/rules/hri.smk"
 
 
 rule all:

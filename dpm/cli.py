@@ -154,7 +154,6 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             _SEED,
             _req("--subject", "subject name, S01 .. S{hri.subjects}"),
             _req("--out", "session .npz"),
-            (("--figure",), {"default": None, "help": "the subject approaching, .png"}),
         ],
     ),
     "hri-folds": (
@@ -179,8 +178,8 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
         [
             _PARAMS,
             _req("--folds", "folds .json"),
-            _req("--data", "test then val episodes .npz (hri-split)", nargs="+"),
-            _req("--labels", "labels .npz of every HRI split, in --data's order", nargs="+"),
+            _req("--data", "train, val, test episodes .npz of dpm hri-split", nargs="+"),
+            _req("--labels", "their labels .npz, in the same order", nargs="+"),
             _req("--predictions", "predictions .npz, .../{config}/hri/{split}.npz", nargs="+"),
             _req("--out-dir", "folder for the CSV tables"),
         ],
@@ -190,8 +189,8 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
         "the HRI figures (Fig. 4.7, 4.9, 4.11) from predictions and labels",
         [
             _PARAMS,
-            _req("--data", "test episodes .npz", nargs=None),
-            _req("--labels", "test labels .npz"),
+            _req("--data", "train, val, test episodes .npz of dpm hri-split", nargs="+"),
+            _req("--labels", "their labels .npz, in the same order", nargs="+"),
             _req("--predictions", "predictions .npz, .../{config}/hri/{split}.npz", nargs="+"),
             _req("--out-dir", "folder for the PNG figures"),
         ],

@@ -207,3 +207,76 @@ def test_bar_experiment_untouched() -> None:
         arm.reset(bar_angles=np.array([1.0]), bar_speeds=np.array([-1.2]))
         out.append(np.array([arm.step(a, substep=hook) for a in policy_actions(30)]))
     assert np.array_equal(out[0], out[1])
+
+
+# --- the HRI part of the workflow on the tiny profile, in a throwaway copy of the project ---
+
+HRI_TARGETS = [
+    *(f"results/tables/hri_{t}.csv" for t in ("train", "test", "horizons_D", "horizons_F")),
+    "results/tables/hri_subjects.csv",
+    "results/tables/hri_labels.csv",
+    *(f"results/figures/hri_{f}.png" for f in ("approach", "ddm_score", "predictions", "ahead")),
+]
+
+
+@pytest.fixture(scope="module")
+def hri_project(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from workflow_helpers import copy_project, snakemake
+
+    proj = copy_project(tmp_path_factory.mktemp("hri"))
+    snakemake(proj, *HRI_TARGETS)
+    return proj
+
+
+@pytest.mark.slow
+def test_hri_tables_have_the_thesis_shapes(hri_project: Path) -> None:
+    import pandas as pd
+
+    params = tiny_params()
+    grid = params["grid"]
+    n_cfg = len(grid["cells"]) * len(grid["conditioning"]) * len(grid["modalities"])
+    tables = hri_project / "results" / "tables"
+    main = ["config", "true+", "pred+", "precision", "recall", "MCC", "threshold", "AUC"]
+    train = pd.read_csv(tables / "hri_train.csv")
+    test = pd.read_csv(tables / "hri_test.csv")
+    assert list(train.columns[:8]) == main and len(train) == n_cfg  # Table 4.7
+    assert list(test.columns[:8]) == main and len(test) == n_cfg  # Table 4.8
+    assert {"MCC_val", "threshold_val"} <= set(test.columns)
+    assert train["MCC"].is_monotonic_decreasing and test["MCC"].is_monotonic_decreasing
+    k = yaml.safe_load((ROOT / "config.yaml").read_text())["pam"]["horizons"]
+    for mod in ("D", "F"):  # Tables 4.9 / 4.10
+        hz = pd.read_csv(tables / f"hri_horizons_{mod}.csv")
+        assert len(hz) == k + 1 and hz["horizon"].iloc[-1] == "Overall"
+        assert hz["config"].iloc[0].endswith(f"-{mod}")
+    subjects = pd.read_csv(tables / "hri_subjects.csv")
+    folds = json.loads((hri_project / "results" / "hri" / "folds.json").read_text())
+    assert sorted(set(subjects["subject"])) == folds["test"]
+    assert {"MCC", "all_ahead", "feint_alarm", "label_F1"} <= set(subjects.columns)
+    labels = pd.read_csv(tables / "hri_labels.csv")
+    assert set(labels["split"]) == set(SPLITS) and set(labels["score"]) == {"thesis", "bound"}
+    for fig in HRI_TARGETS[6:]:
+        assert (hri_project / fig).stat().st_size > 1000
+        assert (hri_project / f"{fig}.prov.json").is_file()
+
+
+@pytest.mark.slow
+def test_no_test_subject_among_a_models_inputs(hri_project: Path) -> None:
+    """Leave-subjects-out: a model's whole lineage (dpm audit's walk of the provenance) holds
+    the train and val subjects' sessions and no test subject's."""
+    import os
+
+    from dpm.audit import walk
+
+    folds = json.loads((hri_project / "results" / "hri" / "folds.json").read_text())
+    cwd = os.getcwd()
+    os.chdir(hri_project)
+    try:
+        for model in sorted((hri_project / "results" / "hri" / "models").glob("*.safetensors")):
+            lineage = walk(str(model.relative_to(hri_project)), None)
+            sessions = {Path(p).stem for p in lineage if p.startswith("results/hri/subjects/")}
+            assert sessions == set(folds["train"]) | set(folds["val"]), model.name
+            assert not sessions & set(folds["test"])
+            assert "results/hri/folds.json" in lineage
+            assert all(not n.problems for n in lineage.values()), model.name
+    finally:
+        os.chdir(cwd)

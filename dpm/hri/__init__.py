@@ -12,7 +12,7 @@ import argparse
 
 from dpm.config import parse_params
 from dpm.errors import InputError
-from dpm.io import save_figure, save_npz
+from dpm.io import save_npz
 from dpm.provenance import Stage
 
 
@@ -47,14 +47,9 @@ def simulate_main(args: argparse.Namespace) -> int:
 
     params = parse_params(args.params, "hri")
     index = subject_index(args.subject, params)
-    outputs = [args.out] + ([args.figure] if getattr(args, "figure", None) else [])
-    with Stage("simulate_hri", params, inputs=[], outputs=outputs, seeds={"seed": args.seed}):
+    with Stage("simulate_hri", params, inputs=[], outputs=[args.out], seeds={"seed": args.seed}):
         arrays = simulate_subject(params, args.seed, index)
         save_npz(args.out, arrays)
-        if len(outputs) > 1:
-            from dpm.hri.figures import approach_figure
-
-            save_figure(args.figure, approach_figure(arrays))
     contact = arrays["contact"][0]
     peak = float(arrays["contact_force"][0].max())
     print(

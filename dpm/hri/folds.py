@@ -48,7 +48,7 @@ def folds_main(args: argparse.Namespace) -> int:
     return 0
 
 
-def _read_folds(path: str) -> dict[str, list[str]]:
+def read_folds(path: str) -> dict[str, list[str]]:
     folds = load_json(path)
     if not isinstance(folds, dict) or any(not isinstance(folds.get(s), list) for s in SPLITS):
         raise InputError(f"{path}: needs lists 'train', 'val' and 'test' of subject names")
@@ -75,7 +75,7 @@ def stack(subjects: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
 
 def split_main(args: argparse.Namespace) -> int:
     params = parse_params(args.params, "hri")
-    folds = _read_folds(args.folds)
+    folds = read_folds(args.folds)
     if args.split not in SPLITS:
         raise InputError(f"--split: '{args.split}' is not one of {list(SPLITS)}")
     wanted = folds[args.split]

@@ -56,7 +56,7 @@ def all_targets():
         targets.append(f"results/figures/{name}.png")
     targets += [f"results/figures/scene_{s}.png" for s in SCENARIOS]
     targets += ["results/tables/ddm_grid.csv", "results/tables/labels.csv"]
-    return targets + render_targets()
+    return targets + render_targets() + hri_targets()  # hri_targets: hri.smk
 
 
 def predictions(configs=None, pairs=None):

@@ -4,7 +4,7 @@ description: >
   and unknown keys are refused. Each stage section is passed whole to its `dpm` subcommand.
 type: object
 additionalProperties: false
-required: [seed, babble, simulate, ddm, label, pam, evaluate]
+required: [seed, babble, simulate, ddm, label, pam, evaluate, hri]
 properties:
   seed:
     type: integer

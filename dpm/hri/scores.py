@@ -1,0 +1,150 @@
+"""The HRI predictions as the tables and figures see them (thesis §4.2.3-4.2.4).
+
+Predictions live at `.../{config}/{split}.npz` (hri.smk's layout). Protocols as for the bars
+(dpm/render/common.py): the MCC-maximising threshold chosen on the evaluated set itself (`set`,
+the thesis') or on the validation subjects' predictions of the same configuration (`val`).
+"The best configuration" of a modality is the one with the highest validation MCC (ties by
+name): test subjects never choose a model.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from dpm import metrics
+from dpm.errors import InputError
+from dpm.hri.folds import SPLITS
+from dpm.io import load_npz
+from dpm.render.common import SHAPES, prob_grid
+from dpm.robot import CONTROL_DT
+
+DATA_SHAPES = {"contact": ("E", "T"), "subject": ("E",), "plan_t_contact": ("E", "I")}
+LABEL_SHAPES = {"label": ("E", "T")}
+
+
+@dataclass
+class HRI:
+    """Split files (data, labels) and predictions by (config, split)."""
+
+    data: dict[str, dict[str, np.ndarray]]
+    labels: dict[str, dict[str, np.ndarray]]
+    runs: dict[tuple[str, str], dict[str, np.ndarray]] = field(default_factory=dict)
+    configs: list[str] = field(default_factory=list)
+
+    def run(self, config: str, split: str) -> dict[str, np.ndarray]:
+        if (config, split) not in self.runs:
+            raise InputError(f"--predictions: no file for config {config}, split {split}")
+        return self.runs[(config, split)]
+
+    def threshold(self, config: str) -> float:
+        """The `val` protocol's threshold: MCC-optimal on the validation subjects."""
+        run = self.run(config, "val")
+        return metrics.best_threshold(run["label"].astype(bool), run["prob"])[0]
+
+    def row(self, config: str, split: str, protocol: str = "set") -> dict[str, float]:
+        run = self.run(config, split)
+        thr = None if protocol == "set" else self.threshold(config)
+        return metrics.summary(run["label"].astype(bool), run["prob"], thr)
+
+    def best(self, modality: str) -> str | None:
+        """The config of this modality (D, F, DF) with the highest validation MCC."""
+        cands = [c for c in self.configs if c.split("-")[-1] == modality]
+        scored = sorted(cands, key=lambda c: (-self.row(c, "val")["MCC"], c))
+        return scored[0] if scored else None
+
+
+def _split_of(path: str, arrays: dict[str, np.ndarray]) -> str:
+    name = str(arrays.get("scenario", ""))
+    split = name.removeprefix("hri_") if name.startswith("hri_") else Path(path).stem
+    if split not in SPLITS:
+        raise InputError(f"{path}: not an HRI split file (scenario '{name}')")
+    return split
+
+
+def load(data: list[str], labels: list[str], predictions: Iterable[str]) -> HRI:
+    if len(data) != len(labels):
+        raise InputError("--data and --labels need the same number of files")
+    hri = HRI(data={}, labels={})
+    for d, lab in zip(data, labels, strict=True):
+        arrays = load_npz(d, DATA_SHAPES)
+        split = _split_of(d, arrays)
+        hri.data[split] = arrays
+        hri.labels[split] = load_npz(lab, LABEL_SHAPES)
+        if hri.labels[split]["label"].shape != arrays["contact"].shape:
+            raise InputError(f"{lab}: labels do not match the episodes of {d}")
+    missing = [s for s in SPLITS if s not in hri.data]
+    if missing:
+        raise InputError(f"--data: no file for the HRI split(s) {missing}")
+    for path in predictions:
+        p = Path(path)
+        config, split = p.parent.name, p.stem
+        if split not in SPLITS:
+            raise InputError(f"{p}: expected .../{{config}}/{{train,val,test}}.npz")
+        hri.runs[(config, split)] = load_npz(p, SHAPES)
+        if config not in hri.configs:
+            hri.configs.append(config)
+    if not hri.configs:
+        raise InputError("--predictions: no files given")
+    return hri
+
+
+def step(t: float) -> int:
+    return int(np.floor(t / CONTROL_DT + 1e-9))
+
+
+def interactions(data: dict[str, np.ndarray], e: int) -> list[dict[str, float]]:
+    """Episode e's planned interactions: contact time, feint flag, reach and return (s)."""
+    out = []
+    for i, tc in enumerate(data["plan_t_contact"][e]):
+        if np.isfinite(tc):
+            out.append(
+                {
+                    "t_contact": float(tc),
+                    "feint": bool(data["plan_feint"][e, i]),
+                    "t_reach": float(data["plan_t_reach"][e, i]),
+                    "t_back": float(data["plan_t_back"][e, i]),
+                }
+            )
+    return out
+
+
+def anticipation(
+    hri: HRI, config: str, split: str, e: int, threshold: float
+) -> dict[str, float | int]:
+    """Fig. 4.11 and feints for episode e (one subject).
+
+    all_ahead: the share of touches whose contact onset c (simulator truth) every predictor
+    p_t+h saw coming, i.e. fired (prob >= threshold) at some t in [c - h - 1, c - 1]; touches too
+    early in the session for every predictor's window are left out. feint_alarm: the share of
+    feints during whose reach (t_reach .. t_back) any predictor fired.
+    """
+    run = hri.run(config, split)
+    contact = hri.data[split]["contact"][e].astype(bool)
+    grid = prob_grid(run, contact.size)[e]  # [T, k], NaN where no sample
+    fired = np.nan_to_num(grid, nan=-1.0) >= threshold
+    k = grid.shape[1]
+    ahead, scoreable, alarms, feints = 0, 0, 0, 0
+    for it in interactions(hri.data[split], e):
+        lo, hi = step(it["t_reach"]), min(step(it["t_back"]) + 2, contact.size)
+        if it["feint"]:
+            feints += 1
+            alarms += bool(fired[lo:hi].any())
+            continue
+        hits = np.flatnonzero(contact[lo:hi])
+        if not hits.size:
+            continue
+        c = lo + int(hits[0])
+        if c - k - 1 < 0 or np.isnan(grid[c - k - 1 : c]).all():
+            continue
+        scoreable += 1
+        ahead += all(fired[max(c - h - 1, 0) : c, h - 1].any() for h in range(1, k + 1))
+    return {
+        "touches": scoreable,
+        "feints": feints,
+        "all_ahead": ahead / scoreable if scoreable else float("nan"),
+        "feint_alarm": alarms / feints if feints else float("nan"),
+    }

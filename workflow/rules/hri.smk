@@ -1,0 +1,279 @@
+# The human-robot interaction experiment (thesis §4.2, Tables 4.7-4.10, Fig. 4.7, 4.9, 4.11):
+# simulated subjects walk up to the moving arm and touch it or feint; leave-subjects-out folds;
+# the shared stages (dpm label, train-pam, evaluate) run on the folds' split files unchanged.
+# Every rule after hri_folds reads the folds artifact or files made from it only.
+import re
+
+from dpm.hri.folds import SPLITS as HRI_SPLITS
+from dpm.hri.folds import assign as hri_assign
+
+HRI_FOLDS = hri_assign(config["hri"], config["seed"])
+HRI_SUBJECTS = sorted(s for split in HRI_SPLITS for s in HRI_FOLDS[split])
+HRI_TABLES = ("train", "test", "horizons_D", "horizons_F", "subjects", "labels")
+HRI_FIGURES = ("approach", "ddm_score", "predictions", "ahead")
+
+
+def hri_configs():
+    """The HRI grid's configurations, named as the thesis does (Tables 4.7 / 4.8)."""
+    grid = config["hri"]["grid"]
+    return [
+        "-".join([cell] + ([cond] if cond != "none" else []) + [mod])
+        for cell in grid["cells"]
+        for cond in grid["conditioning"]
+        for mod in grid["modalities"]
+    ]
+
+
+def hri_predictions():
+    return [
+        f"results/hri/predictions/{c}/{sp}.npz"
+        for c in hri_configs()
+        for sp in HRI_SPLITS
+    ]
+
+
+def hri_targets():
+    """Every HRI table and figure (all_targets() includes them)."""
+    return [f"results/tables/hri_{t}.csv" for t in HRI_TABLES] + [
+        f"results/figures/hri_{f}.png" for f in HRI_FIGURES
+    ]
+
+
+def hri_reported(path, name, subcategory):
+    return report(
+        path,
+        caption=f"../report/hri_{name}.rst",
+        category="Human-robot interaction",
+        subcategory=subcategory,
+    )
+
+
+rule hri_folds:
+    output:
+        folds="results/hri/folds.json",
+        folds_prov="results/hri/folds.json.prov.json",
+    log:
+        "logs/hri/folds.log",
+    benchmark:
+        "benchmarks/hri/folds.tsv"
+    conda:
+        "../../envs/dpm.yaml"
+    threads: 1
+    resources:
+        mem_mb=500,
+        runtime=5,
+    params:
+        cfg=section("hri"),
+        seed=config["seed"],
+        code=code_hash("hri_folds"),
+    shell:
+        "dpm hri-folds --params {params.cfg:q} --seed {params.seed} --out {output.folds}"
+        " > {log} 2>&1"
+
+
+rule simulate_hri:
+    output:
+        data="results/hri/subjects/{subject}.npz",
+        data_prov="results/hri/subjects/{subject}.npz.prov.json",
+    log:
+        "logs/hri/simulate/{subject}.log",
+    benchmark:
+        "benchmarks/hri/simulate/{subject}.tsv"
+    wildcard_constraints:
+        subject="|".join(HRI_SUBJECTS),
+    conda:
+        "../../envs/dpm.yaml"
+    threads: 1
+    resources:
+        mem_mb=1500,
+        runtime=60,
+    params:
+        cfg=section("hri"),
+        seed=config["seed"],
+        code=code_hash("simulate_hri"),
+    shell:
+        "LP_NUM_THREADS={threads} dpm simulate-hri --params {params.cfg:q} --seed {params.seed}"
+        " --subject {wildcards.subject} --out {output.data} > {log} 2>&1"
+
+
+rule hri_split:
+    input:
+        folds="results/hri/folds.json",
+        subjects=lambda w: [f"results/hri/subjects/{s}.npz" for s in HRI_FOLDS[w.split]],
+    output:
+        data="results/hri/data/{split}.npz",
+        data_prov="results/hri/data/{split}.npz.prov.json",
+    log:
+        "logs/hri/split/{split}.log",
+    benchmark:
+        "benchmarks/hri/split/{split}.tsv"
+    wildcard_constraints:
+        split="|".join(HRI_SPLITS),
+    conda:
+        "../../envs/dpm.yaml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=5,
+    params:
+        cfg=section("hri"),
+        code=code_hash("hri_split"),
+    shell:
+        "dpm hri-split --params {params.cfg:q} --folds {input.folds} --split {wildcards.split}"
+        " --subjects {input.subjects} --out {output.data} > {log} 2>&1"
+
+
+rule hri_label:
+    input:
+        ddm="results/models/ddm.safetensors",
+        thresholds="results/labels/thresholds.json",
+        data="results/hri/data/{split}.npz",
+    output:
+        labels="results/hri/labels/{split}.npz",
+        labels_prov="results/hri/labels/{split}.npz.prov.json",
+    log:
+        "logs/hri/label/{split}.log",
+    benchmark:
+        "benchmarks/hri/label/{split}.tsv"
+    wildcard_constraints:
+        split="|".join(HRI_SPLITS),
+    priority: PRIORITY["label"]
+    conda:
+        "../../envs/dpm.yaml"
+    threads: THREADS
+    resources:
+        mem_mb=2000,
+        runtime=20,
+    params:
+        cfg=section("label"),
+        seed=config["seed"],
+        code=code_hash("label"),
+    shell:
+        "dpm label --params {params.cfg:q} --seed {params.seed} --ddm {input.ddm}"
+        " --thresholds {input.thresholds} --data {input.data} --out {output.labels}"
+        " --threads {threads} > {log} 2>&1"
+
+
+rule hri_train_pam:
+    input:
+        train_data="results/hri/data/train.npz",
+        train_labels="results/hri/labels/train.npz",
+        val_data="results/hri/data/val.npz",
+        val_labels="results/hri/labels/val.npz",
+    output:
+        model="results/hri/models/{config}.safetensors",
+        model_prov="results/hri/models/{config}.safetensors.prov.json",
+    log:
+        "logs/hri/train_pam/{config}.log",
+    benchmark:
+        "benchmarks/hri/train_pam/{config}.tsv"
+    wildcard_constraints:
+        config="|".join(re.escape(c) for c in hri_configs()),
+    priority: PRIORITY["train_pam"]
+    conda:
+        "../../envs/dpm.yaml"
+    threads: THREADS
+    resources:
+        mem_mb=4000,
+        runtime=120,
+    params:
+        cfg=section("pam"),
+        seed=config["seed"],
+        code=code_hash("train_pam"),
+    shell:
+        "dpm train-pam --params {params.cfg:q} --seed {params.seed} --name {wildcards.config}"
+        " --train-data {input.train_data} --train-labels {input.train_labels}"
+        " --val-data {input.val_data} --val-labels {input.val_labels}"
+        " --out {output.model} --threads {threads} > {log} 2>&1"
+
+
+rule hri_evaluate:
+    input:
+        model="results/hri/models/{config}.safetensors",
+        data=[f"results/hri/data/{sp}.npz" for sp in HRI_SPLITS],
+        labels=[f"results/hri/labels/{sp}.npz" for sp in HRI_SPLITS],
+    output:
+        pred=[f"results/hri/predictions/{{config}}/{sp}.npz" for sp in HRI_SPLITS],
+        pred_prov=[
+            f"results/hri/predictions/{{config}}/{sp}.npz.prov.json"
+            for sp in HRI_SPLITS
+        ],
+    log:
+        "logs/hri/evaluate/{config}.log",
+    benchmark:
+        "benchmarks/hri/evaluate/{config}.tsv"
+    wildcard_constraints:
+        config="|".join(re.escape(c) for c in hri_configs()),
+    priority: PRIORITY["evaluate"]
+    conda:
+        "../../envs/dpm.yaml"
+    threads: THREADS
+    resources:
+        mem_mb=3000,
+        runtime=30,
+    params:
+        cfg=section("evaluate"),
+        code=code_hash("evaluate"),
+    shell:
+        "dpm evaluate --params {params.cfg:q} --model {input.model} --data {input.data}"
+        " --labels {input.labels} --out {output.pred} --threads {threads} > {log} 2>&1"
+
+
+rule hri_tables:
+    input:
+        folds="results/hri/folds.json",
+        data=[f"results/hri/data/{sp}.npz" for sp in HRI_SPLITS],
+        labels=[f"results/hri/labels/{sp}.npz" for sp in HRI_SPLITS],
+        predictions=hri_predictions(),
+    output:
+        **{
+            t: hri_reported(f"results/tables/hri_{t}.csv", t, "Tables")
+            for t in HRI_TABLES
+        },
+        **{f"{t}_prov": f"results/tables/hri_{t}.csv.prov.json" for t in HRI_TABLES},
+    log:
+        "logs/hri/tables.log",
+    benchmark:
+        "benchmarks/hri/tables.tsv"
+    conda:
+        "../../envs/dpm.yaml"
+    threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=10,
+    params:
+        cfg=section("hri"),
+        code=code_hash("hri_render"),
+    shell:
+        "dpm hri-tables --params {params.cfg:q} --folds {input.folds} --data {input.data}"
+        " --labels {input.labels} --predictions {input.predictions}"
+        " --out-dir results/tables > {log} 2>&1"
+
+
+rule hri_figures:
+    input:
+        data=[f"results/hri/data/{sp}.npz" for sp in HRI_SPLITS],
+        labels=[f"results/hri/labels/{sp}.npz" for sp in HRI_SPLITS],
+        predictions=hri_predictions(),
+    output:
+        **{
+            f: hri_reported(f"results/figures/hri_{f}.png", f, "Figures")
+            for f in HRI_FIGURES
+        },
+        **{f"{f}_prov": f"results/figures/hri_{f}.png.prov.json" for f in HRI_FIGURES},
+    log:
+        "logs/hri/figures.log",
+    benchmark:
+        "benchmarks/hri/figures.tsv"
+    conda:
+        "../../envs/dpm.yaml"
+    threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=10,
+    params:
+        cfg=section("hri"),
+        code=code_hash("hri_render"),
+    shell:
+        "dpm hri-figures --params {params.cfg:q} --data {input.data} --labels {input.labels}"
+        " --predictions {input.predictions} --out-dir results/figures > {log} 2>&1"
