@@ -67,11 +67,11 @@ hri:             # thesis §4.2: simulated subjects touch or feint the moving ar
   feint_fraction: 0.45                   # thesis: 40-50 % of the interactions
   divergence_steps: [3, 10]              # a feint leaves its touch's plan d steps before contact
   state_noise: 0.0                       # std of Gaussian noise on every state component
-  force_range: [2.0, 80.0]               # N: every touch's peak force lies inside (tested)
+  force_range: [2.0, 60.0]               # N: every touch's peak force lies inside (tested)
   contact:                               # the palm: soft contact on a sprung 0.4 kg sphere
     solref: [0.02, 1.0]
     solimp: [0.9, 0.95, 0.005]
-    palm_stiffness: 800.0                # N/m: a human arm's compliance
+    palm_stiffness: 1500.0               # N/m: a pushing human arm's stiffness
   people:                                # per-subject draws, uniform in these ranges
     stature: [1.55, 1.95]                # m
     arm_ratio: [0.31, 0.35]              # shoulder-to-palm / stature
@@ -82,11 +82,11 @@ hri:             # thesis §4.2: simulated subjects touch or feint the moving ar
     sector_width: 30                     # deg
     right_handed: 0.85
     reach_s: [0.9, 1.6]                  # s
-    push_depth: [0.01, 0.03]             # m: planned press into the arm's surface
+    push_depth: [0.03, 0.06]             # m: how far a push presses into the arm
     grey: [0.15, 0.85]                   # clothing grey levels
     skin: [0.45, 0.80]
   timing:
     idle_s: [0.5, 2.0]
     walk_m: [1.2, 2.0]
-    hold_s: [0.4, 1.0]
+    hold_s: [0.3, 0.6]
     wait_s: [0.5, 2.0]

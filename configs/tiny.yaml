@@ -26,4 +26,4 @@ hri:
   steps: 100
   resolution: 16
   grid: {cells: [ConvLSTM], conditioning: [SA], modalities: [D, F]}
-  timing: {idle_s: [0.2, 0.6], walk_m: [0.8, 1.2], hold_s: [0.4, 0.8], wait_s: [0.2, 0.6]}
+  timing: {idle_s: [0.2, 0.6], walk_m: [0.8, 1.2], hold_s: [0.3, 0.6], wait_s: [0.2, 0.6]}

@@ -3,9 +3,10 @@
 One interaction: idle, walk in (a minimum-jerk profile along a straight line, average speed the
 subject's), settle, reach, then either
 - touch: the palm's path is a minimum-jerk blend, s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5, from
-  where it hangs onto a point on the arm's *nominal* path, pressed `push_depth` into the link's
-  surface, arriving at the contact time t_c with the point's velocity; it follows that point
-  through the hold (the arm, pushed, gives way), then blends back; or
+  where it hangs onto a point on the arm's *nominal* path, PRESS_REST of `push_depth` into the
+  link's surface, arriving at the contact time t_c with the point's velocity; it follows that
+  point through the hold, pushing in to the whole depth and back (the arm gives way), then
+  blends back; or
 - feint: exactly the touch's plan up to t_div = t_c - d control steps (d drawn from
   `hri.divergence_steps`), then the same path under a time warp that slows it to rest within
   STOP_S (C2-continuous), and a minimum-jerk return to the hanging pose.
@@ -32,7 +33,8 @@ SETTLE_S = 0.3  # standing still between arrival and the reach
 STOP_S = 0.4  # a feint's palm comes to rest this long after t_div
 CLEARANCE = 0.04  # m: a feint's palm stays at least this far from the nominal arm's surface
 APPROACH_S = 0.3  # a touch's palm is clear of the nominal arm until this long before t_c
-REACH_FRACTION = 0.8  # the palm at contact is this fraction of the straight arm from the shoulder
+REACH_FRACTION = 0.8
+PRESS_REST = 0.6  # share of the push depth the palm presses in on arrival and on leaving  # the palm at contact is this fraction of the straight arm from the shoulder
 
 
 def minjerk(x: np.ndarray) -> np.ndarray:
@@ -72,7 +74,8 @@ class Interaction:
     geom: int  # index into NominalArm.geoms of the touched link
     local: tuple[float, float, float]  # the touched point in that link's frame
     normal: tuple[float, float, float]  # outward surface normal at contact, towards the person
-    offset: float  # palm centre from the link axis: link radius + palm radius - push depth
+    surface: float  # palm centre from the link axis at touching: link radius + palm radius
+    depth: float  # the push's depth (m)
     reach_s: float
     walk_back_s: float
     wait_s: float
@@ -120,9 +123,14 @@ class Person:
         self._t0 = np.array([it.t0 for it in plan])
 
     def track(self, it: Interaction, t: np.ndarray) -> np.ndarray:
-        """The planned palm centre on the moving (nominal) arm at times t."""
+        """The planned palm centre on the moving (nominal) arm at times t: pressed in by
+        PRESS_REST of the push depth, and during the hold a push, up to the whole depth and
+        back (sin^2, so the force changes every step, as a person's push does)."""
         p = self.nominal.point(it.geom, np.asarray(it.local), t)
-        return p + it.offset * np.asarray(it.normal)
+        x = np.clip((t - it.t_contact) / it.hold_s, 0.0, 1.0)
+        press = PRESS_REST + (1.0 - PRESS_REST) * np.sin(np.pi * x) ** 2
+        offset = it.surface - press * it.depth
+        return p + offset[:, None] * np.asarray(it.normal)
 
     def _touch_hand(self, it: Interaction, t: np.ndarray, rest: np.ndarray) -> np.ndarray:
         """The touch's palm at times t >= t_reach (the feint's before t_div)."""
@@ -255,7 +263,8 @@ def plan_interactions(
             geom=g,
             local=tuple(map(float, local)),
             normal=tuple(map(float, n)),
-            offset=float(nominal.radius[g] + HAND_RADIUS - subject.push_depth),
+            surface=float(nominal.radius[g] + HAND_RADIUS),
+            depth=subject.push_depth,
             reach_s=reach_s,
             walk_back_s=walk_m / subject.walk_speed,
             wait_s=wait_s,
