@@ -33,8 +33,8 @@ SETTLE_S = 0.3  # standing still between arrival and the reach
 STOP_S = 0.4  # a feint's palm comes to rest this long after t_div
 CLEARANCE = 0.04  # m: a feint's palm stays at least this far from the nominal arm's surface
 APPROACH_S = 0.3  # a touch's palm is clear of the nominal arm until this long before t_c
-REACH_FRACTION = 0.8
-PRESS_REST = 0.6  # share of the push depth the palm presses in on arrival and on leaving  # the palm at contact is this fraction of the straight arm from the shoulder
+REACH_FRACTION = 0.8  # the palm at contact is this fraction of the straight arm from the shoulder
+PRESS_REST = 0.6  # share of the push depth the palm presses in on arrival and on leaving
 
 
 def minjerk(x: np.ndarray) -> np.ndarray:
