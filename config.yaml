@@ -61,7 +61,7 @@ hri:             # thesis §4.2: simulated subjects touch or feint the moving ar
   subjects: 6                            # thesis: 13 (configs/paper.yaml)
   folds: {train: 4, val: 1, test: 1}     # leave-subjects-out; thesis 9/1/3
   rotate: 0                              # rotating folds: turn the subject order by r test folds
-  steps: 300                             # 60 s at 5 Hz per subject; thesis ~3000 (10 min)
+  steps: 400                             # 80 s at 5 Hz per subject; thesis ~3000 (10 min)
   resolution: 32
   grid: {cells: [ConvLSTM, ConvGRU], conditioning: [SA, none], modalities: [D, F]}  # Tab. 4.7/4.8
   feint_fraction: 0.45                   # thesis: 40-50 % of the interactions
@@ -86,7 +86,7 @@ hri:             # thesis §4.2: simulated subjects touch or feint the moving ar
     grey: [0.15, 0.85]                   # clothing grey levels
     skin: [0.45, 0.80]
   timing:
-    idle_s: [0.5, 2.0]
-    walk_m: [1.2, 2.0]
-    hold_s: [0.3, 0.6]
-    wait_s: [0.5, 2.0]
+    idle_s: [0.3, 1.5]                   # s
+    walk_m: [1.0, 1.8]                   # m, in and out
+    hold_s: [0.3, 0.6]                   # s
+    wait_s: [0.3, 1.5]                   # s
