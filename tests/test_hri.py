@@ -215,7 +215,10 @@ HRI_TARGETS = [
     *(f"results/tables/hri_{t}.csv" for t in ("train", "test", "horizons_D", "horizons_F")),
     "results/tables/hri_subjects.csv",
     "results/tables/hri_labels.csv",
-    *(f"results/figures/hri_{f}.png" for f in ("approach", "ddm_score", "predictions", "ahead")),
+    *(
+        f"results/figures/hri_{f}.png"
+        for f in ("approach", "ddm_score", "predictions", "ahead", "feint_alarms")
+    ),
 ]
 
 

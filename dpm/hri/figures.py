@@ -7,6 +7,8 @@ hri_ddm_score.png    Fig. 4.7a: the DDM's perturbation score over a session, tou
 hri_predictions.png  Fig. 4.9: contact truth and the p_t+1..p_t+k activations over time of the best
                      depth and frame configs (by validation MCC), per test subject
 hri_ahead.png        Fig. 4.11: per test subject, the share of touches all k predictors saw coming
+hri_feint_alarms.png beyond the thesis: over the threshold, the feints' false-alarm rate against the
+                     share of touches all predictors saw coming (test subjects pooled)
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from dpm.provenance import Stage
 from dpm.render.common import prob_grid
 from dpm.robot import CONTROL_DT
 
-FIGURES = ("approach", "ddm_score", "predictions", "ahead")
+FIGURES = ("approach", "ddm_score", "predictions", "ahead", "feint_alarms")
 FLOOR = 1e-3  # where a score of 0 is drawn (log axis)
 
 
@@ -153,12 +155,50 @@ def subjects_figure(hri: HRI) -> Any:
     return fig
 
 
+def feint_alarms_figure(hri: HRI) -> Any:
+    plt = _plt()
+    subjects = range(len(hri.data["test"]["subject"]))
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    for modality, colour in (("D", "tab:blue"), ("F", "tab:orange")):
+        config = hri.best(modality)
+        if config is None:
+            continue
+        rates = []
+        prob = hri.run(config, "test")["prob"]
+        for thr in np.unique(np.quantile(prob, np.linspace(0.5, 1.0, 41))):
+            per = [anticipation(hri, config, "test", e, thr) for e in subjects]
+            touches, feints = sum(p["touches"] for p in per), sum(p["feints"] for p in per)
+            ahead = sum(p["all_ahead"] * p["touches"] for p in per if p["touches"])
+            alarms = sum(p["feint_alarm"] * p["feints"] for p in per if p["feints"])
+            rates.append((alarms / max(feints, 1), ahead / max(touches, 1)))
+        x, y = np.array(rates).T
+        ax.plot(x, y, "-", color=colour, label=config)
+        val = [anticipation(hri, config, "test", e, hri.threshold(config)) for e in subjects]
+        vx = np.nanmean([p["feint_alarm"] for p in val])
+        vy = np.nanmean([p["all_ahead"] for p in val])
+        ax.plot([vx], [vy], "o", color=colour)
+    ax.set_xlim(-0.02, 1.02)
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("feints with a false alarm")
+    ax.set_ylabel("touches all predictors saw coming")
+    ax.set_title("over the threshold (dot: validation threshold)", fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
 def main(args: argparse.Namespace) -> int:
     params = parse_params(args.params, "hri")
     out_dir = Path(args.out_dir)
     outputs = [out_dir / f"hri_{name}.png" for name in FIGURES]
     inputs = [*args.data, *args.labels, *args.predictions]
-    makers = (approach_figure, ddm_score_figure, predictions_figure, subjects_figure)
+    makers = (
+        approach_figure,
+        ddm_score_figure,
+        predictions_figure,
+        subjects_figure,
+        feint_alarms_figure,
+    )
     with Stage("hri_render", params, inputs=inputs, outputs=outputs):
         hri = load(args.data, args.labels, args.predictions)
         for make, path in zip(makers, outputs, strict=True):

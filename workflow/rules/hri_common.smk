@@ -14,7 +14,7 @@ except InputError as exc:
     sys.exit(2)
 HRI_SUBJECTS = sorted(s for split in HRI_SPLITS for s in HRI_FOLDS[split])
 HRI_TABLES = ("train", "test", "horizons_D", "horizons_F", "subjects", "labels")
-HRI_FIGURES = ("approach", "ddm_score", "predictions", "ahead")
+HRI_FIGURES = ("approach", "ddm_score", "predictions", "ahead", "feint_alarms")
 
 
 def hri_configs():
