@@ -264,22 +264,27 @@ def test_hri_tables_have_the_thesis_shapes(hri_project: Path) -> None:
 
 @pytest.mark.slow
 def test_no_test_subject_among_a_models_inputs(hri_project: Path) -> None:
-    """Leave-subjects-out: a model's whole lineage (dpm audit's walk of the provenance) holds
-    the train and val subjects' sessions and no test subject's."""
-    import os
+    """Leave-subjects-out: `dpm audit` walks each HRI model's provenance and finds the train and
+    val subjects' sessions and the folds, no test subject's session, and nothing out of date."""
+    import subprocess
 
-    from dpm.audit import walk
+    from workflow_helpers import TINY, env_for
 
     folds = json.loads((hri_project / "results" / "hri" / "folds.json").read_text())
-    cwd = os.getcwd()
-    os.chdir(hri_project)
-    try:
-        for model in sorted((hri_project / "results" / "hri" / "models").glob("*.safetensors")):
-            lineage = walk(str(model.relative_to(hri_project)), None)
-            sessions = {Path(p).stem for p in lineage if p.startswith("results/hri/subjects/")}
-            assert sessions == set(folds["train"]) | set(folds["val"]), model.name
-            assert not sessions & set(folds["test"])
-            assert "results/hri/folds.json" in lineage
-            assert all(not n.problems for n in lineage.values()), model.name
-    finally:
-        os.chdir(cwd)
+    models = sorted((hri_project / "results" / "hri" / "models").glob("*.safetensors"))
+    assert models
+    for model in models:
+        res = subprocess.run(
+            ["dpm", "audit", str(model.relative_to(hri_project)), "--json", "--configfile", TINY],
+            cwd=hri_project,
+            env=env_for(hri_project),
+            capture_output=True,
+            text=True,
+        )
+        report = json.loads(res.stdout)
+        assert res.returncode == 0 and report["ok"], report["problems"]
+        lineage = report["artifacts"]
+        sessions = {Path(p).stem for p in lineage if p.startswith("results/hri/subjects/")}
+        assert sessions == set(folds["train"]) | set(folds["val"]), model.name
+        assert not sessions & set(folds["test"])
+        assert "results/hri/folds.json" in lineage
