@@ -288,3 +288,20 @@ def test_no_test_subject_among_a_models_inputs(hri_project: Path) -> None:
         assert sessions == set(folds["train"]) | set(folds["val"]), model.name
         assert not sessions & set(folds["test"])
         assert "results/hri/folds.json" in lineage
+
+
+def test_touch_times_spread_over_the_arms_phase() -> None:
+    """Contact times fall in every fifth of the policy period (state and action alone cannot
+    tell when a touch comes), and feints are about the configured fraction."""
+    from dpm.simulate.policy import PERIOD
+
+    params = copy.deepcopy(tiny_params())
+    params["steps"] = 1500
+    phases, feints = [], []
+    for i in range(8):
+        _, plan = subject_plan(params, 0, i, nominal())
+        phases += [(it.t_contact / CONTROL_DT) % PERIOD / PERIOD for it in plan if not it.feint]
+        feints += [it.feint for it in plan]
+    counts = np.histogram(phases, bins=5, range=(0, 1))[0]
+    assert len(phases) >= 50 and counts.min() >= 0.1 * len(phases), counts
+    assert abs(np.mean(feints) - params["feint_fraction"]) < 0.12

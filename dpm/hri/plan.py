@@ -12,8 +12,11 @@ subject's), settle, reach, then either
   STOP_S (C2-continuous), and a minimum-jerk return to the hanging pose.
 Then walk away, wait. Contact times t_c are continuous and carry a uniform offset of up to one
 policy period, so they spread over the arm's phase. A feint whose palm would come within
-CLEARANCE of the nominal arm is redrawn, so feints never touch; so is a touch whose palm would
-meet the arm more than APPROACH_S early (mid-reach, at speed).
+CLEARANCE of the nominal arm is redrawn, so feints never touch; so is one whose touch (a feint's
+own paired touch too) would meet the arm more than APPROACH_S early (mid-reach, at speed). The
+kind (touch or feint) is drawn once per interaction and kept through redraws, so feints are
+`feint_fraction` of the interactions; the contact phase is kept for PHASE_TRIES redraws of the
+geometry (target, azimuth, timing), so contact phases stay near uniform.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ STOP_S = 0.4  # a feint's palm comes to rest this long after t_div
 CLEARANCE = 0.04  # m: a feint's palm stays at least this far from the nominal arm's surface
 APPROACH_S = 0.3  # a touch's palm is clear of the nominal arm until this long before t_c
 REACH_FRACTION = 0.8  # the palm at contact is this fraction of the straight arm from the shoulder
+PHASE_TRIES = 40  # redraws of an interaction's geometry before its contact phase is redrawn
 PRESS_REST = 0.6  # share of the push depth the palm presses in on arrival and on leaving
 
 
@@ -216,11 +220,11 @@ def plan_interactions(
     plan: list[Interaction] = []
     t0, p_from, h_from = 0.0, None, 0.0
     lo_d, hi_d = params["divergence_steps"]
-    for _attempt in range(1000):
-        feint = bool(rng.uniform() < params["feint_fraction"])
+    feint = bool(rng.uniform() < params["feint_fraction"])
+    phase = float(rng.uniform(0.0, PERIOD * CONTROL_DT))
+    for attempt in range(1, 2000):
         idle = float(rng.uniform(*timing["idle_s"]))
         reach_s = subject.reach_s * float(rng.uniform(0.85, 1.15))
-        phase = float(rng.uniform(0.0, PERIOD * CONTROL_DT))
         azimuth = float(rng.uniform(*subject.sector))
         geom = int(rng.integers(len(nominal.targets)))
         along = float(rng.uniform(-0.6, 0.6))
@@ -271,10 +275,15 @@ def plan_interactions(
         )
         if it.t_end > duration:
             break
-        if not _clear(Person(subject, [it], nominal), it):
-            continue  # redraw this interaction
+        person = Person(subject, [it], nominal)
+        if not (_clear(person, it.as_touch()) and (not feint or _clear(person, it))):
+            if attempt % PHASE_TRIES == 0:  # no geometry fits this phase: another phase
+                phase = float(rng.uniform(0.0, PERIOD * CONTROL_DT))
+            continue  # redraw the geometry and timing, keep the kind (and the phase a while)
         plan.append(it)
         t0, p_from, h_from = it.t_end, np.asarray(it.p_retreat), it.h_away
+        feint = bool(rng.uniform() < params["feint_fraction"])
+        phase = float(rng.uniform(0.0, PERIOD * CONTROL_DT))
     return plan
 
 
