@@ -68,7 +68,7 @@ hri:             # thesis §4.2: simulated subjects touch or feint the moving ar
   feint_fraction: 0.45                   # thesis: 40-50 % of the interactions
   divergence_steps: [3, 10]              # a feint leaves its touch's plan d steps before contact
   state_noise: 0.0                       # std of Gaussian noise on every state component
-  force_range: [2.0, 60.0]               # N: every touch's peak force lies inside (tested)
+  force_range: [2.0, 80.0]               # N: every touch's peak force lies inside (tested)
   contact:                               # the palm: soft contact on a sprung 0.4 kg sphere
     solref: [0.02, 1.0]
     solimp: [0.9, 0.95, 0.005]
