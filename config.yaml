@@ -14,7 +14,7 @@ babble:
 simulate:
   resolution: 32   # thesis: 64 (configs/paper.yaml)
   steps: 200       # 40 s at 5 Hz
-  episodes: {train: 8, val: 2, test: 3}
+  episodes: {train: 8, val: 2, test: 10}   # 10 test episodes a scenario: intervals over episodes
   bar_speed: {mean: 1.2, std: 0.35, corr: 0.9}   # rad/s; AR(1) around the mean (§4.1)
 
 ddm:
@@ -57,6 +57,9 @@ evaluate:
   saliency_config: ConvLSTM-SA-D   # Fig. 4.8
   saliency_horizon: 5             # p_t+5, as Fig. 4.8
   batch_size: 256
+  bootstrap: {samples: 1000, level: 0.95}   # intervals: whole episodes resampled
+  lead_quiet: 5      # lead_times.csv: a firing whose target is a contact-free step in the 5
+  lead_tolerance: 1  # steps before the onset, more than 1 step early, is a false alarm
 
 hri:             # thesis §4.2: simulated subjects touch or feint the moving arm (dpm/hri)
   subjects: 6                            # thesis: 13 (configs/paper.yaml)

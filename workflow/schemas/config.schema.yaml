@@ -163,6 +163,23 @@ properties:
         type: integer
         minimum: 1
         description: samples per inference batch in dpm evaluate (memory only, not results)
+      bootstrap:
+        type: object
+        additionalProperties: false
+        description: 95 % intervals of every rate; episodes resampled with replacement, seeded
+          by derive_seed(seed, "bootstrap", scenario, split), the protocol's threshold fixed
+        properties:
+          samples: {type: integer, minimum: 1, description: bootstrap replicates}
+          level: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, description: coverage}
+      lead_quiet:
+        type: integer
+        minimum: 2
+        description: contact-free steps before an onset; a firing whose target lies there, more
+          than lead_tolerance steps early, is a false alarm (lead_times.csv, Fig. 4.11)
+      lead_tolerance:
+        type: integer
+        minimum: 0
+        description: steps a firing's target may precede the onset and still count (timing slack)
 
   hri:
     type: object
