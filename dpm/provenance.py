@@ -40,6 +40,10 @@ STAGE_SOURCES: dict[str, tuple[str, ...]] = {
     "predict": ("pam", "predict.py"),
     "evaluate": ("evaluate", "pam", "metrics.py"),
     "render": ("render", "pam", "metrics.py"),
+    "simulate_hri": ("hri", "simulate", "robot"),
+    "hri_folds": ("hri",),
+    "hri_split": ("hri",),
+    "hri_render": ("hri", "render", "label", "pam", "metrics.py"),
 }
 
 # The config section each stage records as its params (dpm audit checks them against the config);
@@ -54,6 +58,10 @@ SECTION_OF: dict[str, str] = {
     "train_pam": "pam",
     "evaluate": "evaluate",
     "render": "evaluate",
+    "simulate_hri": "hri",
+    "hri_folds": "hri",
+    "hri_split": "hri",
+    "hri_render": "hri",
 }
 
 SOURCE_SUFFIXES = (".py", ".xml", ".c", ".h")  # what a stage's code hash covers
