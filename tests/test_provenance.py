@@ -78,10 +78,12 @@ def test_code_hash_tracks_only_the_stage_sources(tmp_path, monkeypatch):
         f.write("# a comment\n")
     after = {s: code_hash(s) for s in provenance.STAGE_SOURCES}
     changed = {s for s in before if before[s] != after[s]}
-    pam_users = {"train_pam", "evaluate", "render", "predict"}
+    pam_users = {"train_pam", "evaluate", "render", "predict", "hri_render"}
     assert changed == pam_users
-    # the fused gate kernel's C source is code too: editing it reruns train_pam onward
-    with open(pkg / "pam" / "gates.c", "a") as f:
+    # the native kernels' C source is code too: editing it reruns train_pam onward
+    gates_c = pkg / "pam" / "fast" / "native" / "gates.c"
+    assert gates_c.is_file()
+    with open(gates_c, "a") as f:
         f.write("/* a comment */\n")
     again = {s: code_hash(s) for s in provenance.STAGE_SOURCES}
     assert {s for s in after if after[s] != again[s]} == pam_users

@@ -65,16 +65,16 @@ def check_data(header: dict[str, Any], data: dict[str, np.ndarray], where: str =
     """The recording fits the model: the arrays its modality needs (depth [E, T, R, R] metres,
     frame [E, T, R, R] uint8), states [E, T, 28] and actions [E, T, 7], at the resolution it was
     trained at and long enough for its window and horizons. InputError: one line naming what."""
-    r = header["config"]["resolution"]
+    r = _resolution(header)
     shapes = {
-        key: tuple(r if d == "R" else d for d in shape)
+        key: tuple(r if d == "R" and r else d for d in shape)
         for key, shape in episode_shapes(header["modality"]).items()
     }
     name = f"{header.get('name', 'the model')} ({header['modality']})"
     for key in shapes:
         if key not in data:
             raise InputError(f"{where}: no array '{key}', which {name} needs")
-        if data[key].ndim == 4 and data[key].shape[-2:] != (r, r):
+        if r and data[key].ndim == 4 and data[key].shape[-2:] != (r, r):
             raise InputError(
                 f"{where}: '{key}' is {data[key].shape[-2]}x{data[key].shape[-1]} px; "
                 f"{name} was trained on {r}x{r}"
@@ -86,6 +86,11 @@ def check_data(header: dict[str, Any], data: dict[str, np.ndarray], where: str =
             f"{where}: episodes of {steps} steps; {name} needs at least {need} "
             f"(window j+1 = {header['window'] + 1} frames, then {header['horizons']} horizons)"
         )
+
+
+def _resolution(header: dict[str, Any]) -> int | None:
+    """The frames' R the model was trained at (None: a header that does not say)."""
+    return header.get("resolution") or header.get("config", {}).get("resolution")
 
 
 def _samples(header: dict[str, Any], data: dict[str, np.ndarray], labels=None) -> Samples:
@@ -232,13 +237,13 @@ class StreamingPAM:
         self.steps = 0
 
     def _check(self, state: Any, action: Any, depth: Any, frame: Any) -> None:
-        h, r = self.header, self.header["config"]["resolution"]
+        h, r = self.header, _resolution(self.header)
         name = h.get("name", "the model")
         for key, value, shape in (
             ("state", state, (STATE_DIM,)),
             ("action", action, (ACTION_DIM,)),
-            ("depth", depth, (r, r)),
-            ("frame", frame, (r, r)),
+            ("depth", depth, (r, r) if r else np.shape(depth)),
+            ("frame", frame, (r, r) if r else np.shape(frame)),
         ):
             if key in ("depth", "frame") and key[0].upper() not in h["modality"]:
                 continue
