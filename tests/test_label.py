@@ -22,6 +22,23 @@ from dpm.label.stage import babble_thresholds, label_episodes
 LABEL = {"mc_passes": 20, "score": "bound", "quantile": 0.995, "tolerance": 1}
 
 
+def _threshold_argv(small_ddm: dict, small_babble: dict, out) -> list[str]:
+    """`dpm label-threshold` on the small DDM and babbling, writing `out`."""
+    return [
+        "label-threshold",
+        "--params",
+        json.dumps(LABEL),
+        "--seed",
+        "0",
+        "--ddm",
+        str(small_ddm["path"]),
+        "--babble",
+        str(small_babble["path"]),
+        "--out",
+        str(out),
+    ]
+
+
 def test_score_thesis_hand_computed() -> None:
     # r = (exp(1 - 2*0.25), exp(-0.5 - 2*0.04)) = (exp(0.5), exp(-0.58)); A = ||r||
     delta, var = np.array([[1.0, -0.5]]), np.array([[0.25, 0.04]])
@@ -104,21 +121,7 @@ def test_label_cli_and_report(tmp_path, small_babble, small_ddm) -> None:
     )
     out = tmp_path / "labels" / "bar1_cw" / "test.npz"
     thr = tmp_path / "labels" / "thresholds.json"
-    rc = cli_main(
-        [
-            "label-threshold",
-            "--params",
-            json.dumps(LABEL),
-            "--seed",
-            "0",
-            "--ddm",
-            str(small_ddm["path"]),
-            "--babble",
-            str(small_babble["path"]),
-            "--out",
-            str(thr),
-        ]
-    )
+    rc = cli_main(_threshold_argv(small_ddm, small_babble, thr))
     assert rc == 0 and (tmp_path / "labels" / "thresholds.json.prov.json").is_file()
     rc = cli_main(
         [
@@ -205,21 +208,7 @@ def test_threshold_once_gives_what_each_split_computed(
     direct = babble_thresholds(model, norm, babble, LABEL, derive_seed(0, "label", "babble_val"))
     thr = tmp_path / "thresholds.json"
     assert (
-        cli_main(
-            [
-                "label-threshold",
-                "--params",
-                json.dumps(LABEL),
-                "--seed",
-                "0",
-                "--ddm",
-                str(small_ddm["path"]),
-                "--babble",
-                str(small_babble["path"]),
-                "--out",
-                str(thr),
-            ]
-        )
+        cli_main(_threshold_argv(small_ddm, small_babble, thr))
         == 0
     )
     saved = json.loads(thr.read_text())
