@@ -24,10 +24,11 @@ from typing import Any
 from dpm.config import load_config
 from dpm.errors import InputError
 from dpm.io import load_json, sha256
-from dpm.provenance import SECTION_OF, STAGE_SOURCES, code_hash, params_hash, sidecar_path
-from dpm.recover import matching_profiles, rebuild_hint, snakemake_command
+from dpm.provenance import code_hash, sidecar_path
+from dpm.recover import matching_profiles, params_match, rebuild_hint, snakemake_command
+from dpm.stages import STAGES
 
-__all__ = ["SECTION_OF", "main", "render_tree", "reproduce", "walk"]
+__all__ = ["main", "render_tree", "reproduce", "walk"]
 
 
 @dataclass
@@ -83,12 +84,12 @@ def walk(path: str, config: dict[str, Any] | None) -> dict[str, Node]:
 def _config_drift(record: dict[str, Any], config: dict[str, Any] | None) -> list[str]:
     stage = record.get("stage")
     problems = []
-    if stage in STAGE_SOURCES and record.get("code_hash") != code_hash(stage):
+    if stage in STAGES and record.get("code_hash") != code_hash(stage):
         problems.append(f"made by other {stage} code than the current one")
     if config is None:
         return problems
-    section = SECTION_OF.get(stage or "")
-    if section and section in config and params_hash(config[section]) != record.get("params_hash"):
+    section = STAGES[stage].section if stage in STAGES else None
+    if section and section in config and not params_match(record, config):
         problems.append(f"made with other '{section}' params than configured now")
     seed = record.get("seeds", {}).get("seed")
     if seed is not None and seed != config.get("seed"):

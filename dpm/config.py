@@ -135,27 +135,38 @@ def merge(into: dict[str, Any], new: dict[str, Any]) -> None:
             into[key] = value
 
 
-def parse_params(text: str, section: str) -> dict[str, Any]:
-    """Parse a stage's `--params` JSON and validate it against its schema section."""
+def parse_params(text: str, stage: str) -> dict[str, Any]:
+    """Parse `dpm <stage> --params` JSON, validated against its schema section, and return only
+    the keys the stage reads (dpm/stages.py): a whole section is accepted, the sidecar records
+    what mattered, and code that reads an undeclared key fails at once (KeyError)."""
+    from dpm.stages import STAGES
+
+    spec = STAGES[stage]
+    section = spec.section or stage
     try:
         params = json.loads(text)
     except json.JSONDecodeError as exc:
         raise InputError(f"--params: not valid JSON for section '{section}' ({exc})") from None
-    sub = schema()["properties"][section]
+    sub = dict(schema()["properties"][section])
+    if spec.reads != ("*",):
+        sub["required"] = [k for k in sub.get("required", []) if k in spec.reads]
     msg = _first_error(params, sub, section)
     if msg:
         raise InputError(msg)
-    return params
+    if spec.reads == ("*",):
+        return params
+    return {k: v for k, v in params.items() if k in spec.reads}
 
 
-def section_of(command: str) -> str:
-    """The config section a `dpm <command>` reads: its stage's (provenance.SECTION_OF)."""
-    from dpm.provenance import SECTION_OF
+def stage_of(command: str) -> str:
+    """The stage (dpm/stages.py) that `dpm <command>` runs."""
+    from dpm.stages import STAGES
 
-    stage = {"tables": "render", "figures": "render"}.get(command, command.replace("-", "_"))
-    if stage not in SECTION_OF:
+    stage = {"results-md": "results_page", "hri-tables": "hri_render", "hri-figures": "hri_render"}
+    name = stage.get(command, command.replace("-", "_"))
+    if name not in STAGES or STAGES[name].section is None:
         raise InputError(f"--configfile: dpm {command} reads no config section")
-    return SECTION_OF[stage]
+    return name
 
 
 def fill_from_configfile(args: Any, command: str) -> list[str]:
@@ -168,7 +179,9 @@ def fill_from_configfile(args: Any, command: str) -> list[str]:
     if config is None:
         raise InputError(f"--configfile: no config.yaml in {Path.cwd()} or {root}")
     validate_config(config)
-    args.params = json.dumps(config[section_of(command)], sort_keys=True)
+    from dpm.stages import stage_params
+
+    args.params = json.dumps(stage_params(config, stage_of(command)), sort_keys=True)
     words = ["--params", args.params]
     if getattr(args, "seed", 0) is None:
         args.seed = int(config["seed"])

@@ -23,68 +23,19 @@ from pathlib import Path
 from typing import Any
 
 from dpm.io import save_json, sha256
-
-PACKAGE_DIR = Path(__file__).resolve().parent
-
-# The dpm sources each stage's artifacts depend on. Snakemake puts code_hash(stage) into each
-# rule's params, so editing dpm/pam/ reruns train_pam onward and leaves simulation alone.
-SHARED_SOURCES = ("io.py", "config.py", "errors.py", "scenarios.py")
-STAGE_SOURCES: dict[str, tuple[str, ...]] = {
-    "babble": ("babble", "robot"),
-    "simulate": ("simulate", "robot"),
-    "train_ddm": ("ddm",),
-    "label_threshold": ("label", "ddm"),
-    "label": ("label", "ddm"),
-    "label_report": ("label", "ddm"),
-    "train_pam": ("pam",),
-    "predict": ("pam", "predict.py"),
-    "evaluate": ("evaluate", "pam", "metrics.py"),
-    "render": ("render", "pam", "metrics.py"),
-    "simulate_hri": ("hri", "simulate", "robot"),
-    "hri_folds": ("hri",),
-    "hri_split": ("hri",),
-    "hri_render": ("hri", "render", "label", "pam", "metrics.py"),
-}
-
-# The config section each stage records as its params (dpm audit checks them against the config);
-# predict has none (a model and a recording, no --params).
-SECTION_OF: dict[str, str] = {
-    "babble": "babble",
-    "simulate": "simulate",
-    "train_ddm": "ddm",
-    "label_threshold": "label",
-    "label": "label",
-    "label_report": "label",
-    "train_pam": "pam",
-    "evaluate": "evaluate",
-    "render": "evaluate",
-    "simulate_hri": "hri",
-    "hri_folds": "hri",
-    "hri_split": "hri",
-    "hri_render": "hri",
-}
-
-SOURCE_SUFFIXES = (".py", ".xml", ".c", ".h")  # what a stage's code hash covers
+from dpm.stages import PACKAGE_DIR, STAGES, sources
 
 
-def _source_files(entries: Iterable[str]) -> list[Path]:
-    files: list[Path] = []
-    for entry in entries:
-        for candidate in (PACKAGE_DIR / entry, PACKAGE_DIR / f"{entry}.py"):
-            if candidate.is_dir():
-                files += [p for p in candidate.rglob("*") if p.suffix in SOURCE_SUFFIXES]
-            elif candidate.is_file():
-                files.append(candidate)
-    return sorted(set(files))
-
-
-def code_hash(stage: str) -> str:
-    """sha256 over the relative paths and bytes of the sources `stage` runs (first 16 hex)."""
-    if stage not in STAGE_SOURCES:
+def code_hash(stage: str, root: Path = PACKAGE_DIR) -> str:
+    """sha256 over the relative paths and bytes of every file `dpm <stage>` imports or reads
+    (dpm/stages.py follows the imports; first 16 hex). Snakemake puts it into each rule's params,
+    so editing dpm/pam/ reruns train_pam onward and leaves simulation alone."""
+    if stage not in STAGES:
         raise KeyError(f"unknown stage '{stage}'")
+    files = {p for m in ("dpm.cli", *STAGES[stage].modules) for p in sources(m, root)}
     h = hashlib.sha256()
-    for path in _source_files(STAGE_SOURCES[stage] + SHARED_SOURCES):
-        h.update(str(path.relative_to(PACKAGE_DIR)).encode())
+    for path in sorted(files):
+        h.update(str(path.relative_to(root)).encode())
         h.update(b"\0")
         h.update(path.read_bytes())
     return h.hexdigest()[:16]
@@ -187,7 +138,7 @@ class Stage:
             "argv": self.argv,
             "params": self.params,
             "params_hash": params_hash(self.params),
-            "code_hash": code_hash(self.stage),  # KeyError: a stage missing from STAGE_SOURCES
+            "code_hash": code_hash(self.stage),  # KeyError: a stage missing from STAGES
             "seeds": self.seeds,
             **({"numerics": self.numerics} if self.numerics is not None else {}),
             "inputs": {p: sha256(p) for p in self.inputs},

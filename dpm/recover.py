@@ -16,7 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from dpm.config import load_config
-from dpm.provenance import SECTION_OF, params_hash, sidecar_path
+from dpm.provenance import params_hash, sidecar_path
+from dpm.stages import STAGES, stage_params
 
 
 def project_of(path: str | Path) -> tuple[Path, Path] | None:
@@ -44,13 +45,19 @@ def profiles(root: Path) -> dict[tuple[str, ...], dict[str, Any]]:
     return found
 
 
+def params_match(record: Mapping[str, Any], config: Mapping[str, Any]) -> bool:
+    """Whether a sidecar's params are the keys its stage reads of `config` (dpm/stages.py)."""
+    stage = record.get("stage") or ""
+    if stage not in STAGES or STAGES[stage].section not in config:
+        return True
+    return params_hash(stage_params(config, stage)) == record.get("params_hash")
+
+
 def matches(records: Iterable[Mapping[str, Any]], config: Mapping[str, Any]) -> bool:
     """Whether every record's params and seed are those `config` gives its stage."""
     for rec in records:
-        section = SECTION_OF.get(rec.get("stage") or "")
-        if section and section in config:
-            if params_hash(config[section]) != rec.get("params_hash"):
-                return False
+        if not params_match(rec, config):
+            return False
         seed = (rec.get("seeds") or {}).get("seed")
         if seed is not None and seed != config.get("seed"):
             return False

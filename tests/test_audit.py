@@ -19,7 +19,7 @@ from dpm.io import load_npz, save_npz
 from dpm.provenance import Stage
 
 ROOT = Path(__file__).resolve().parents[1]
-BASE = {"seed": 0, "babble": {"steps": 30}, "label": {"q": 0.9}}
+BASE = {"seed": 0, "babble": {"steps": 30}, "label": {"quantile": 0.9}}
 
 
 def audit_args(path: str, *configfile: str, **flags: bool) -> argparse.Namespace:
@@ -39,7 +39,7 @@ def project(tmp_path, monkeypatch):
     raw, top = "results/data/raw.npz", "results/labels/top.npz"
     with Stage("babble", {"steps": 3}, inputs=[], outputs=[raw], seeds={"seed": 0}):
         save_npz(raw, {"x": np.arange(3)})
-    with Stage("label", {"q": 0.9}, inputs=[raw], outputs=[top], seeds={"seed": 0}):
+    with Stage("label", {"quantile": 0.9}, inputs=[raw], outputs=[top], seeds={"seed": 0}):
         save_npz(top, {"y": np.arange(3)})
     return tmp_path
 

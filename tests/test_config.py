@@ -114,7 +114,9 @@ def test_a_stage_takes_its_section_from_the_configfile(monkeypatch):
     assert args.params is None and args.seed is None
     words = fill_from_configfile(args, "label")
     expected = load_config(["configs/tiny.yaml"])
-    assert json.loads(args.params) == expected["label"] and args.seed == expected["seed"]
+    # exactly the keys `dpm label` reads (dpm/stages.py): not the report's label.tolerance
+    label = {k: v for k, v in expected["label"].items() if k != "tolerance"}
+    assert json.loads(args.params) == label and args.seed == expected["seed"]
     assert words == ["--params", args.params, "--seed", str(expected["seed"])]
     assert without_configfile(_label_argv("a.yaml", "b.yaml"))[-2:] == ["--out", "y.npz"]
 

@@ -1,13 +1,12 @@
 """Sidecars, code hashes and `dpm audit` on a small chain of real Stage runs."""
 
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from dpm import audit, provenance
+from dpm import audit
 from dpm.io import save_json, save_npz, sha256
 from dpm.provenance import Stage, code_hash, sidecar_path
 
@@ -18,9 +17,9 @@ def chain(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     with Stage("babble", {"steps": 3}, inputs=[], outputs=["raw.npz"], seeds={"seed": 1}):
         save_npz("raw.npz", {"x": np.arange(3)})
-    with Stage("label", {"q": 0.9}, inputs=["raw.npz"], outputs=["mid.npz"], seeds={"seed": 1}):
+    with Stage("label", {"quantile": 0.9}, inputs=["raw.npz"], outputs=["mid.npz"], seeds={"seed": 1}):
         save_npz("mid.npz", {"y": np.arange(3) * 2})
-    with Stage("label", {"q": 0.9}, inputs=["mid.npz"], outputs=["top.json"]):
+    with Stage("label", {"quantile": 0.9}, inputs=["mid.npz"], outputs=["top.json"]):
         save_json("top.json", {"ok": True})
     return tmp_path
 
@@ -29,7 +28,7 @@ def test_sidecar_records_hashes_params_and_versions(chain):
     rec = json.loads(sidecar_path("mid.npz").read_text())
     assert rec["inputs"] == {"raw.npz": sha256("raw.npz")}
     assert rec["outputs"] == {"mid.npz": sha256("mid.npz")}
-    assert rec["params"] == {"q": 0.9} and len(rec["params_hash"]) == 16
+    assert rec["params"] == {"quantile": 0.9} and len(rec["params_hash"]) == 16
     assert rec["code_hash"] == code_hash("label")
     assert {"python", "numpy", "torch", "mujoco", "dpm"} <= set(rec["versions"])
     assert rec["wall_s"] >= 0 and "commit" in rec["git"] and rec["host"]
@@ -61,37 +60,8 @@ def test_audit_names_a_changed_input_and_a_missing_sidecar(chain):
 
 
 def test_audit_flags_other_params_and_seed(chain):
-    config = {"seed": 2, "label": {"q": 0.5}, "babble": {"steps": 3}}
+    config = {"seed": 2, "label": {"quantile": 0.5}, "babble": {"steps": 3}}
     problems = audit.walk("mid.npz", config)["mid.npz"].problems
     assert any("other 'label' params" in p for p in problems)
     assert any("seed 1" in p for p in problems)
     assert not any("params" in p for p in audit.walk("raw.npz", config)["raw.npz"].problems)
-
-
-def test_code_hash_tracks_only_the_stage_sources(tmp_path, monkeypatch):
-    pkg = tmp_path / "dpm"
-    shutil.copytree(provenance.PACKAGE_DIR, pkg, ignore=shutil.ignore_patterns("__pycache__"))
-    monkeypatch.setattr(provenance, "PACKAGE_DIR", pkg)
-    before = {s: code_hash(s) for s in provenance.STAGE_SOURCES}
-    (pkg / "pam").mkdir(exist_ok=True)
-    with open(pkg / "pam" / "__init__.py", "a") as f:
-        f.write("# a comment\n")
-    after = {s: code_hash(s) for s in provenance.STAGE_SOURCES}
-    changed = {s for s in before if before[s] != after[s]}
-    pam_users = {"train_pam", "evaluate", "render", "predict", "hri_render"}
-    assert changed == pam_users
-    # the native kernels' C source is code too: editing it reruns train_pam onward
-    gates_c = pkg / "pam" / "fast" / "native" / "gates.c"
-    assert gates_c.is_file()
-    with open(gates_c, "a") as f:
-        f.write("/* a comment */\n")
-    again = {s: code_hash(s) for s in provenance.STAGE_SOURCES}
-    assert {s for s in after if after[s] != again[s]} == pam_users
-
-
-def test_every_stage_has_sources_and_a_config_section():
-    # audit checks params and code drift per stage: a stage missing from either map goes unchecked
-    # (predict reads no config section: a model and a recording, no --params)
-    assert set(audit.SECTION_OF) == set(provenance.STAGE_SOURCES) - {"predict"}
-    with pytest.raises(KeyError), Stage("no_such_stage", {}, inputs=[], outputs=[]):
-        pass

@@ -172,7 +172,7 @@ def grid_search(
 
 
 def main(args: argparse.Namespace) -> int:
-    params = parse_params(args.params, "ddm")
+    params = parse_params(args.params, "train_ddm")
     torch.set_num_threads(getattr(args, "threads", 1))
     deterministic_torch()  # what makes reruns byte-identical
     babble = load_npz(args.babble, BABBLE_SHAPES)

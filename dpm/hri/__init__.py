@@ -45,7 +45,7 @@ def main(args: argparse.Namespace) -> int:
 def simulate_main(args: argparse.Namespace) -> int:
     from dpm.hri.episode import simulate_subject
 
-    params = parse_params(args.params, "hri")
+    params = parse_params(args.params, "simulate_hri")
     index = subject_index(args.subject, params)
     with Stage("simulate_hri", params, inputs=[], outputs=[args.out], seeds={"seed": args.seed}):
         arrays = simulate_subject(params, args.seed, index)

@@ -188,7 +188,7 @@ def feint_alarms_figure(hri: HRI) -> Any:
 
 
 def main(args: argparse.Namespace) -> int:
-    params = parse_params(args.params, "hri")
+    params = parse_params(args.params, "hri_render")
     out_dir = Path(args.out_dir)
     outputs = [out_dir / f"hri_{name}.png" for name in FIGURES]
     inputs = [*args.data, *args.labels, *args.predictions]

@@ -42,7 +42,7 @@ def assign(params: dict[str, Any], seed: int) -> dict[str, list[str]]:
 
 
 def folds_main(args: argparse.Namespace) -> int:
-    params = parse_params(args.params, "hri")
+    params = parse_params(args.params, "hri_folds")
     with Stage("hri_folds", params, inputs=[], outputs=[args.out], seeds={"seed": args.seed}):
         save_json(args.out, {"seed": args.seed, **assign(params, args.seed)})
     return 0
@@ -74,7 +74,7 @@ def stack(subjects: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
 
 
 def split_main(args: argparse.Namespace) -> int:
-    params = parse_params(args.params, "hri")
+    params = parse_params(args.params, "hri_split")
     folds = read_folds(args.folds)
     if args.split not in SPLITS:
         raise InputError(f"--split: '{args.split}' is not one of {list(SPLITS)}")

@@ -143,7 +143,7 @@ def build_tables(hri: HRI, folds: dict[str, list[str]]) -> dict[str, pd.DataFram
 
 
 def main(args: argparse.Namespace) -> int:
-    params = parse_params(args.params, "hri")
+    params = parse_params(args.params, "hri_render")
     folds = read_folds(args.folds)
     out_dir = Path(args.out_dir)
     outputs = [out_dir / f"hri_{name}.csv" for name in TABLES]

@@ -147,7 +147,7 @@ def figure(pairs: list[dict[str, Any]], params: dict[str, Any]) -> Any:
 
 
 def main(args: argparse.Namespace) -> int:
-    params = parse_params(args.params, "label")
+    params = parse_params(args.params, "label_report")
     if len(args.data) != len(args.labels):
         raise InputError(f"--data has {len(args.data)} files but --labels {len(args.labels)}")
     pairs = []

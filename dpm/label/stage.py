@@ -96,7 +96,7 @@ THRESHOLD_PARAMS = ("quantile", "mc_passes")
 
 def threshold_main(args: argparse.Namespace) -> int:
     """`dpm label-threshold`: per score variant, the nominal threshold -> thresholds.json."""
-    params = parse_params(args.params, "label")
+    params = parse_params(args.params, "label_threshold")
     torch.set_num_threads(getattr(args, "threads", 1))
     model, norm, _ = load_ddm(args.ddm)
     babble = load_npz(args.babble, BABBLE_SHAPES)

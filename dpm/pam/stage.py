@@ -63,7 +63,7 @@ def header_for(name: str, cfg: PAMConfig, p: dict[str, Any], norm: dict, record:
 
 
 def main(args: argparse.Namespace) -> int:
-    params = parse_params(args.params, "pam")
+    params = parse_params(args.params, "train_pam")
     p = settings(params)
     cell, cond, modality = parse_name(args.name)
     torch.set_num_threads(args.threads)

@@ -149,7 +149,7 @@ def saliency_inputs(
 
 
 def main(args: argparse.Namespace) -> int:
-    params = parse_params(args.params, "evaluate")
+    params = parse_params(args.params, "figures")
     import torch
 
     torch.set_num_threads(max(1, int(getattr(args, "threads", 1))))
@@ -160,7 +160,7 @@ def main(args: argparse.Namespace) -> int:
     data = load_npz(args.data, {"contact": ("E", "T")})
     rate = float(data.get("rate_hz", 5.0))
     inputs = [*args.predictions, *args.models, args.data]
-    with Stage("render", params, inputs=inputs, outputs=outputs, seeds={"seed": args.seed}):
+    with Stage("figures", params, inputs=inputs, outputs=outputs, seeds={"seed": args.seed}):
         best = ranking(preds)[0][0]
         run = preds.get(best, TRAIN_SCENARIO, "test")
         figs = {

@@ -135,7 +135,7 @@ def render(
 
 
 def main(args: argparse.Namespace) -> int:
-    params = parse_params(args.params, "evaluate")
+    params = parse_params(args.params, "results_page")
     if len(args.tables) != len(args.captions):
         raise InputError("--tables and --captions need the same number of files")
     try:
@@ -146,7 +146,7 @@ def main(args: argparse.Namespace) -> int:
     for cap in args.captions:
         if not Path(cap).is_file():
             raise InputError(f"{cap}: caption file not found")
-    with Stage("render", params, inputs=args.tables, outputs=[args.out]):
+    with Stage("results_page", params, inputs=args.tables, outputs=[args.out]):
         text = render(tables, [Path(c) for c in args.captions], run_config, args.threads)
         with atomic_path(args.out) as tmp:
             Path(tmp).write_text(text)

@@ -197,12 +197,12 @@ def build_tables(
 
 
 def main(args: argparse.Namespace) -> int:
-    params = parse_params(args.params, "evaluate")
+    params = parse_params(args.params, "tables")
     out_dir = Path(args.out_dir)
     outputs = [out_dir / f"{name}.csv" for name in TABLES]
     preds = load_predictions(args.predictions, bootstrap_from(params, args.seed))
     seeds = {"seed": args.seed}
-    with Stage("render", params, inputs=args.predictions, outputs=outputs, seeds=seeds):
+    with Stage("tables", params, inputs=args.predictions, outputs=outputs, seeds=seeds):
         quiet = params.get("lead_quiet", DEFAULT_QUIET)
         tables = build_tables(preds, quiet, params.get("lead_tolerance", DEFAULT_TOLERANCE))
         for name, path in zip(TABLES, outputs, strict=True):

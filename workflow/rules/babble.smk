@@ -29,7 +29,7 @@ rule babble:
         mem_mb=1000,
         runtime=30,
     params:
-        cfg=section("babble"),
+        cfg=params_of("babble"),
         seed=config["seed"],
         code=code_hash("babble"),
     shell:

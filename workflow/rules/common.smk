@@ -1,4 +1,4 @@
-# Helpers shared by all stages: config validation, per-stage params and code hashes,
+# Helpers shared by all stages: config validation, per-stage params (exactly the keys each reads),
 # the PAM grid, and the list of final targets.
 import json
 import os
@@ -12,6 +12,7 @@ from dpm.config import pam_config_names, validate_config
 from dpm.errors import InputError
 from dpm.provenance import code_hash
 from dpm.scenarios import SCENARIOS, TRAIN_SCENARIO, splits
+from dpm.stages import stage_params
 
 # One readable line naming the key first; then snakemake's own schema check (same schema).
 try:
@@ -46,9 +47,9 @@ elif os.path.exists(os.path.join(BIN, "dpm")):
 PRIORITY = {"babble": 50, "train_ddm": 50, "label": 40, "train_pam": 30, "evaluate": 20}
 
 
-def section(name):
-    """A stage's config section as JSON: its params, so a change reruns that stage onward."""
-    return json.dumps(config[name], sort_keys=True)
+def params_of(stage):
+    """The config keys `stage` reads (dpm/stages.py), as JSON: exactly these rerun it."""
+    return json.dumps(stage_params(config, stage), sort_keys=True)
 
 
 def pam_configs():

@@ -25,7 +25,7 @@ rule train_ddm:
         mem_mb=2000,
         runtime=60,
     params:
-        cfg=section("ddm"),
+        cfg=params_of("train_ddm"),
         seed=config["seed"],
         code=code_hash("train_ddm"),
     shell:

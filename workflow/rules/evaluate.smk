@@ -29,7 +29,7 @@ rule evaluate:
         mem_mb=3000,
         runtime=30,
     params:
-        cfg=section("evaluate"),
+        cfg=params_of("evaluate"),
         code=code_hash("evaluate"),
     shell:
         "dpm evaluate --params {params.cfg:q} --model {input.model} --data {input.data}"

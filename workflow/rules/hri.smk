@@ -22,7 +22,7 @@ rule hri_folds:
         mem_mb=500,
         runtime=5,
     params:
-        cfg=section("hri"),
+        cfg=params_of("hri_folds"),
         seed=config["seed"],
         code=code_hash("hri_folds"),
     shell:
@@ -47,7 +47,7 @@ rule simulate_hri:
         mem_mb=1500,
         runtime=60,
     params:
-        cfg=section("hri"),
+        cfg=params_of("simulate_hri"),
         seed=config["seed"],
         code=code_hash("simulate_hri"),
     shell:
@@ -75,7 +75,7 @@ rule hri_split:
         mem_mb=2000,
         runtime=5,
     params:
-        cfg=section("hri"),
+        cfg=params_of("hri_split"),
         code=code_hash("hri_split"),
     shell:
         "dpm hri-split --params {params.cfg:q} --folds {input.folds} --split {wildcards.split}"
@@ -104,7 +104,7 @@ rule hri_label:
         mem_mb=2000,
         runtime=20,
     params:
-        cfg=section("label"),
+        cfg=params_of("label"),
         seed=config["seed"],
         code=code_hash("label"),
     shell:
@@ -136,7 +136,7 @@ rule hri_train_pam:
         mem_mb=4000,
         runtime=120,
     params:
-        cfg=section("pam"),
+        cfg=params_of("train_pam"),
         seed=config["seed"],
         code=code_hash("train_pam"),
     shell:
@@ -171,7 +171,7 @@ rule hri_evaluate:
         mem_mb=3000,
         runtime=30,
     params:
-        cfg=section("evaluate"),
+        cfg=params_of("evaluate"),
         code=code_hash("evaluate"),
     shell:
         "dpm evaluate --params {params.cfg:q} --model {input.model} --data {input.data}"
@@ -201,7 +201,7 @@ rule hri_tables:
         mem_mb=3000,
         runtime=10,
     params:
-        cfg=section("hri"),
+        cfg=params_of("hri_render"),
         code=code_hash("hri_render"),
     shell:
         "dpm hri-tables --params {params.cfg:q} --folds {input.folds} --data {input.data}"
@@ -231,7 +231,7 @@ rule hri_figures:
         mem_mb=3000,
         runtime=10,
     params:
-        cfg=section("hri"),
+        cfg=params_of("hri_render"),
         code=code_hash("hri_render"),
     shell:
         "dpm hri-figures --params {params.cfg:q} --data {input.data} --labels {input.labels}"

@@ -22,7 +22,7 @@ rule label_threshold:
         mem_mb=2000,
         runtime=10,
     params:
-        cfg=section("label"),
+        cfg=params_of("label_threshold"),
         seed=config["seed"],
         code=code_hash("label_threshold"),
     shell:
@@ -50,7 +50,7 @@ rule label:
         mem_mb=2000,
         runtime=20,
     params:
-        cfg=section("label"),
+        cfg=params_of("label"),
         seed=config["seed"],
         code=code_hash("label"),
     shell:
@@ -87,7 +87,7 @@ rule label_report:
         mem_mb=2000,
         runtime=10,
     params:
-        cfg=section("label"),
+        cfg=params_of("label_report"),
         code=code_hash("label_report"),
     shell:
         "dpm label-report --params {params.cfg:q} --data {input.data}"

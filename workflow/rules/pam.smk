@@ -27,7 +27,7 @@ rule train_pam:
         mem_mb=4000,
         runtime=120,
     params:
-        cfg=section("pam"),
+        cfg=params_of("train_pam"),
         seed=config["seed"],
         code=code_hash("train_pam"),
     shell:

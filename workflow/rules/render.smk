@@ -21,9 +21,9 @@ rule tables:
         mem_mb=3000,
         runtime=10,
     params:
-        cfg=section("evaluate"),
+        cfg=params_of("tables"),
         seed=config["seed"],
-        code=code_hash("render"),
+        code=code_hash("tables"),
         out_dir=lambda wildcards, output: os.path.dirname(output[0]),
     shell:
         "dpm tables --params {params.cfg:q} --seed {params.seed} --predictions {input.predictions}"
@@ -49,9 +49,9 @@ rule figures:
         mem_mb=3000,
         runtime=15,
     params:
-        cfg=section("evaluate"),
+        cfg=params_of("figures"),
         seed=config["seed"],
-        code=code_hash("render"),
+        code=code_hash("figures"),
         out_dir=lambda wildcards, output: os.path.dirname(output[0]),
     shell:
         "dpm figures --params {params.cfg:q} --seed {params.seed} --predictions {input.predictions}"
@@ -85,10 +85,10 @@ rule results_page:
         mem_mb=1000,
         runtime=5,
     params:
-        cfg=section("evaluate"),
+        cfg=params_of("results_page"),
         run_config=json.dumps(config, sort_keys=True),
         threads=THREADS,
-        code=code_hash("render"),
+        code=code_hash("results_page"),
     shell:
         "dpm results-md --params {params.cfg:q} --tables {input.tables}"
         " --captions {input.captions} --run-config {params.run_config:q}"

@@ -1,0 +1,161 @@
+"""What each stage reads: its config keys and its code (docs/architecture.md, Precise reruns).
+
+A rule's params carry `stage_params(config, stage)`, exactly the keys of `STAGES[stage].reads`,
+and `parse_params` hands the stage only those keys, so a stage that reads one more fails on its
+first run (KeyError) instead of silently missing reruns. The code hash covers the modules the
+stage's entry module imports, followed through the import statements themselves (`sources`), so
+it cannot drift from the code: editing dpm/label/report.py reruns label_report, not label.
+"""
+
+from __future__ import annotations
+
+import ast
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+DATA_SUFFIXES = (".c", ".h", ".xml")  # non-Python code a package reads (the native kernels)
+
+
+@dataclass(frozen=True)
+class StageSpec:
+    modules: tuple[str, ...]  # where the stage's main runs (what cli.py's dispatch reaches)
+    section: str | None  # the config section its --params come from (None: no --params)
+    reads: tuple[str, ...] = ()  # the keys of that section it reads, nothing else
+
+
+STAGES: dict[str, StageSpec] = {
+    "babble": StageSpec(
+        ("dpm.babble",), "babble", ("steps", "mu", "sigma", "sampler", "val_fraction", "range")
+    ),
+    "simulate": StageSpec(
+        ("dpm.simulate",), "simulate", ("resolution", "steps", "episodes", "bar_speed")
+    ),
+    "train_ddm": StageSpec(
+        ("dpm.ddm.train",),
+        "ddm",
+        ("hidden", "depth", "dropout", "epochs", "lr", "batch_size", "grid"),
+    ),
+    "label_threshold": StageSpec(("dpm.label.stage",), "label", ("mc_passes", "quantile", "score")),
+    "label": StageSpec(("dpm.label.stage",), "label", ("mc_passes", "quantile", "score")),
+    "label_report": StageSpec(("dpm.label.report",), "label", ("score", "tolerance")),
+    # pam.grid names the configurations (the rule's wildcard), so it is not a training param:
+    # adding a cell to the grid trains the new models and leaves the others alone.
+    "train_pam": StageSpec(
+        ("dpm.pam.stage",),
+        "pam",
+        (
+            "window",
+            "horizons",
+            "pos_weight",
+            "channels",
+            "strides",
+            "epochs",
+            "batch_size",
+            "lr",
+            "dense",
+            "sa_encoder",
+            "sa_hidden",
+            "patience",
+            "mode",
+            "sequence_length",
+            "precision",
+            "implementation",
+        ),
+    ),
+    "predict": StageSpec(("dpm.predict",), None),
+    "evaluate": StageSpec(("dpm.evaluate",), "evaluate", ("batch_size",)),
+    "tables": StageSpec(
+        ("dpm.render.tables",), "evaluate", ("bootstrap", "lead_quiet", "lead_tolerance")
+    ),
+    "figures": StageSpec(
+        ("dpm.render.figures",),
+        "evaluate",
+        ("bootstrap", "lead_quiet", "lead_tolerance", "saliency_config", "saliency_horizon"),
+    ),
+    "results_page": StageSpec(("dpm.render.markdown",), "evaluate"),
+    "simulate_hri": StageSpec(("dpm.hri.episode",), "hri", ("*",)),
+    "hri_folds": StageSpec(("dpm.hri.folds",), "hri", ("*",)),
+    "hri_split": StageSpec(("dpm.hri.folds",), "hri", ("*",)),
+    "hri_render": StageSpec(("dpm.hri.tables", "dpm.hri.figures"), "hri", ("*",)),
+}
+
+
+def stage_params(config: Mapping[str, Any], stage: str) -> dict[str, Any]:
+    """The part of `config` that `stage` reads: its section's keys in STAGES[stage].reads that
+    the config sets (an optional key left out stays out). `("*",)`: the whole section."""
+    spec = STAGES[stage]
+    if spec.section is None:
+        return {}
+    section = config[spec.section]
+    if spec.reads == ("*",):
+        return dict(section)
+    return {k: section[k] for k in spec.reads if k in section}
+
+
+def _module_file(name: str, root: Path) -> Path | None:
+    if name == "dpm":
+        return root / "__init__.py"
+    rel = Path(*name.split(".")[1:])
+    for candidate in (root / rel / "__init__.py", root / rel.with_suffix(".py")):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def _imported(name: str, path: Path, top_level_only: bool, root: Path) -> set[str]:
+    """dpm modules named by `path`'s import statements (function-local ones too, unless
+    `top_level_only`: a package's __init__ reached as a parent runs only its top level)."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    nodes = tree.body if top_level_only else list(ast.walk(tree))
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found: set[str] = set()
+    for node in nodes:
+        if isinstance(node, ast.Import):
+            found |= {alias.name for alias in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parent = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join(parent + ([node.module] if node.module else []))
+            found.add(base)
+            found |= {f"{base}.{alias.name}" for alias in node.names}  # `from pkg import mod`
+    return {m for m in found if m.split(".")[0] == "dpm" and _module_file(m, root)}
+
+
+@cache
+def sources(module: str, root: Path = PACKAGE_DIR) -> tuple[Path, ...]:
+    """Every file that importing and running `module` can execute or read: the dpm modules it
+    imports, transitively, each one's parent packages, and the non-Python code (DATA_SUFFIXES)
+    kept beside a package's modules outside any subpackage (dpm/pam/fast/native/)."""
+    files: set[Path] = set()
+    todo: list[tuple[str, bool]] = [(module, False)]
+    seen: set[tuple[str, bool]] = set()
+    while todo:
+        name, top_only = todo.pop()
+        path = _module_file(name, root)
+        if (name, top_only) in seen or path is None:
+            continue
+        seen.add((name, top_only))
+        files.add(path)
+        todo += [(m, False) for m in _imported(name, path, top_only, root)]
+        parts = name.split(".")
+        todo += [(".".join(parts[:i]), True) for i in range(1, len(parts))]
+        files |= _data_files(path.parent)
+    return tuple(sorted(files))
+
+
+def _data_files(package: Path) -> set[Path]:
+    out: set[Path] = set()
+    for path in package.rglob("*"):
+        if path.suffix not in DATA_SUFFIXES:
+            continue
+        inner = path.parent
+        while inner != package and not (inner / "__init__.py").is_file():
+            inner = inner.parent
+        if inner == package:
+            out.add(path)
+    return out

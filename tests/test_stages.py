@@ -1,0 +1,117 @@
+"""dpm/stages.py: each stage's params are exactly the keys it reads, its code hash exactly the
+files its imports reach (the rerun tests on a whole workflow are in tests/test_reruns.py)."""
+
+import json
+import re
+import shutil
+
+import pytest
+import yaml
+
+from dpm import stages
+from dpm.cli import COMMANDS
+from dpm.config import SCHEMA_PATH, parse_params, stage_of
+from dpm.errors import InputError
+from dpm.provenance import Stage, code_hash
+from dpm.stages import STAGES, sources, stage_params
+
+# Keys the workflow itself reads to shape the DAG (which jobs exist), not any stage's command.
+WORKFLOW_KEYS = {"pam.grid", "hri.grid"}
+
+
+def _config():
+    return yaml.safe_load((SCHEMA_PATH.parents[2] / "config.yaml").read_text())
+
+
+def _copy(tmp_path):
+    pkg = tmp_path / "dpm"
+    shutil.copytree(stages.PACKAGE_DIR, pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    return pkg
+
+
+def _changed(pkg, edit) -> set[str]:
+    before = {s: code_hash(s, pkg) for s in STAGES}
+    edit()
+    sources.cache_clear()
+    return {s for s in STAGES if code_hash(s, pkg) != before[s]}
+
+
+def _append(path, text):
+    with open(path, "a") as f:
+        f.write(text)
+
+
+def test_code_hash_follows_the_imports(tmp_path):
+    pkg = _copy(tmp_path)
+    pam_users = {"train_pam", "evaluate", "figures", "predict"}
+    assert _changed(pkg, lambda: _append(pkg / "pam" / "model.py", "# c\n")) == pam_users
+    # the native kernels' C source is code too: dpm/pam/fast reads it
+    gates_c = pkg / "pam" / "fast" / "native" / "gates.c"
+    assert _changed(pkg, lambda: _append(gates_c, "/* c */\n")) == pam_users
+    # the label report's own module reruns the report, not the labels or their threshold
+    changed = _changed(pkg, lambda: _append(pkg / "label" / "report.py", "# c\n"))
+    assert "label_report" in changed and not {"label", "label_threshold", "train_pam"} & changed
+    # a new module nobody imports reruns nothing; importing it from babble reruns babble
+    (pkg / "extra.py").write_text("X = 1\n")
+    assert _changed(pkg, lambda: _append(pkg / "extra.py", "# c\n")) == set()
+    assert _changed(pkg, lambda: _append(pkg / "babble.py", "from dpm import extra\n")) == {
+        "babble"
+    }
+    assert "babble" in _changed(pkg, lambda: _append(pkg / "extra.py", "# d\n"))
+
+
+def test_a_package_init_reached_as_a_parent_runs_only_its_top_level(tmp_path):
+    pkg = _copy(tmp_path)
+    # dpm/label/__init__.py dispatches with function-local imports: label does not import report
+    label = {p.name for p in sources("dpm.label.stage", pkg)}
+    assert "report.py" not in label and "__init__.py" in label
+
+
+def test_every_stage_is_registered_with_a_main_and_a_section():
+    for command in COMMANDS:
+        if command in ("audit", "crate", "predict"):
+            continue
+        assert STAGES[stage_of(command)].section is not None
+    for name, spec in STAGES.items():
+        for module in spec.modules:
+            assert sources(module), f"{name}: {module} has no source"
+    with pytest.raises(KeyError), Stage("no_such_stage", {}, inputs=[], outputs=[]):
+        pass
+
+
+def test_every_declared_key_is_named_in_the_stage_code():
+    # a key declared but never read would rerun the stage for nothing: its name must occur in
+    # the code the stage runs
+    for name, spec in STAGES.items():
+        if spec.reads == ("*",):
+            continue
+        text = "".join(p.read_text() for m in spec.modules for p in sources(m) if p.suffix == ".py")
+        for key in spec.reads:
+            assert re.search(rf"[\"']{key}[\"']", text), f"{name} declares {key}, never reads it"
+
+
+def test_every_config_key_is_read_by_a_stage_or_the_workflow():
+    schema = yaml.safe_load(SCHEMA_PATH.read_text())
+    read = {f"{s.section}.{k}" for s in STAGES.values() for k in s.reads if s.section}
+    whole = {s.section for s in STAGES.values() if s.reads == ("*",)}
+    for section, sub in schema["properties"].items():
+        if section in whole or "properties" not in sub:
+            continue
+        for key in sub["properties"]:
+            dotted = f"{section}.{key}"
+            assert dotted in read | WORKFLOW_KEYS, f"config key {dotted} is read by no stage"
+
+
+def test_params_are_exactly_the_keys_read():
+    config = _config()
+    report = stage_params(config, "label_report")
+    assert set(report) == {"score", "tolerance"}
+    assert parse_params(json.dumps(report), "label_report") == report
+    # a whole section is accepted; the stage gets (and its sidecar records) what it reads
+    assert parse_params(json.dumps(config["label"]), "label_report") == report
+    with pytest.raises(InputError, match=r"'label\.tolerence': unknown key"):
+        parse_params(json.dumps({**report, "tolerence": 2}), "label_report")
+    with pytest.raises(InputError, match=r"config key 'label\.tolerance'"):
+        parse_params(json.dumps({**report, "tolerance": -1}), "label_report")
+    # pam.grid names the configurations: not a training param
+    assert "grid" not in stage_params(config, "train_pam")
