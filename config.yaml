@@ -17,6 +17,38 @@ simulate:
   episodes: {train: 8, val: 2, test: 10}   # 10 test episodes a scenario: intervals over episodes
   bar_speed: {mean: 1.2, std: 0.35, corr: 0.9}   # rad/s; AR(1) around the mean (§4.1)
 
+# The thesis' six scenarios (§4.1.4, Fig. 4.1 / 4.4). Bar 1 (nearer the robot) sweeps the wrist
+# and hand at 1.2 m; bar 2 stands further out with a longer rod at 1.0 m. A new scenario is one
+# more entry (docs/scenarios.md); `train: true` marks the scenarios the PAMs train on.
+scenarios:
+  bar1_cw:
+    name: 1-Bar Clockwise
+    train: true
+    bars: [{pivot: [1.4, -1.1], height: 1.2, length: 1.0, direction: cw}]
+  bar1_ccw:
+    name: 1-Bar Anti-Clockwise
+    bars: [{pivot: [1.4, -1.1], height: 1.2, length: 1.0, direction: ccw}]
+  bar2_cw_cw:
+    name: 2-Bars Clockwise, Clockwise
+    bars:
+      - {pivot: [1.4, -1.1], height: 1.2, length: 1.0, direction: cw}
+      - {pivot: [1.0, -1.9], height: 1.0, length: 1.35, direction: cw}
+  bar2_cw_ccw:
+    name: 2-Bars Clockwise, Anti-Clockwise
+    bars:
+      - {pivot: [1.4, -1.1], height: 1.2, length: 1.0, direction: cw}
+      - {pivot: [1.0, -1.9], height: 1.0, length: 1.35, direction: ccw}
+  bar2_ccw_cw:
+    name: 2-Bars Anti-Clockwise, Clockwise
+    bars:
+      - {pivot: [1.4, -1.1], height: 1.2, length: 1.0, direction: ccw}
+      - {pivot: [1.0, -1.9], height: 1.0, length: 1.35, direction: cw}
+  bar2_ccw_ccw:
+    name: 2-Bars Anti-Clockwise, Anti-Clockwise
+    bars:
+      - {pivot: [1.4, -1.1], height: 1.2, length: 1.0, direction: ccw}
+      - {pivot: [1.0, -1.9], height: 1.0, length: 1.35, direction: ccw}
+
 ddm:
   hidden: 256
   depth: 3

@@ -15,7 +15,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from dpm.config import derive_seed
+from dpm.config import defaults, derive_seed
 from dpm.robot import Arm
 from dpm.simulate.episode import Camera, run_episode
 from dpm.simulate.scene import scenario_arm
@@ -35,7 +35,7 @@ def _physics(arm: Arm, dirs: list[int], steps: int, seed: int) -> tuple[float, n
     arm.step = recording_step  # type: ignore[method-assign]
     try:
         clock = _Clock()
-        run_episode(arm, None, dirs, steps, SPEED, seed)
+        run_episode(arm, None, dirs, steps, [SPEED] * len(dirs), seed)
         return clock.fps(steps), np.asarray(qpos)
     finally:
         del arm.step
@@ -52,7 +52,7 @@ def _render(arm: Arm, cam: Camera, qpos: np.ndarray) -> tuple[float, float]:
 
 def _full(arm: Arm, cam: Camera, dirs: list[int], steps: int, seed: int) -> tuple[float, float]:
     clock = _Clock()
-    run_episode(arm, cam, dirs, steps, SPEED, seed)
+    run_episode(arm, cam, dirs, steps, [SPEED] * len(dirs), seed)
     return clock.fps(steps)
 
 
@@ -73,7 +73,7 @@ def measure(
     scenario: str = "bar1_cw", resolution: int = 32, steps: int = 100, rounds: int = 3
 ) -> dict[str, Any]:
     """Interleaved rounds (load from other processes hits all three alike); medians reported."""
-    arm, dirs = scenario_arm(scenario)
+    arm, dirs = scenario_arm(defaults()["scenarios"][scenario])
     cam = Camera(arm, resolution)  # one GL context for all (its creation is not measured)
     raw: dict[str, list[tuple[float, float]]] = {"physics": [], "render": [], "simulate": []}
     try:

@@ -78,7 +78,10 @@ def pam_config_names(grid: dict[str, list[str]]) -> list[str]:
 
 
 def _reference_error(config: dict[str, Any]) -> str | None:
-    """A key whose value must name a configuration of the grid or one of its horizons."""
+    """A key whose value must name a configuration of the grid or one of its horizons, and the
+    scenarios' one rule the schema cannot say: at least one of them trains."""
+    if not any(d.get("train", False) for d in config["scenarios"].values()):
+        return "config key 'scenarios': no scenario has train: true (the PAMs train on those)"
     evaluate, pam = config["evaluate"], config["pam"]
     names = pam_config_names(pam["grid"])
     wanted = evaluate.get("saliency_config")
@@ -111,6 +114,14 @@ def load_config(configfiles: list[str], root: Path | None = None) -> dict[str, A
         if not path.is_file():
             raise InputError(f"{extra}: config file not found")
         merge(config, _read_yaml(path))
+    return config
+
+
+def defaults() -> dict[str, Any]:
+    """The project's own config.yaml (the quick profile), wherever dpm runs from."""
+    config = load_config([], root=SCHEMA_PATH.parents[2])
+    if config is None:
+        raise InputError(f"{SCHEMA_PATH.parents[2] / 'config.yaml'}: not found")
     return config
 
 
@@ -147,15 +158,36 @@ def parse_params(text: str, stage: str) -> dict[str, Any]:
         params = json.loads(text)
     except json.JSONDecodeError as exc:
         raise InputError(f"--params: not valid JSON for section '{section}' ({exc})") from None
+    if not isinstance(params, dict):
+        raise InputError(f"--params: expected a JSON object for section '{section}'")
+    scenarios = {k: params.pop(k) for k in ("scenario", "scenarios") if k in params}
+    if spec.scenarios and not scenarios:
+        key = "scenario" if spec.scenarios == "one" else "scenarios"
+        raise InputError(f"--params: {stage} needs '{key}' (the config's scenario definitions)")
     sub = dict(schema()["properties"][section])
     if spec.reads != ("*",):
         sub["required"] = [k for k in sub.get("required", []) if k in spec.reads]
-    msg = _first_error(params, sub, section)
+    msg = _first_error(params, sub, section) or _scenarios_error(scenarios)
     if msg:
         raise InputError(msg)
-    if spec.reads == ("*",):
-        return params
-    return {k: v for k, v in params.items() if k in spec.reads}
+    if spec.reads != ("*",):
+        params = {k: v for k, v in params.items() if k in spec.reads}
+    return {**params, **scenarios}
+
+
+def _scenarios_error(given: dict[str, Any]) -> str | None:
+    """A stage's `scenario` (one definition and its slug) or `scenarios` (names, flags)."""
+    definition = schema()["properties"]["scenarios"]["additionalProperties"]
+    if "scenario" in given:
+        one = dict(given["scenario"])
+        slug = one.pop("slug", None)
+        if not isinstance(slug, str):
+            return "--params: 'scenario' needs its 'slug'"
+        return _first_error(one, definition, f"scenarios.{slug}")
+    for slug, entry in given.get("scenarios", {}).items():
+        if not isinstance(entry, dict) or not isinstance(entry.get("name"), str):
+            return f"config key 'scenarios.{slug}.name': missing"
+    return None
 
 
 def stage_of(command: str) -> str:
@@ -181,7 +213,10 @@ def fill_from_configfile(args: Any, command: str) -> list[str]:
     validate_config(config)
     from dpm.stages import stage_params
 
-    args.params = json.dumps(stage_params(config, stage_of(command)), sort_keys=True)
+    stage = stage_of(command)
+    args.params = json.dumps(
+        stage_params(config, stage, getattr(args, "scenario", None)), sort_keys=True
+    )
     words = ["--params", args.params]
     if getattr(args, "seed", 0) is None:
         args.seed = int(config["seed"])

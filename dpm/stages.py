@@ -16,6 +16,8 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
+from dpm.scenarios import catalogue
+
 PACKAGE_DIR = Path(__file__).resolve().parent
 DATA_SUFFIXES = (".c", ".h", ".xml")  # non-Python code a package reads (the native kernels)
 
@@ -25,6 +27,9 @@ class StageSpec:
     modules: tuple[str, ...]  # where the stage's main runs (what cli.py's dispatch reaches)
     section: str | None  # the config section its --params come from (None: no --params)
     reads: tuple[str, ...] = ()  # the keys of that section it reads, nothing else
+    # "one": the definition of the scenario it runs (params["scenario"], its slug included);
+    # "all": every scenario's name and training flag (params["scenarios"], scenarios.catalogue)
+    scenarios: str | None = None
 
 
 STAGES: dict[str, StageSpec] = {
@@ -32,7 +37,7 @@ STAGES: dict[str, StageSpec] = {
         ("dpm.babble",), "babble", ("steps", "mu", "sigma", "sampler", "val_fraction", "range")
     ),
     "simulate": StageSpec(
-        ("dpm.simulate",), "simulate", ("resolution", "steps", "episodes", "bar_speed")
+        ("dpm.simulate",), "simulate", ("resolution", "steps", "episodes", "bar_speed"), "one"
     ),
     "train_ddm": StageSpec(
         ("dpm.ddm.train",),
@@ -41,7 +46,9 @@ STAGES: dict[str, StageSpec] = {
     ),
     "label_threshold": StageSpec(("dpm.label.stage",), "label", ("mc_passes", "quantile", "score")),
     "label": StageSpec(("dpm.label.stage",), "label", ("mc_passes", "quantile", "score")),
-    "label_report": StageSpec(("dpm.label.report",), "label", ("score", "tolerance")),
+    "label_report": StageSpec(
+        ("dpm.label.report",), "label", ("score", "tolerance"), "all"
+    ),
     # pam.grid names the configurations (the rule's wildcard), so it is not a training param:
     # adding a cell to the grid trains the new models and leaves the others alone.
     "train_pam": StageSpec(
@@ -69,12 +76,13 @@ STAGES: dict[str, StageSpec] = {
     "predict": StageSpec(("dpm.predict",), None),
     "evaluate": StageSpec(("dpm.evaluate",), "evaluate", ("batch_size",)),
     "tables": StageSpec(
-        ("dpm.render.tables",), "evaluate", ("bootstrap", "lead_quiet", "lead_tolerance")
+        ("dpm.render.tables",), "evaluate", ("bootstrap", "lead_quiet", "lead_tolerance"), "all"
     ),
     "figures": StageSpec(
         ("dpm.render.figures",),
         "evaluate",
         ("bootstrap", "lead_quiet", "lead_tolerance", "saliency_config", "saliency_horizon"),
+        "all",
     ),
     "results_page": StageSpec(("dpm.render.markdown",), "evaluate"),
     "simulate_hri": StageSpec(("dpm.hri.episode",), "hri", ("*",)),
@@ -84,16 +92,27 @@ STAGES: dict[str, StageSpec] = {
 }
 
 
-def stage_params(config: Mapping[str, Any], stage: str) -> dict[str, Any]:
+def stage_params(
+    config: Mapping[str, Any], stage: str, scenario: str | None = None
+) -> dict[str, Any]:
     """The part of `config` that `stage` reads: its section's keys in STAGES[stage].reads that
-    the config sets (an optional key left out stays out). `("*",)`: the whole section."""
+    the config sets (an optional key left out stays out; `("*",)`: the whole section), plus the
+    scenario definitions it reads (`scenario`: the one it runs)."""
     spec = STAGES[stage]
     if spec.section is None:
         return {}
     section = config[spec.section]
     if spec.reads == ("*",):
-        return dict(section)
-    return {k: section[k] for k in spec.reads if k in section}
+        out = dict(section)
+    else:
+        out = {k: section[k] for k in spec.reads if k in section}
+    if spec.scenarios == "one":
+        if scenario not in config["scenarios"]:
+            raise KeyError(f"{stage} runs one scenario: '{scenario}' is not in config scenarios")
+        out["scenario"] = {"slug": scenario, **config["scenarios"][scenario]}
+    elif spec.scenarios == "all":
+        out["scenarios"] = catalogue(config["scenarios"])
+    return out
 
 
 def _module_file(name: str, root: Path) -> Path | None:

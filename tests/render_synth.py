@@ -11,9 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
+from dpm.config import defaults
 from dpm.evaluate.targets import recent_targets, window_targets
 from dpm.io import save_npz
-from dpm.scenarios import SCENARIOS, splits
+from dpm.scenarios import catalogue, splits
+
+SCENARIOS = catalogue(defaults()["scenarios"])  # the thesis' six, names and training flags
 
 
 def episodes(rng: np.random.Generator, n_ep: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -41,7 +44,7 @@ def write_predictions(
     paths = []
     for ci, (config, noise) in enumerate(configs.items()):
         for si, scenario in enumerate(SCENARIOS):
-            for split in splits(scenario):
+            for split in splits(SCENARIOS, scenario):
                 rng = np.random.default_rng([seed, ci, si, len(split)])
                 contact, label = episodes(rng, n_ep, steps)
                 ep, t = np.meshgrid(np.arange(n_ep), np.arange(window, steps - k), indexing="ij")
@@ -129,7 +132,7 @@ def evaluated_workspace(root: Path, configs: tuple[str, ...] = ("ConvLSTM-SA-D",
 
     from dpm.evaluate import main as evaluate_main
 
-    splits_ = [(s, sp) for s in SCENARIOS for sp in splits(s)]
+    splits_ = [(s, sp) for s in SCENARIOS for sp in splits(SCENARIOS, s)]
     for i, (scenario, split) in enumerate(splits_):
         data = write_episodes(root / "data" / scenario / f"{split}.npz", seed=i)
         label = np.roll(data["contact"], 1, axis=1)  # the DDM sees a contact one step late

@@ -191,17 +191,18 @@ def test_bar_experiment_untouched() -> None:
     physics exactly as they are, so the bar data, labels, models and tables keep their bytes."""
     import hashlib
 
+    from dpm.config import defaults
     from dpm.robot import Arm
-    from dpm.scenarios import SCENARIOS
     from dpm.simulate.policy import policy_actions
     from dpm.simulate.scene import scenario_arm
 
     h = hashlib.sha256()
-    for s in SCENARIOS:
-        h.update(scenario_arm(s)[0].xml.encode())
+    scenarios = defaults()["scenarios"]
+    for s in scenarios:
+        h.update(scenario_arm(scenarios[s])[0].xml.encode())
     h.update(Arm().xml.encode())
     assert h.hexdigest() == BAR_SCENES_SHA
-    arms = [scenario_arm("bar1_cw")[0] for _ in range(2)]
+    arms = [scenario_arm(scenarios["bar1_cw"])[0] for _ in range(2)]
     out = []
     for arm, hook in zip(arms, (None, lambda k: None), strict=True):
         arm.reset(bar_angles=np.array([1.0]), bar_speeds=np.array([-1.2]))

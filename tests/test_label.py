@@ -12,12 +12,13 @@ import torch
 from ddm_fixtures import babble_arrays, trained
 
 from dpm.cli import main as cli_main
-from dpm.config import derive_seed
+from dpm.config import defaults, derive_seed
 from dpm.ddm.model import DDM, DDMConfig
 from dpm.io import load_npz, save_npz
 from dpm.label.report import match_counts, prf
 from dpm.label.score import mc_moments, nominal_threshold, score_bound, score_thesis
 from dpm.label.stage import babble_thresholds, label_episodes
+from dpm.scenarios import catalogue
 
 LABEL = {"mc_passes": 20, "score": "bound", "quantile": 0.995, "tolerance": 1}
 
@@ -160,7 +161,7 @@ def test_label_cli_and_report(tmp_path, small_babble, small_ddm) -> None:
         [
             "label-report",
             "--params",
-            json.dumps(LABEL),
+            json.dumps({**LABEL, "scenarios": catalogue(defaults()["scenarios"])}),
             "--data",
             str(data),
             "--labels",

@@ -17,7 +17,8 @@ def chain(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     with Stage("babble", {"steps": 3}, inputs=[], outputs=["raw.npz"], seeds={"seed": 1}):
         save_npz("raw.npz", {"x": np.arange(3)})
-    with Stage("label", {"quantile": 0.9}, inputs=["raw.npz"], outputs=["mid.npz"], seeds={"seed": 1}):
+    seeds = {"seed": 1}
+    with Stage("label", {"quantile": 0.9}, inputs=["raw.npz"], outputs=["mid.npz"], seeds=seeds):
         save_npz("mid.npz", {"y": np.arange(3) * 2})
     with Stage("label", {"quantile": 0.9}, inputs=["mid.npz"], outputs=["top.json"]):
         save_json("top.json", {"ok": True})

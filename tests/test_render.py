@@ -9,7 +9,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from render_synth import evaluated_workspace, write_episodes, write_model, write_predictions
+from render_synth import (
+    SCENARIOS,
+    evaluated_workspace,
+    write_episodes,
+    write_model,
+    write_predictions,
+)
 
 from dpm import metrics
 from dpm.errors import InputError
@@ -26,7 +32,9 @@ from dpm.render.common import (
 )
 
 CONFIGS = {"ConvLSTM-SA-D": 0.6, "ConvGRU-F": 1.5, "ConvLSTM-D": 1.0}
-PARAMS = json.dumps({"saliency_config": "ConvLSTM-SA-D", "batch_size": 8})
+PARAMS = json.dumps(
+    {"saliency_config": "ConvLSTM-SA-D", "batch_size": 8, "scenarios": SCENARIOS}
+)
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +64,9 @@ def test_val_threshold_is_chosen_on_val_and_applied_to_test() -> None:
     val = _run([0.9, 0.6, 0.5, 0.2], [1, 1, 0, 0])
     # test: its own best threshold is 0.4, but the val protocol must use 0.6
     test = _run([0.7, 0.55, 0.4, 0.3, 0.1], [1, 1, 1, 0, 0])
-    preds = Predictions(runs={("M-D", "bar1_cw", "val"): val, ("M-D", "bar1_cw", "test"): test})
+    preds = Predictions(
+        runs={("M-D", "bar1_cw", "val"): val, ("M-D", "bar1_cw", "test"): test}, scenarios=SCENARIOS
+    )
     preds.configs.append("M-D")
     assert preds.val_threshold("M-D", "ddm") == pytest.approx(0.6)
     own = preds.row("M-D", "bar1_cw", "test", "ddm", "set")
@@ -72,7 +82,7 @@ def test_val_threshold_is_chosen_on_val_and_applied_to_test() -> None:
 
 
 def test_table_shapes_and_columns(synth: list[Path]) -> None:
-    preds = load_predictions(synth)
+    preds = load_predictions(synth, SCENARIOS)
     out = tables.build_tables(preds)
     models = len(CONFIGS)
     for name in ("test", "train"):
@@ -105,7 +115,7 @@ def test_table_shapes_and_columns(synth: list[Path]) -> None:
 
 
 def test_horizons_rows_add_up_to_the_pooled_counts(synth: list[Path]) -> None:
-    preds = load_predictions(synth)
+    preds = load_predictions(synth, SCENARIOS)
     hz = tables.horizons_table(preds, "ConvLSTM-SA-D")
     k = 4
     assert list(hz["horizon"]) == [f"p_t+{h}" for h in range(1, k + 1)] + ["Overall"]
@@ -143,9 +153,9 @@ def test_tables_main_writes_every_table_with_sidecars_deterministically(
 def test_missing_validation_predictions_is_a_clear_input_error(synth: list[Path]) -> None:
     no_val = [p for p in synth if not (p.parent.name == "bar1_cw" and p.stem == "val")]
     with pytest.raises(InputError, match="split val"):
-        tables.build_tables(load_predictions(no_val))
-    with pytest.raises(InputError, match="not a scenario split"):
-        load_predictions([synth[0].parent.parent / "bar9" / "test.npz"])
+        tables.build_tables(load_predictions(no_val, SCENARIOS))
+    with pytest.raises(InputError, match="not a split of the config.s scenarios"):
+        load_predictions([synth[0].parent.parent / "bar9" / "test.npz"], SCENARIOS)
 
 
 def test_timeline_and_onsets_rebuild_the_episode() -> None:
@@ -206,7 +216,7 @@ def test_lead_times_by_hand_penalise_false_alarms() -> None:
 
 
 def test_lead_table_always_fires_fails_and_the_thesis_reading_passes_it(synth: list[Path]) -> None:
-    preds = load_predictions(synth)
+    preds = load_predictions(synth, SCENARIOS)
     table = lead.lead_table(preds, quiet=2)
     k = 4
     assert set(table["config"]) == set(CONFIGS) | {"persistence", lead.ALWAYS}
@@ -224,7 +234,7 @@ def test_lead_table_always_fires_fails_and_the_thesis_reading_passes_it(synth: l
 
 
 def test_figure_helpers_on_synthetic_predictions(synth: list[Path]) -> None:
-    preds = load_predictions(synth)
+    preds = load_predictions(synth, SCENARIOS)
     panels = figures.collision_panels(preds)
     assert [("missing" in p) for p in panels] == [False, False]
     assert panels[0]["title"].startswith("ConvLSTM-SA-D") and panels[1]["title"].startswith(
@@ -241,7 +251,9 @@ def test_figures_main_draws_every_figure_from_real_models(tmp_path: Path) -> Non
     preds, models = evaluated_workspace(tmp_path)
     out = tmp_path / "figures"
     args = argparse.Namespace(
-        params=json.dumps({"saliency_config": "ConvLSTM-SA-D", "saliency_horizon": 2}),
+        params=json.dumps(
+            {"saliency_config": "ConvLSTM-SA-D", "saliency_horizon": 2, "scenarios": SCENARIOS}
+        ),
         predictions=[str(p) for p in preds],
         models=[str(m) for m in models],
         data=str(tmp_path / "data" / "bar1_cw" / "test.npz"),
@@ -297,7 +309,7 @@ def test_the_best_configuration_is_chosen_on_validation() -> None:
         ("B-D", "bar1_cw", "val"): _run(good, labels),
         ("B-D", "bar1_cw", "test"): _run(bad, labels),
     }
-    preds = Predictions(runs=runs, configs=["A-D", "B-D"])
+    preds = Predictions(runs=runs, configs=["A-D", "B-D"], scenarios=SCENARIOS)
     assert [c for c, _ in ranking(preds)] == ["B-D", "A-D"]
     table = tables.config_table(preds, "test")
     assert list(table["config"]) == ["B-D", "A-D", "persistence"]
@@ -315,7 +327,8 @@ def test_persistence_and_onset_windows_by_hand() -> None:
         "t": np.arange(3, 7),
     }
     run["contact"], run["contact_recent"] = run["label"], run["label_recent"]
-    preds = Predictions(runs={("M-D", "bar1_cw", "test"): run}, configs=["M-D"])
+    runs = {("M-D", "bar1_cw", "test"): run}
+    preds = Predictions(runs=runs, configs=["M-D"], scenarios=SCENARIOS)
     score = preds.scores("persistence", run, "ddm")
     assert score.tolist() == [[0, 0], [0, 0], [1, 1], [1, 1]]  # label[t-1] at every horizon
     row = preds.row("persistence", "bar1_cw", "test", threshold=0.5)
@@ -331,7 +344,7 @@ def test_table_thresholds_reproduce_their_counts_exactly(synth: list[Path], tmp_
         params=PARAMS, seed=0, predictions=[str(p) for p in synth], out_dir=str(tmp_path)
     )
     assert tables.main(args) == 0
-    preds = load_predictions(synth)
+    preds = load_predictions(synth, SCENARIOS)
     checked = 0
     for name, split in (("test", "test"), ("train", "train")):
         frame = pd.read_csv(tmp_path / f"{name}.csv")
@@ -353,9 +366,9 @@ def test_table_thresholds_reproduce_their_counts_exactly(synth: list[Path], tmp_
 
 def test_intervals_are_paired_and_seeded(tmp_path: Path) -> None:
     files = write_predictions(tmp_path, CONFIGS, k=4, window=3, n_ep=5)
-    a = load_predictions(files, Bootstrap(samples=200, seed=1))
-    b = load_predictions(files, Bootstrap(samples=200, seed=1))
-    c = load_predictions(files, Bootstrap(samples=200, seed=2))
+    a = load_predictions(files, SCENARIOS, Bootstrap(samples=200, seed=1))
+    b = load_predictions(files, SCENARIOS, Bootstrap(samples=200, seed=1))
+    c = load_predictions(files, SCENARIOS, Bootstrap(samples=200, seed=2))
     ra, rb, rc = (p.row("ConvGRU-F", "bar1_cw", "test") for p in (a, b, c))
     assert (ra["MCC_lo"], ra["MCC_hi"]) == (rb["MCC_lo"], rb["MCC_hi"])
     assert (ra["MCC_lo"], ra["MCC_hi"]) != (rc["MCC_lo"], rc["MCC_hi"])

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from dpm import cli
+from dpm.config import defaults
 from dpm.io import load_npz
 from dpm.robot.mjcf import CAMERA_FAR, CAMERA_NEAR
 from dpm.simulate import nominal_rollout, policy_actions, simulate
@@ -19,12 +20,14 @@ from dpm.simulate.scene import scenario_arm
 SPEED = {"mean": 1.2, "std": 0.35, "corr": 0.9}
 
 
-def params(res: int = 16, steps: int = 30, test: int = 1) -> dict:
+def params(res: int = 16, steps: int = 30, test: int = 1, scenario: str = "bar1_cw") -> dict:
+    """`dpm simulate`'s params: the simulate keys and one scenario of config.yaml."""
     return {
         "resolution": res,
         "steps": steps,
         "episodes": {"train": 1, "val": 1, "test": test},
         "bar_speed": SPEED,
+        "scenario": {"slug": scenario, **defaults()["scenarios"][scenario]},
     }
 
 
@@ -55,7 +58,7 @@ def test_contact_steps_show_in_the_states(physics) -> None:
 
 def test_bars_turn_in_their_direction_at_a_varying_speed() -> None:
     for scenario, signs in (("bar1_cw", [-1]), ("bar2_ccw_cw", [1, -1])):
-        out = simulate(params(steps=40), scenario, "test", seed=3, render=False)
+        out = simulate(params(steps=40, scenario=scenario), scenario, "test", seed=3, render=False)
         w = out["bar_speed"][0]
         assert w.shape == (40, len(signs))
         np.testing.assert_array_equal(np.sign(w), np.broadcast_to(signs, w.shape))
@@ -65,7 +68,7 @@ def test_bars_turn_in_their_direction_at_a_varying_speed() -> None:
 def test_frames_change_arm_and_bar_visible_depth_in_metres() -> None:
     import mujoco  # after dpm, which selects headless EGL before mujoco loads
 
-    out = simulate(params(res=32, steps=25), "bar2_cw_ccw", "test", seed=0)
+    out = simulate(params(res=32, steps=25, scenario="bar2_cw_ccw"), "bar2_cw_ccw", "test", seed=0)
     depth, frame = out["depth"][0], out["frame"][0]
     assert depth.shape == (25, 32, 32) and depth.dtype == np.float16
     assert frame.shape == (25, 32, 32) and frame.dtype == np.uint8
@@ -73,7 +76,7 @@ def test_frames_change_arm_and_bar_visible_depth_in_metres() -> None:
     assert 1.5 < float(depth.min()) < 3.5  # the arm, about 2-3 m below the camera
     assert np.mean(frame[0] != frame[10]) > 0.01 and np.mean(depth[0] != depth[10]) > 0.01
     # segmentation: every frame shows pixels of the arm and of each bar
-    arm, _ = scenario_arm("bar2_cw_ccw")
+    arm, _ = scenario_arm(defaults()["scenarios"]["bar2_cw_ccw"])
     cam = Camera(arm, 32)
     arm_geoms = set(np.flatnonzero(arm.model.geom_contype == 1))
     bar_bodies = {arm.body_id("bar1"), arm.body_id("bar2")}
@@ -173,7 +176,14 @@ def test_help_and_bad_input_fail_with_one_line(tmp_path, capsys) -> None:
         ),
         (["--params", json.dumps(params()), "--scenario", "bar3", "--split", "test"], "--scenario"),
         (
-            ["--params", json.dumps(params()), "--scenario", "bar1_ccw", "--split", "train"],
+            [
+                "--params",
+                json.dumps(params(scenario="bar1_ccw")),
+                "--scenario",
+                "bar1_ccw",
+                "--split",
+                "train",
+            ],
             "--split",
         ),
     ]

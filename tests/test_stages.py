@@ -105,13 +105,20 @@ def test_every_config_key_is_read_by_a_stage_or_the_workflow():
 def test_params_are_exactly_the_keys_read():
     config = _config()
     report = stage_params(config, "label_report")
-    assert set(report) == {"score", "tolerance"}
+    assert set(report) == {"score", "tolerance", "scenarios"}
+    assert report["scenarios"]["bar1_cw"] == {"name": "1-Bar Clockwise", "train": True}
     assert parse_params(json.dumps(report), "label_report") == report
     # a whole section is accepted; the stage gets (and its sidecar records) what it reads
-    assert parse_params(json.dumps(config["label"]), "label_report") == report
+    whole = {**config["label"], "scenarios": report["scenarios"]}
+    assert parse_params(json.dumps(whole), "label_report") == report
+    with pytest.raises(InputError, match=r"needs 'scenarios'"):
+        parse_params(json.dumps(config["label"]), "label_report")
     with pytest.raises(InputError, match=r"'label\.tolerence': unknown key"):
         parse_params(json.dumps({**report, "tolerence": 2}), "label_report")
     with pytest.raises(InputError, match=r"config key 'label\.tolerance'"):
         parse_params(json.dumps({**report, "tolerance": -1}), "label_report")
     # pam.grid names the configurations: not a training param
     assert "grid" not in stage_params(config, "train_pam")
+    # simulate reads its own scenario's definition, not the others'
+    one = stage_params(config, "simulate", "bar1_ccw")["scenario"]
+    assert one == {"slug": "bar1_ccw", **config["scenarios"]["bar1_ccw"]}

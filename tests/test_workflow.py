@@ -30,9 +30,10 @@ from workflow_helpers import (
 )
 
 from dpm import metrics
+from dpm.config import defaults
 from dpm.render.common import load_predictions
 from dpm.render.tables import MAIN_COLUMNS
-from dpm.scenarios import SCENARIOS
+from dpm.scenarios import catalogue, names
 
 pytestmark = pytest.mark.slow
 
@@ -75,7 +76,7 @@ def test_tables_have_the_thesis_shapes(project):
     assert set(labels["score"]) == {"thesis", "bound"}
     # every table names a scenario the thesis' way ("1-Bar Clockwise", not bar1_cw)
     assert list(labels["scenario"].unique()) == list(gen["scenario"].unique())
-    assert set(labels["scenario"]) == set(SCENARIOS.values())
+    assert set(labels["scenario"]) == set(names(defaults()["scenarios"]).values())
     assert list(pd.read_csv(tables / "ddm_grid.csv").columns)
 
 
@@ -88,7 +89,10 @@ def _check_intervals(df: pd.DataFrame, names: tuple[str, ...]) -> None:
 def test_table_thresholds_reproduce_the_counts_of_the_saved_predictions(project):
     """Each row's threshold applied to the predictions it came from gives its counts exactly."""
     tables = project / "results" / "tables"
-    runs = load_predictions(sorted((project / "results" / "predictions").rglob("*.npz")))
+    runs = load_predictions(
+        sorted((project / "results" / "predictions").rglob("*.npz")),
+        catalogue(tiny_config(project)["scenarios"]),
+    )
     for name, split in (("test", "test"), ("train", "train")):
         for _, row in pd.read_csv(tables / f"{name}.csv").iterrows():
             run = runs.get(row["config"], "bar1_cw", split)

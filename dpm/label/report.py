@@ -24,7 +24,8 @@ from dpm.errors import InputError
 from dpm.io import load_npz, save_csv, save_figure
 from dpm.label.score import VARIANTS
 from dpm.provenance import Stage
-from dpm.scenarios import SCENARIOS, TRAIN_SCENARIO
+from dpm.scenarios import names as scenario_names
+from dpm.scenarios import primary
 
 SPLIT_ORDER = {"train": 0, "val": 1, "test": 2}
 FLOOR = 1e-3  # where the figure draws a score of 0 (log axis)
@@ -81,22 +82,22 @@ def table(pairs: list[dict[str, Any]], params: dict[str, Any]) -> pd.DataFrame:
                     "threshold": float(item["labels"][f"threshold_{variant}"]),
                 }
             )
-    order = list(SCENARIOS)
+    titles = scenario_names(params["scenarios"])
+    order = list(titles)
     frame = pd.DataFrame(rows)
     frame["_s"] = frame.scenario.map(lambda s: order.index(s) if s in order else len(order))
     frame["_p"] = frame.split.map(lambda s: SPLIT_ORDER.get(s, 3))
     frame["_v"] = frame.score.map(VARIANTS.index)
     frame = frame.sort_values(["_s", "_p", "_v"], kind="stable")
     # the thesis' scenario names, as every other table has them ("1-Bar Clockwise")
-    frame["scenario"] = frame.scenario.map(lambda s: SCENARIOS.get(s, s))
+    frame["scenario"] = frame.scenario.map(lambda s: titles.get(s, s))
     return frame.drop(columns=["_s", "_p", "_v"]).reset_index(drop=True)
 
 
-def pick_episode(pairs: list[dict[str, Any]]) -> tuple[dict[str, Any], int]:
-    """bar1_cw test if present (else the first split); its episode with the most contact."""
-    chosen = next(
-        (p for p in pairs if (p["scenario"], p["split"]) == (TRAIN_SCENARIO, "test")), pairs[0]
-    )
+def pick_episode(pairs: list[dict[str, Any]], train: str) -> tuple[dict[str, Any], int]:
+    """`train`'s test split if present (else the first split); its episode with the most
+    contact."""
+    chosen = next((p for p in pairs if (p["scenario"], p["split"]) == (train, "test")), pairs[0])
     ep = int(np.argmax(chosen["contact"].sum(axis=1)))
     return chosen, ep
 
@@ -109,7 +110,7 @@ def figure(pairs: list[dict[str, Any]], params: dict[str, Any]) -> Any:
     import matplotlib.pyplot as plt
     from matplotlib.ticker import LogLocator
 
-    item, ep = pick_episode(pairs)
+    item, ep = pick_episode(pairs, primary(params["scenarios"]))
     n_t = item["contact"].shape[1]
     t = np.arange(n_t - 1)  # the last step has no score
     fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
@@ -137,9 +138,9 @@ def figure(pairs: list[dict[str, Any]], params: dict[str, Any]) -> Any:
     axes[-1].set_xlabel(
         f"step t (5 Hz); grey: simulator contact during t -> t+1; A = 0 drawn at {FLOOR:g}"
     )
+    title = scenario_names(params["scenarios"]).get(item["scenario"], item["scenario"])
     fig.suptitle(
-        f"Perturbation score, {SCENARIOS.get(item['scenario'], item['scenario'])} "
-        f"{item['split']}, episode {ep}",
+        f"Perturbation score, {title} {item['split']}, episode {ep}",
         fontsize=10,
     )
     fig.tight_layout()

@@ -38,6 +38,22 @@ def load_split(data_path: str, labels_path: str, modality: str) -> tuple[dict, n
     return data, labels.astype(bool)
 
 
+def load_splits(
+    data_paths: list[str], labels_paths: list[str], modality: str
+) -> tuple[dict, np.ndarray]:
+    """The episodes of several splits (one per training scenario) stacked along episodes."""
+    if len(data_paths) != len(labels_paths):
+        raise InputError("--train-data/--val-data and their --*-labels need as many files each")
+    parts = [load_split(d, lab, modality) for d, lab in zip(data_paths, labels_paths, strict=True)]
+    if len(parts) == 1:
+        return parts[0]
+    shapes = {d["states"].shape[1:] for d, _ in parts}
+    if len(shapes) != 1:
+        raise InputError(f"{', '.join(data_paths)}: episodes of different shapes {shapes}")
+    data = {k: np.concatenate([d[k] for d, _ in parts]) for k in parts[0][0]}
+    return data, np.concatenate([labels for _, labels in parts])
+
+
 def header_for(name: str, cfg: PAMConfig, p: dict[str, Any], norm: dict, record: dict) -> dict:
     """The model file's JSON header: everything load_model needs, and how it was trained."""
     return {
@@ -68,15 +84,17 @@ def main(args: argparse.Namespace) -> int:
     cell, cond, modality = parse_name(args.name)
     torch.set_num_threads(args.threads)
     seed = derive_seed(args.seed, "train_pam", args.name)
-    inputs = [args.train_data, args.train_labels, args.val_data, args.val_labels]
+    inputs = [*args.train_data, *args.train_labels, *args.val_data, *args.val_labels]
     seeds = {"seed": args.seed, "train": seed}
     with Stage("train_pam", params, inputs=inputs, outputs=[args.out], seeds=seeds) as stage:
-        train_data, train_labels = load_split(args.train_data, args.train_labels, modality)
-        val_data, val_labels = load_split(args.val_data, args.val_labels, modality)
+        train_data, train_labels = load_splits(args.train_data, args.train_labels, modality)
+        val_data, val_labels = load_splits(args.val_data, args.val_labels, modality)
         key = "depth" if "D" in modality else "frame"
         res = int(train_data[key].shape[-1])
         if val_data[key].shape[-1] != res:
-            raise InputError(f"{args.val_data}: {key} is {val_data[key].shape[-1]} px, train {res}")
+            raise InputError(
+                f"{args.val_data[0]}: {key} is {val_data[key].shape[-1]} px, train {res}"
+            )
         norm = normalisation(train_data)
         train_set = Samples(train_data, train_labels, modality, p["window"], p["horizons"], norm)
         val_set = Samples(val_data, val_labels, modality, p["window"], p["horizons"], norm)

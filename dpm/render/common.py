@@ -20,6 +20,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -27,7 +28,7 @@ from dpm import metrics
 from dpm.config import derive_seed
 from dpm.errors import InputError
 from dpm.io import load_npz
-from dpm.scenarios import SCENARIOS, TRAIN_SCENARIO, splits
+from dpm.scenarios import names, primary, splits
 
 LABELS = ("ddm", "contact")
 PROTOCOLS = ("val", "set")
@@ -62,8 +63,19 @@ class Predictions:
     runs: dict[tuple[str, str, str], dict[str, np.ndarray]] = field(default_factory=dict)
     configs: list[str] = field(default_factory=list)
     bootstrap: Bootstrap = field(default_factory=Bootstrap)
+    scenarios: dict[str, dict[str, Any]] = field(default_factory=dict)  # scenarios.catalogue
     _thresholds: dict[tuple[str, str], float] = field(default_factory=dict)
     _weights: dict[tuple[str, str], np.ndarray] = field(default_factory=dict)
+
+    @property
+    def names(self) -> dict[str, str]:
+        """Scenario slug -> the name the tables print, in the config's order."""
+        return names(self.scenarios)
+
+    @property
+    def train(self) -> str:
+        """The primary training scenario: its val split selects, its test split is the test set."""
+        return primary(self.scenarios)
 
     def get(self, config: str, scenario: str, split: str) -> dict[str, np.ndarray]:
         """One file's arrays; a baseline reads the first model's file (same samples, targets)."""
@@ -95,14 +107,14 @@ class Predictions:
             return 1.0
         key = (config, labels)
         if key not in self._thresholds:
-            run = self.get(config, TRAIN_SCENARIO, "val")
+            run = self.get(config, self.train, "val")
             score = self.scores(config, run, labels)
             self._thresholds[key] = metrics.best_threshold(target(run, labels), score)[0]
         return self._thresholds[key]
 
     def val_mcc(self, config: str, labels: str = "ddm") -> float:
         """The selection criterion: MCC on bar1_cw val at the val threshold (pooled)."""
-        run = self.get(config, TRAIN_SCENARIO, "val")
+        run = self.get(config, self.train, "val")
         score = self.scores(config, run, labels)
         return metrics.confusion(target(run, labels), score, self.val_threshold(config, labels)).mcc
 
@@ -172,26 +184,29 @@ def onset_windows(run: dict[str, np.ndarray], labels: str) -> np.ndarray:
     return ~run[f"{_KEY[labels]}_recent"].astype(bool).any(axis=1)
 
 
-def parse_path(path: str | Path) -> tuple[str, str, str]:
+def parse_path(path: str | Path, scenarios: dict[str, dict[str, Any]]) -> tuple[str, str, str]:
     p = Path(path)
     if p.suffix != ".npz" or len(p.parts) < 3:
         raise InputError(
             f"{p}: expected a predictions file .../{{config}}/{{scenario}}/{{split}}.npz"
         )
     config, scenario, split = p.parts[-3], p.parts[-2], p.stem
-    if scenario not in SCENARIOS or split not in splits(scenario):
-        raise InputError(f"{p}: '{scenario}/{split}' is not a scenario split of dpm.scenarios")
+    if scenario not in scenarios or split not in splits(scenarios, scenario):
+        raise InputError(f"{p}: '{scenario}/{split}' is not a split of the config's scenarios")
     if config in BASELINES:
         raise InputError(f"{p}: '{config}' is a baseline's name, not a configuration")
     return config, scenario, split
 
 
 def load_predictions(
-    paths: Iterable[str | Path], bootstrap: Bootstrap | None = None
+    paths: Iterable[str | Path],
+    scenarios: dict[str, dict[str, Any]],
+    bootstrap: Bootstrap | None = None,
 ) -> Predictions:
-    preds = Predictions(bootstrap=bootstrap or Bootstrap())
+    """Every predictions file of `paths`; `scenarios`: the config's (scenarios.catalogue)."""
+    preds = Predictions(bootstrap=bootstrap or Bootstrap(), scenarios=dict(scenarios))
     for path in paths:
-        key = parse_path(path)
+        key = parse_path(path, preds.scenarios)
         if key in preds.runs:
             raise InputError(f"{path}: given twice in --predictions")
         run = load_npz(path, SHAPES)

@@ -38,7 +38,6 @@ from dpm.render.common import (
     timeline,
 )
 from dpm.render.lead import ALWAYS, DEFAULT_QUIET, DEFAULT_TOLERANCE, lead_table
-from dpm.scenarios import SCENARIOS, TRAIN_SCENARIO
 
 FIGURES = ("collision_example", "roc_horizons", "spikes", "anticipation", "saliency")
 
@@ -65,7 +64,7 @@ def collision_panels(preds: Predictions) -> list[dict[str, Any]]:
         if config is None:
             panels.append({"title": f"best {name} model", "missing": f"no -{modality} model"})
             continue
-        run = preds.get(config, TRAIN_SCENARIO, "test")
+        run = preds.get(config, preds.train, "test")
         j, k = _window(run)
         probs, contact = prob_grid(run), timeline(run, "contact")
         e, c = pick_onset(contact, j, probs.shape[1] - k, 2 * k, k)
@@ -86,7 +85,7 @@ def collision_panels(preds: Predictions) -> list[dict[str, Any]]:
 def spike_panels(preds: Predictions, config: str) -> list[dict[str, Any]]:
     thr = preds.val_threshold(config, "ddm")
     panels = []
-    for slug, name in SCENARIOS.items():
+    for slug, name in preds.names.items():
         if not preds.has(config, slug, "test"):
             continue
         run = preds.get(config, slug, "test")
@@ -156,13 +155,15 @@ def main(args: argparse.Namespace) -> int:
     torch.manual_seed(0)  # saliency is deterministic; this only pins any stray randomness
     out_dir = Path(args.out_dir)
     outputs = [out_dir / f"{name}.png" for name in FIGURES]
-    preds = load_predictions(args.predictions, bootstrap_from(params, args.seed))
+    preds = load_predictions(
+        args.predictions, params["scenarios"], bootstrap_from(params, args.seed)
+    )
     data = load_npz(args.data, {"contact": ("E", "T")})
     rate = float(data.get("rate_hz", 5.0))
     inputs = [*args.predictions, *args.models, args.data]
     with Stage("figures", params, inputs=inputs, outputs=outputs, seeds={"seed": args.seed}):
         best = ranking(preds)[0][0]
-        run = preds.get(best, TRAIN_SCENARIO, "test")
+        run = preds.get(best, preds.train, "test")
         figs = {
             "collision_example": plots.collision_figure(collision_panels(preds), rate),
             "roc_horizons": plots.roc_figure(
@@ -176,7 +177,7 @@ def main(args: argparse.Namespace) -> int:
                     params.get("lead_tolerance", DEFAULT_TOLERANCE),
                 ),
                 [c for c, _ in ranking(preds)] + [*BASELINES, ALWAYS],
-                list(SCENARIOS.values()),
+                list(preds.names.values()),
             ),
             "saliency": plots.saliency_figure(
                 **saliency_inputs(preds, params, args.models, args.data)

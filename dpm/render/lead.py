@@ -32,7 +32,6 @@ import pandas as pd
 from dpm import metrics
 from dpm.errors import InputError
 from dpm.render.common import Predictions, onsets, prob_grid, timeline
-from dpm.scenarios import SCENARIOS
 
 ALWAYS = "always-fires"
 DEFAULT_QUIET = 5
@@ -128,7 +127,7 @@ def _rows(
         rows.append(
             {
                 "config": config,
-                "scenario": SCENARIOS[slug],
+                "scenario": preds.names[slug],
                 "horizon": horizon,
                 "onsets": n,
                 "anticipated": int(hit.sum()),
@@ -157,7 +156,7 @@ def lead_table(
     configs = [c for c, _ in ranking(preds)] + [*BASELINES, ALWAYS]
     rows = []
     for config in configs:
-        for slug in SCENARIOS:
+        for slug in preds.names:
             if not preds.has(preds.configs[0], slug, "test"):
                 continue
             run = preds.get(preds.configs[0] if config == ALWAYS else config, slug, "test")

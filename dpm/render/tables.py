@@ -33,7 +33,6 @@ from dpm.render.common import (
     ranking,
 )
 from dpm.render.lead import DEFAULT_QUIET, DEFAULT_TOLERANCE, lead_table
-from dpm.scenarios import SCENARIOS, TRAIN_SCENARIO
 
 TABLES = ("test", "train", "test_protocols", "horizons", "generalization", "lead_times")
 
@@ -77,8 +76,8 @@ def config_table(preds: Predictions, split: str) -> pd.DataFrame:
     ties by name), then the baselines; headline at the val threshold, the thesis' beside it."""
     rows = []
     for config in ordered(preds):
-        val = preds.row(config, TRAIN_SCENARIO, split, "ddm", "val")
-        own = preds.row(config, TRAIN_SCENARIO, split, "ddm", "set")
+        val = preds.row(config, preds.train, split, "ddm", "val")
+        own = preds.row(config, preds.train, split, "ddm", "set")
         rows.append(
             {
                 "config": config,
@@ -96,7 +95,7 @@ def protocols_table(preds: Predictions) -> pd.DataFrame:
     for config in ordered(preds):
         for labels in LABELS:
             for protocol in PROTOCOLS:
-                row = preds.row(config, TRAIN_SCENARIO, "test", labels, protocol)
+                row = preds.row(config, preds.train, "test", labels, protocol)
                 rows.append({"config": config, "labels": labels, "threshold_from": protocol, **row})
     cols = ["config", "labels", "threshold_from", "true+", "pred+", "positives", "n"]
     extra = [*ci("MCC_onset"), "onset_windows", "threshold", "AUC"]
@@ -112,16 +111,16 @@ def horizons_table(preds: Predictions, config: str) -> pd.DataFrame:
     Table 4.2's 3114 / 10). `MCC_set`: at the pooled threshold chosen on this set (the thesis'
     protocol); `MCC_own`: each predictor at its own MCC-optimal threshold on this set.
     """
-    k = preds.get(config, TRAIN_SCENARIO, "test")["prob"].shape[1]
-    overall = preds.row(config, TRAIN_SCENARIO, "test", "ddm", "val")
-    pooled_set = preds.row(config, TRAIN_SCENARIO, "test", "ddm", "set")
+    k = preds.get(config, preds.train, "test")["prob"].shape[1]
+    overall = preds.row(config, preds.train, "test", "ddm", "val")
+    pooled_set = preds.row(config, preds.train, "test", "ddm", "set")
     rows = []
     for h in range(k):
-        row = preds.row(config, TRAIN_SCENARIO, "test", "ddm", "val", horizon=h)
+        row = preds.row(config, preds.train, "test", "ddm", "val", horizon=h)
         at_set = preds.row(
-            config, TRAIN_SCENARIO, "test", horizon=h, threshold=pooled_set["threshold"]
+            config, preds.train, "test", horizon=h, threshold=pooled_set["threshold"]
         )
-        own = preds.row(config, TRAIN_SCENARIO, "test", "ddm", "set", horizon=h)
+        own = preds.row(config, preds.train, "test", "ddm", "set", horizon=h)
         rows.append(
             {"horizon": f"p_t+{h + 1}", **row, "MCC_set": at_set["MCC"], "MCC_own": own["MCC"]}
         )
@@ -153,7 +152,7 @@ def generalization_table(preds: Predictions) -> pd.DataFrame:
     """
     rows = []
     for config in ordered(preds):
-        for slug, name in SCENARIOS.items():
+        for slug, name in preds.names.items():
             if not preds.has(config, slug, "test"):
                 continue
             v = preds.row(config, slug, "test", "ddm", "val")
@@ -200,7 +199,9 @@ def main(args: argparse.Namespace) -> int:
     params = parse_params(args.params, "tables")
     out_dir = Path(args.out_dir)
     outputs = [out_dir / f"{name}.csv" for name in TABLES]
-    preds = load_predictions(args.predictions, bootstrap_from(params, args.seed))
+    preds = load_predictions(
+        args.predictions, params["scenarios"], bootstrap_from(params, args.seed)
+    )
     seeds = {"seed": args.seed}
     with Stage("tables", params, inputs=args.predictions, outputs=outputs, seeds=seeds):
         quiet = params.get("lead_quiet", DEFAULT_QUIET)

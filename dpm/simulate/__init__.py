@@ -12,7 +12,6 @@ from dpm.config import parse_params
 from dpm.errors import InputError
 from dpm.io import save_figure, save_npz
 from dpm.provenance import Stage
-from dpm.scenarios import SCENARIOS, splits
 from dpm.simulate.episode import simulate
 from dpm.simulate.policy import nominal_rollout, policy_actions
 
@@ -21,14 +20,15 @@ __all__ = ["main", "nominal_rollout", "policy_actions", "simulate"]
 
 def main(args: argparse.Namespace) -> int:
     params = parse_params(args.params, "simulate")
-    if args.scenario not in SCENARIOS:
+    definition = params["scenario"]
+    if args.scenario != definition["slug"]:
         raise InputError(
-            f"--scenario: unknown scenario '{args.scenario}' (one of {sorted(SCENARIOS)})"
+            f"--scenario: '{args.scenario}', but --params defines scenario '{definition['slug']}'"
         )
-    if args.split not in splits(args.scenario):
+    known = ["train", "val", "test"] if definition.get("train", False) else ["test"]
+    if args.split not in known:
         raise InputError(
-            f"--split: '{args.split}' is not a split of '{args.scenario}'"
-            f" (one of {splits(args.scenario)})"
+            f"--split: '{args.split}' is not a split of '{args.scenario}' (one of {known})"
         )
     outputs = [args.out] + ([args.figure] if getattr(args, "figure", None) else [])
     with Stage("simulate", params, inputs=[], outputs=outputs, seeds={"seed": args.seed}):
@@ -37,5 +37,5 @@ def main(args: argparse.Namespace) -> int:
         if len(outputs) > 1:
             from dpm.simulate.figure import scene_figure
 
-            save_figure(args.figure, scene_figure(arrays))
+            save_figure(args.figure, scene_figure(arrays, definition["name"]))
     return 0

@@ -18,6 +18,7 @@ from tqdm import tqdm
 from dpm.config import derive_seed
 from dpm.robot import CONTROL_DT, Arm
 from dpm.robot.mjcf import CAMERA_FAR, CAMERA_NEAR
+from dpm.scenarios import episodes as split_episodes
 from dpm.simulate.policy import policy_actions
 from dpm.simulate.scene import scenario_arm
 
@@ -52,13 +53,16 @@ class Camera:
         self.renderer.close()
 
 
-def bar_speeds(rng: np.random.Generator, steps: int, dirs: list[int], speed: dict) -> np.ndarray:
-    """[steps, n_bars] angular velocity commands (rad/s about +z): clockwise -> negative."""
-    rho, std = speed["corr"], speed["std"]
+def bar_speeds(
+    rng: np.random.Generator, steps: int, dirs: list[int], speeds: list[dict]
+) -> np.ndarray:
+    """[steps, n_bars] angular velocity commands (rad/s about +z): clockwise -> negative.
+    Each bar's speed process (mean, std, corr) is its own; their noise is drawn together."""
+    rho, std, mean = (np.array([sp[k] for sp in speeds]) for k in ("corr", "std", "mean"))
     x = rng.normal(0.0, std, len(dirs))
     out = np.empty((steps, len(dirs)))
     for t in range(steps):
-        out[t] = -np.asarray(dirs) * speed["mean"] * np.clip(1.0 + x, 0.3, 2.0)
+        out[t] = -np.asarray(dirs) * mean * np.clip(1.0 + x, 0.3, 2.0)
         x = rho * x + np.sqrt(1.0 - rho**2) * std * rng.normal(size=len(dirs))
     return out
 
@@ -74,10 +78,10 @@ def _start_angles(arm: Arm, rng: np.random.Generator) -> np.ndarray:
 
 
 def run_episode(
-    arm: Arm, camera: Camera | None, dirs: list[int], steps: int, speed: dict, seed: int
+    arm: Arm, camera: Camera | None, dirs: list[int], steps: int, speeds: list[dict], seed: int
 ) -> dict[str, np.ndarray]:
     rng = np.random.default_rng(seed)
-    omega = bar_speeds(rng, steps, dirs, speed)
+    omega = bar_speeds(rng, steps, dirs, speeds)
     angles = _start_angles(arm, rng)
     state = arm.reset(bar_angles=angles, bar_speeds=omega[0])  # at speed: no spin-up
     actions = policy_actions(steps)
@@ -108,9 +112,12 @@ def run_episode(
 def simulate(
     params: dict, scenario: str, split: str, seed: int, render: bool = True
 ) -> dict[str, np.ndarray]:
-    """All episodes of one scenario split, as the arrays of `{scenario}/{split}.npz`."""
-    n_episodes = params["episodes"][split]
-    arm, dirs = scenario_arm(scenario)
+    """All episodes of one scenario split, as the arrays of `{scenario}/{split}.npz`;
+    params["scenario"] is its definition (config `scenarios:`)."""
+    definition = params["scenario"]
+    n_episodes = split_episodes(definition, params["episodes"], split)
+    speeds = [b.get("speed", params["bar_speed"]) for b in definition["bars"]]
+    arm, dirs = scenario_arm(definition)
     camera = Camera(arm, params["resolution"]) if render else None
     episodes = []
     bar = tqdm(
@@ -120,7 +127,7 @@ def simulate(
         for e in bar:
             ep_seed = derive_seed(seed, "simulate", scenario, split, e)
             episodes.append(
-                run_episode(arm, camera, dirs, params["steps"], params["bar_speed"], ep_seed)
+                run_episode(arm, camera, dirs, params["steps"], speeds, ep_seed)
             )
     finally:
         if camera is not None:

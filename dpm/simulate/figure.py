@@ -7,8 +7,6 @@ from typing import Any
 
 import numpy as np
 
-from dpm.scenarios import SCENARIOS
-
 BEFORE, AFTER = 6, 2  # frames shown before and after the contact's first step
 
 
@@ -22,7 +20,7 @@ def pick_contact(contact: np.ndarray) -> tuple[int, int]:
     return 0, min(BEFORE, contact.shape[1] - AFTER - 1)  # no contact: any stretch
 
 
-def scene_figure(arrays: dict[str, np.ndarray]) -> Any:
+def scene_figure(arrays: dict[str, np.ndarray], name: str) -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -49,7 +47,6 @@ def scene_figure(arrays: dict[str, np.ndarray]) -> Any:
             ax.set_yticks([])
     axes[0, 0].set_ylabel("grayscale", fontsize=8)
     axes[1, 0].set_ylabel("depth (m)", fontsize=8)
-    name = SCENARIOS.get(str(arrays["scenario"]), str(arrays["scenario"]))
     fig.suptitle(f"{name}: episode {e}, frames around a contact", fontsize=10)
     fig.tight_layout()
     return fig

@@ -11,7 +11,7 @@ from snakemake.utils import validate
 from dpm.config import pam_config_names, validate_config
 from dpm.errors import InputError
 from dpm.provenance import code_hash
-from dpm.scenarios import SCENARIOS, TRAIN_SCENARIO, splits
+from dpm.scenarios import splits, training
 from dpm.stages import stage_params
 
 # One readable line naming the key first; then snakemake's own schema check (same schema).
@@ -21,6 +21,11 @@ except InputError as exc:
     sys.stderr.write(f"dpm: error: {exc}\n")
     sys.exit(2)
 validate(config, "../schemas/config.schema.yaml")
+
+# slug -> definition: the config's `scenarios:` section (docs/scenarios.md); TRAINING: those
+# with `train: true`, whose train and val splits train and select every PAM.
+SCENARIOS = config["scenarios"]
+TRAINING = training(SCENARIOS)
 
 THREADS = config.get("threads", 1)
 
@@ -47,9 +52,9 @@ elif os.path.exists(os.path.join(BIN, "dpm")):
 PRIORITY = {"babble": 50, "train_ddm": 50, "label": 40, "train_pam": 30, "evaluate": 20}
 
 
-def params_of(stage):
+def params_of(stage, scenario=None):
     """The config keys `stage` reads (dpm/stages.py), as JSON: exactly these rerun it."""
-    return json.dumps(stage_params(config, stage), sort_keys=True)
+    return json.dumps(stage_params(config, stage, scenario), sort_keys=True)
 
 
 def pam_configs():
@@ -59,7 +64,7 @@ def pam_configs():
 
 def scenario_splits():
     """(scenario, split) pairs that the simulator produces."""
-    return [(s, sp) for s in SCENARIOS for sp in splits(s)]
+    return [(s, sp) for s in SCENARIOS for sp in splits(SCENARIOS, s)]
 
 
 def all_targets():

@@ -1,15 +1,15 @@
 # Stage train_pam (thesis §3.2, Eq. 3.5-3.8, Fig. 3.5): one Perceptual Anticipation Model per
-# grid configuration (ConvLSTM-SA-D, ConvGRU-F, ...), trained on bar1_cw train with model
-# selection / early stopping on bar1_cw val.
+# grid configuration (ConvLSTM-SA-D, ConvGRU-F, ...), trained on the train splits of the
+# training scenarios (`train: true`; the thesis: bar1_cw) with early stopping on their val splits.
 import re
 
 
 rule train_pam:
     input:
-        train_data="results/data/bar1_cw/train.npz",
-        train_labels="results/labels/bar1_cw/train.npz",
-        val_data="results/data/bar1_cw/val.npz",
-        val_labels="results/labels/bar1_cw/val.npz",
+        train_data=[f"results/data/{s}/train.npz" for s in TRAINING],
+        train_labels=[f"results/labels/{s}/train.npz" for s in TRAINING],
+        val_data=[f"results/data/{s}/val.npz" for s in TRAINING],
+        val_labels=[f"results/labels/{s}/val.npz" for s in TRAINING],
     output:
         model="results/models/pam/{config}.safetensors",
         model_prov="results/models/pam/{config}.safetensors.prov.json",

@@ -34,7 +34,7 @@ rule figures:
     input:
         predictions=predictions(),
         models=saliency_model(),
-        data="results/data/bar1_cw/test.npz",
+        data=f"results/data/{TRAINING[0]}/test.npz",
     output:
         **{f: reported(f"results/figures/{f}.png", f, "Figures") for f in FIGURES},
         **{f"{f}_prov": f"results/figures/{f}.png.prov.json" for f in FIGURES},

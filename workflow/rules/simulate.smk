@@ -23,7 +23,7 @@ rule simulate:
         mem_mb=1500,
         runtime=60,
     params:
-        cfg=params_of("simulate"),
+        cfg=lambda wildcards: params_of("simulate", wildcards.scenario),
         seed=config["seed"],
         code=code_hash("simulate"),
     shell:
@@ -55,7 +55,7 @@ rule simulate_test:
         mem_mb=1500,
         runtime=60,
     params:
-        cfg=params_of("simulate"),
+        cfg=lambda wildcards: params_of("simulate", wildcards.scenario),
         seed=config["seed"],
         code=code_hash("simulate"),
     shell:
