@@ -1,0 +1,125 @@
+"""Precise reruns on the finished tiny run (conftest's `project`): a change to one config key
+plans exactly the jobs whose command reads it and the jobs downstream of their outputs; a
+scenario declared in an overlay runs through simulate, label, evaluate and gets its row."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import yaml
+from workflow_helpers import planned_jobs, snakemake, tiny_config
+
+from dpm.config import pam_config_names
+
+pytestmark = pytest.mark.slow
+
+# Everything downstream of the labels of the bar scenarios and of the HRI sessions.
+AFTER_LABELS = {"train_pam", "evaluate", "tables", "figures", "results_page"}
+HRI_AFTER_LABELS = {"hri_label", "hri_train_pam", "hri_evaluate", "hri_tables", "hri_figures"}
+
+
+def _plan(project: Path, overlay: dict) -> dict[str, int]:
+    path = project / "overlay.yaml"
+    path.write_text(yaml.safe_dump(overlay))
+    try:
+        return planned_jobs(project, overlays=(str(path),))
+    finally:
+        path.unlink()
+
+
+def test_a_report_only_key_reruns_the_report(project):
+    tolerance = tiny_config(project)["label"]["tolerance"]
+    # results_page prints the whole config it ran with, so every key reruns that one page
+    assert set(_plan(project, {"label": {"tolerance": tolerance + 1}})) == {
+        "label_report",
+        "results_page",
+    }
+
+
+def test_a_figure_only_key_reruns_the_figures(project):
+    assert set(_plan(project, {"evaluate": {"saliency_horizon": 2}})) == {"figures", "results_page"}
+
+
+def test_an_evaluate_key_reruns_evaluation_onward(project):
+    batch = tiny_config(project)["evaluate"]["batch_size"]
+    assert set(_plan(project, {"evaluate": {"batch_size": batch + 1}})) == {
+        "evaluate",
+        "tables",
+        "figures",
+        "results_page",
+        "hri_evaluate",
+        "hri_tables",
+        "hri_figures",
+    }
+
+
+def test_a_label_key_reruns_labels_onward(project):
+    jobs = _plan(project, {"label": {"quantile": 0.99}})
+    assert set(jobs) == {"label_threshold", "label", "label_report"} | AFTER_LABELS | (
+        HRI_AFTER_LABELS
+    )
+
+
+def test_a_ddm_key_reruns_the_ddm_onward(project):
+    epochs = tiny_config(project)["ddm"]["epochs"]
+    jobs = _plan(project, {"ddm": {"epochs": epochs + 1}})
+    assert set(jobs) == {"train_ddm", "label_threshold", "label", "label_report"} | (
+        AFTER_LABELS | HRI_AFTER_LABELS
+    )
+
+
+def test_one_scenarios_definition_reruns_that_scenario_onward(project):
+    config = tiny_config(project)
+    bars = [dict(b) for b in config["scenarios"]["bar2_cw_cw"]["bars"]]
+    bars[1]["length"] = 1.3
+    jobs = _plan(project, {"scenarios": {"bar2_cw_cw": {"bars": bars}}})
+    n_configs = len(pam_config_names(config["pam"]["grid"]))
+    # one scenario's simulation and labels; every model scores every scenario (one job each)
+    assert jobs == {
+        "simulate_test": 1,
+        "label": 1,
+        "label_report": 1,
+        "evaluate": n_configs,
+        "tables": 1,
+        "figures": 1,
+        "results_page": 1,
+    }
+
+
+def test_a_seventh_scenario_declared_in_an_overlay_gets_its_row(project, tmp_path):
+    copy = tmp_path / "copy"
+    shutil.copytree(project, copy, symlinks=True)
+    overlay = copy / "bar_fast.yaml"
+    overlay.write_text(
+        yaml.safe_dump(
+            {
+                "scenarios": {
+                    "bar1_fast": {
+                        "name": "1-Bar Clockwise, fast",
+                        "episodes": {"test": 1},
+                        "bars": [
+                            {
+                                "pivot": [1.4, -1.1],
+                                "height": 1.2,
+                                "length": 1.0,
+                                "direction": "cw",
+                                "speed": {"mean": 2.0, "std": 0.35, "corr": 0.9},
+                            }
+                        ],
+                    }
+                }
+            }
+        )
+    )
+    jobs = planned_jobs(copy, overlays=(str(overlay),))
+    assert jobs["simulate_test"] == 1 and jobs["label"] == 1
+    assert not {"babble", "train_ddm", "train_pam", "simulate"} & set(jobs)
+    snakemake(copy, overlays=(str(overlay),))
+    table = pd.read_csv(copy / "results" / "tables" / "generalization.csv")
+    assert "1-Bar Clockwise, fast" in set(table["scenario"])
+    labels = pd.read_csv(copy / "results" / "tables" / "labels.csv")
+    assert "1-Bar Clockwise, fast" in set(labels["scenario"])
+    assert (copy / "results" / "figures" / "scene_bar1_fast.png").is_file()
