@@ -174,6 +174,18 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             (("--threads",), {"type": int, "default": 1, "help": "threads per job (reported)"}),
         ],
     ),
+    "video": (
+        "dpm.render.video",
+        "one MP4 per test episode: camera frames, contact marks, the selected model's p_t+1..p_t+k",
+        [
+            _PARAMS,
+            _req("--data", "the episodes .npz (with --hri: the HRI train, val, test splits)", "+"),
+            _req("--labels", "their labels .npz, in the same order", nargs="+"),
+            _req("--predictions", "predictions of every config on bar1_cw val and the set", "+"),
+            _req("--out", "one .mp4 per episode (ep00.mp4 ...; with --hri: S01.mp4 ...)", "+"),
+            (("--hri",), {"action": "store_true", "help": "the HRI experiment's test subjects"}),
+        ],
+    ),
     "predict": (
         "dpm.predict",
         "run a trained PAM on recordings without labels (frames, states, actions)",

@@ -44,6 +44,7 @@ STAGE_SOURCES: dict[str, tuple[str, ...]] = {
     "hri_folds": ("hri",),
     "hri_split": ("hri",),
     "hri_render": ("hri", "render", "label", "pam", "metrics.py"),
+    "video": ("render", "hri", "robot", "metrics.py"),
 }
 
 # The config section each stage records as its params (dpm audit checks them against the config);
@@ -62,9 +63,14 @@ SECTION_OF: dict[str, str] = {
     "hri_folds": "hri",
     "hri_split": "hri",
     "hri_render": "hri",
+    "video": "evaluate",
 }
 
 SOURCE_SUFFIXES = (".py", ".xml", ".c", ".h")  # what a stage's code hash covers
+
+# Files inside a folder that other stages hash but that only their own stage runs: `dpm video`
+# alone imports dpm/render/video.py, so editing it remakes the videos, not the tables.
+OWN_FILES: dict[str, str] = {"render/video.py": "video"}
 
 
 def _source_files(entries: Iterable[str]) -> list[Path]:
@@ -84,7 +90,10 @@ def code_hash(stage: str) -> str:
         raise KeyError(f"unknown stage '{stage}'")
     h = hashlib.sha256()
     for path in _source_files(STAGE_SOURCES[stage] + SHARED_SOURCES):
-        h.update(str(path.relative_to(PACKAGE_DIR)).encode())
+        rel = path.relative_to(PACKAGE_DIR).as_posix()
+        if OWN_FILES.get(rel, stage) != stage:
+            continue
+        h.update(rel.encode())
         h.update(b"\0")
         h.update(path.read_bytes())
     return h.hexdigest()[:16]

@@ -67,7 +67,8 @@ def all_targets():
         targets.append(f"results/figures/{name}.png")
     targets += [f"results/figures/scene_{s}.png" for s in SCENARIOS]
     targets += ["results/tables/ddm_grid.csv", "results/tables/labels.csv"]
-    return targets + render_targets() + hri_targets()  # hri_targets: hri.smk
+    # hri_targets: hri.smk; video_targets: video.smk
+    return targets + render_targets() + hri_targets() + video_targets()
 
 
 def predictions(configs=None, pairs=None):

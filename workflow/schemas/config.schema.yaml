@@ -181,6 +181,12 @@ properties:
         type: integer
         minimum: 0
         description: steps a firing's target may precede the onset and still count (timing slack)
+      video_fps:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 60
+        description: playback frames per second of the test-episode videos (dpm video, one
+          frame a control step); the simulation's 5 Hz (real time) if absent
 
   hri:
     type: object
