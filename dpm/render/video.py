@@ -21,6 +21,7 @@ import argparse
 import math
 import os
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,7 +31,7 @@ from dpm.config import parse_params
 from dpm.errors import InputError
 from dpm.io import atomic_path, check_shapes, load_npz
 from dpm.provenance import Stage
-from dpm.render.common import best_config, load_predictions, prob_grid
+from dpm.render.common import best_config, load_predictions, parse_path, prob_grid
 
 PANEL = 192  # px: each camera image is upscaled by the integer factor that reaches at least this
 HEADER = 22  # px: the title line above the images
@@ -113,7 +114,7 @@ def chart(clip: Clip, width: int, height: int) -> np.ndarray:
     return img
 
 
-def frames(clip: Clip, fps: float):
+def frames(clip: Clip, fps: float) -> Iterator[np.ndarray]:
     """Yield the video's BGR frames, one per step of the episode."""
     cv2 = _cv2()
     steps, k = clip.prob.shape
@@ -194,7 +195,14 @@ def check_windows(run: dict[str, np.ndarray], contact: np.ndarray, pred: str, da
         raise InputError(f"{pred}: its contact targets are not those of {data}")
 
 
-def clips(data: dict, labels: np.ndarray, run: dict, threshold: float, titles: list[str]):
+def clips(
+    data: dict[str, np.ndarray],
+    labels: np.ndarray,
+    run: dict[str, np.ndarray],
+    threshold: float,
+    titles: list[str],
+) -> Iterator[Clip]:
+    """One Clip per episode of `data`, with `run`'s predictions of it."""
     steps = data["contact"].shape[1]
     grid = prob_grid(run, steps)
     for e, title in enumerate(titles):
@@ -222,12 +230,13 @@ def bar_clips(args: argparse.Namespace) -> tuple[str, list[Clip], dict]:
     if len(args.data) != 1 or len(args.labels) != 1:
         raise InputError("--data / --labels: one scenario split (HRI splits need --hri)")
     data, label = _load_set(args.data[0], args.labels[0])
-    scenario, split = str(data.get("scenario", Path(args.data[0]).parent.name)), Path(args.data[0]).stem
+    path = Path(args.data[0])
+    scenario, split = str(data.get("scenario", path.parent.name)), path.stem
     preds = load_predictions(args.predictions)
     best = best_config(preds)
     assert best is not None  # load_predictions refuses an empty list
     run = preds.get(best, scenario, split)
-    where = f"{best}/{scenario}/{split} in --predictions"
+    where = next(p for p in args.predictions if parse_path(p) == (best, scenario, split))
     check_windows(run, data["contact"].astype(bool), where, args.data[0])
     titles = [f"{scenario} {split} ep {e:02d}  {best}" for e in range(len(data["contact"]))]
     return best, list(clips(data, label, run, preds.val_threshold(best, "ddm"), titles)), data
@@ -238,12 +247,14 @@ def hri_clips(args: argparse.Namespace) -> tuple[str, list[Clip], dict]:
     from dpm.hri.scores import load
 
     hri = load(args.data, args.labels, args.predictions)
-    best_of = [c for c in (hri.best(m) for m in sorted({c.split("-")[-1] for c in hri.configs})) if c]
-    best = sorted(best_of, key=lambda c: (-hri.row(c, "val")["MCC"], c))[0]
+    modalities = sorted({c.split("-")[-1] for c in hri.configs})
+    best_of = [c for c in (hri.best(m) for m in modalities) if c]
+    best = sorted(best_of, key=lambda c: (-hri.row(c, "val")["MCC"], c))[0]  # as HRI.best
     data, label = hri.data["test"], hri.labels["test"]["label"]
     check_shapes(data, FRAME_SHAPES, "--data (HRI test split)")
     run = hri.run(best, "test")
-    check_windows(run, data["contact"].astype(bool), f"{best}/test in --predictions", "the HRI test split")
+    where = next(p for p in args.predictions if Path(p).parts[-2:] == (best, "test.npz"))
+    check_windows(run, data["contact"].astype(bool), where, "the HRI test split")
     titles = [f"HRI test {s}  {best}" for s in data["subject"].astype(str)]
     return best, list(clips(data, label, run, hri.threshold(best), titles)), data
 
@@ -251,7 +262,10 @@ def hri_clips(args: argparse.Namespace) -> tuple[str, list[Clip], dict]:
 def main(args: argparse.Namespace) -> int:
     params = parse_params(args.params, "evaluate")
     best, todo, data = hri_clips(args) if args.hri else bar_clips(args)
-    names = data["subject"].astype(str).tolist() if args.hri else [f"ep{e:02d}" for e in range(len(todo))]
+    if args.hri:
+        names = data["subject"].astype(str).tolist()
+    else:
+        names = [f"ep{e:02d}" for e in range(len(todo))]
     by_name = {Path(p).stem: p for p in args.out}
     if sorted(by_name) != sorted(names) or len(args.out) != len(names):
         raise InputError(f"--out: expected one .mp4 per episode, named {names}")

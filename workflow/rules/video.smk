@@ -3,21 +3,7 @@
 # (dpm/render/video.py). Nothing else reads them: they are report outputs only.
 
 
-def video_targets():
-    """Every video (all_targets() includes them)."""
-    episodes = range(config["simulate"]["episodes"]["test"])
-    return [
-        f"results/videos/{sc}/ep{e:02d}.mp4" for sc in SCENARIOS for e in episodes
-    ] + [f"results/videos/hri/{s}.mp4" for s in HRI_FOLDS["test"]]
-
-
-def videos(paths, caption, subcategory):
-    """Each video a report() output, under Videos / subcategory, with its caption."""
-    return [_video_report(p, caption, subcategory) for p in paths]
-
-
-def _video_report(path, caption, subcategory):
-    return report(path, caption=caption, category="Videos", subcategory=subcategory)
+include: "video_common.smk"
 
 
 rule video:
@@ -30,17 +16,9 @@ rule video:
         ),
     output:
         videos=videos(
-            [
-                f"results/videos/{{scenario}}/ep{e:02d}.mp4"
-                for e in range(config["simulate"]["episodes"]["test"])
-            ],
-            "../report/video.rst",
-            "{scenario}",
+            scenario_videos("{scenario}"), "../report/video.rst", "{scenario}"
         ),
-        videos_prov=[
-            f"results/videos/{{scenario}}/ep{e:02d}.mp4.prov.json"
-            for e in range(config["simulate"]["episodes"]["test"])
-        ],
+        videos_prov=[f"{v}.prov.json" for v in scenario_videos("{scenario}")],
     log:
         "logs/video/{scenario}.log",
     benchmark:
@@ -72,12 +50,8 @@ rule video_hri:
             for sp in ("val", "test")
         ],
     output:
-        videos=videos(
-            [f"results/videos/hri/{s}.mp4" for s in HRI_FOLDS["test"]],
-            "../report/video_hri.rst",
-            "HRI test subjects",
-        ),
-        videos_prov=[f"results/videos/hri/{s}.mp4.prov.json" for s in HRI_FOLDS["test"]],
+        videos=videos(hri_videos(), "../report/video_hri.rst", "HRI test subjects"),
+        videos_prov=[f"{v}.prov.json" for v in hri_videos()],
     log:
         "logs/video/hri.log",
     benchmark:

@@ -1,0 +1,26 @@
+# Helpers of video.smk: the videos' paths (all_targets() includes them) and their report entries.
+
+
+def scenario_videos(scenario):
+    """One video per test episode of `scenario` (a name, or the rule's "{scenario}")."""
+    episodes = range(config["simulate"]["episodes"]["test"])
+    return [f"results/videos/{scenario}/ep{e:02d}.mp4" for e in episodes]
+
+
+def hri_videos():
+    """One video per HRI test subject."""
+    return [f"results/videos/hri/{s}.mp4" for s in HRI_FOLDS["test"]]
+
+
+def video_targets():
+    """Every video (all_targets() includes them)."""
+    return [v for sc in SCENARIOS for v in scenario_videos(sc)] + hri_videos()
+
+
+def videos(paths, caption, subcategory):
+    """Each video a report() output, under Videos / subcategory, with its caption."""
+    return [_video_report(p, caption, subcategory) for p in paths]
+
+
+def _video_report(path, caption, subcategory):
+    return report(path, caption=caption, category="Videos", subcategory=subcategory)
