@@ -120,3 +120,22 @@ def test_predictions_of_another_length_are_refused_with_one_line(project, tmp_pa
     res = _dpm_video(project, [val, test], out)
     assert res.returncode == 0, res.stderr[-2000:]
     assert all(p.is_file() for p in out)
+
+
+@pytest.mark.parametrize(
+    "params, says",
+    [
+        ('{"video_fps": 0}', "'evaluate.video_fps': 0 is less than or equal to the minimum"),
+        ('{"video_fp": 5}', "did you mean 'evaluate.video_fps'"),
+    ],
+)
+def test_a_bad_playback_rate_is_refused_with_one_line(tmp_path, params, says):
+    """evaluate.video_fps is checked by the schema before any file is read."""
+    root = Path(__file__).resolve().parents[1]
+    out = tmp_path / "ep00.mp4"
+    argv = ["dpm", "video", "--params", params, "--data", "d.npz", "--labels", "l.npz"]
+    argv += ["--predictions", "p.npz", "--out", str(out)]
+    res = subprocess.run(argv, cwd=tmp_path, env=env_for(root), capture_output=True, text=True)
+    lines = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(lines) == 1 and says in lines[0], res.stderr[-2000:]
+    assert not out.exists()
