@@ -87,9 +87,11 @@ def test_videos_are_outside_the_tables_dag(project):
     assert "rule tables:" in res.stdout and "rule video" not in res.stdout
 
 
-def _dpm_video(project: Path, preds: list[Path], out: list[Path]) -> subprocess.CompletedProcess:
+def _dpm_video(
+    project: Path, preds: list[Path], out: list[Path], **evaluate: float
+) -> subprocess.CompletedProcess:
     sc = "bar1_ccw"
-    params = json.dumps(tiny_config(project)["evaluate"])
+    params = json.dumps({**tiny_config(project)["evaluate"], **evaluate})
     argv = ["dpm", "video", "--params", params, "--data", f"results/data/{sc}/test.npz"]
     argv += ["--labels", f"results/labels/{sc}/test.npz", "--predictions", *map(str, preds)]
     argv += ["--out", *map(str, out)]
@@ -115,11 +117,13 @@ def test_predictions_of_another_length_are_refused_with_one_line(project, tmp_pa
     assert res.returncode == 2 and len(lines) == 1, res.stderr[-2000:]
     assert "windows end at step" in lines[0] and "bar1_ccw/test.npz" in lines[0], lines[0]
     assert not any(p.exists() for p in out)
-    # the same files, whole, make the videos: the refusal above was the length
+    # the same files, whole, make the videos (the refusal above was the length), here at
+    # another playback rate: as many frames, played faster
     shutil.copy(src / "bar1_ccw" / "test.npz", test)
-    res = _dpm_video(project, [val, test], out)
+    res = _dpm_video(project, [val, test], out, video_fps=10)
     assert res.returncode == 0, res.stderr[-2000:]
-    assert all(p.is_file() for p in out)
+    frames, fps = _read(out[0])
+    assert fps == pytest.approx(10) and len(frames) == tiny_config(project)["simulate"]["steps"]
 
 
 @pytest.mark.parametrize(

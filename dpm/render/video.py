@@ -53,6 +53,7 @@ class Clip:
     label: np.ndarray  # [T] bool: the DDM label of step t
     prob: np.ndarray  # [T, k]: p_t+1..p_t+k made at t, NaN where t has no window
     threshold: float  # the validation threshold of the selected model
+    rate_hz: float  # control steps a second: the title's clock (playback may be faster)
 
 
 def _cv2():  # imported here: every other stage runs without OpenCV
@@ -114,7 +115,7 @@ def chart(clip: Clip, width: int, height: int) -> np.ndarray:
     return img
 
 
-def frames(clip: Clip, fps: float) -> Iterator[np.ndarray]:
+def frames(clip: Clip) -> Iterator[np.ndarray]:
     """Yield the video's BGR frames, one per step of the episode."""
     cv2 = _cv2()
     steps, k = clip.prob.shape
@@ -138,7 +139,7 @@ def frames(clip: Clip, fps: float) -> Iterator[np.ndarray]:
             tag = (width - 44, HEADER + 6)
             cv2.rectangle(img, tag, (width - 6, HEADER + 22), BLUE, -1)
             cv2.putText(img, "DDM", (tag[0] + 3, HEADER + 19), FONT, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
-        text = f"{clip.title}  t={t} ({t / fps:.1f} s)"
+        text = f"{clip.title}  t={t} ({t / clip.rate_hz:.1f} s)"
         cv2.putText(img, text, (4, 15), FONT, 0.4, WHITE, 1, cv2.LINE_AA)
         strip = base.copy()
         x = _x(t, steps, width)
@@ -163,7 +164,7 @@ def write(path: str, clip: Clip, fps: float) -> int:
             if not out.isOpened():
                 raise RuntimeError(f"{path}: OpenCV {cv2.__version__} cannot write an mp4v video")
             n = 0
-            for img in frames(clip, fps):
+            for img in frames(clip):
                 out.write(img)
                 n += 1
             out.release()
@@ -214,6 +215,7 @@ def clips(
             label=labels[e].astype(bool),
             prob=grid[e] if e < grid.shape[0] else np.full((steps, grid.shape[2]), np.nan),
             threshold=threshold,
+            rate_hz=float(data.get("rate_hz", 5.0)),
         )
 
 
@@ -270,7 +272,7 @@ def main(args: argparse.Namespace) -> int:
     if sorted(by_name) != sorted(names) or len(args.out) != len(names):
         raise InputError(f"--out: expected one .mp4 per episode, named {names}")
     outs = [by_name[name] for name in names]
-    fps = float(params.get("video_fps", data.get("rate_hz", 5.0)))
+    fps = float(params.get("video_fps", todo[0].rate_hz))
     inputs = [*args.data, *args.labels, *args.predictions]
     t0 = time.time()
     with Stage("video", params, inputs=inputs, outputs=outs):
