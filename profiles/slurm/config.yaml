@@ -55,3 +55,9 @@ set-resources:
   tables:
     mem_mb: 4000
     runtime: 30
+  video:
+    mem_mb: 2000
+    runtime: 30
+  video_hri:
+    mem_mb: 4000
+    runtime: 30
