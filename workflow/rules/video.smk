@@ -1,0 +1,70 @@
+# Stage video: one MP4 per test episode of every scenario and per HRI test subject, the camera
+# frames with the contact marks and the selected model's p_t+1..p_t+k under them
+# (dpm/render/video.py). Nothing else reads them: they are report outputs only.
+
+
+include: "video_common.smk"
+
+
+# One rule per scenario: each scenario declares its own number of test episodes, so each has
+# its own list of outputs (video_bar1_cw, video_bar2_cw_ccw, ...).
+for _scenario in SCENARIOS:
+
+    rule:
+        name:
+            f"video_{_scenario}"
+        input:
+            data=f"results/data/{_scenario}/test.npz",
+            labels=f"results/labels/{_scenario}/test.npz",
+            # every configuration on the primary training scenario's val chooses the model
+            predictions=predictions(pairs=[(TRAINING[0], "val"), (_scenario, "test")]),
+        output:
+            videos=videos(scenario_videos(_scenario), "../report/video.rst", _scenario),
+            videos_prov=[f"{v}.prov.json" for v in scenario_videos(_scenario)],
+        log:
+            f"logs/video/{_scenario}.log",
+        benchmark:
+            f"benchmarks/video/{_scenario}.tsv"
+        conda:
+            "../../envs/dpm.yaml"
+        threads: 1
+        resources:
+            mem_mb=1500,
+            runtime=10,
+        params:
+            cfg=params_of("video"),
+            code=code_hash("video"),
+        shell:
+            "dpm video --params {params.cfg:q} --data {input.data} --labels {input.labels}"
+            " --predictions {input.predictions} --out {output.videos} > {log} 2>&1"
+
+
+rule video_hri:
+    input:
+        data=[f"results/hri/data/{sp}.npz" for sp in HRI_SPLITS],
+        labels=[f"results/hri/labels/{sp}.npz" for sp in HRI_SPLITS],
+        # the validation subjects choose the model; the test subjects are drawn
+        predictions=[
+            f"results/hri/predictions/{c}/{sp}.npz"
+            for c in hri_configs()
+            for sp in ("val", "test")
+        ],
+    output:
+        videos=videos(hri_videos(), "../report/video_hri.rst", "HRI test subjects"),
+        videos_prov=[f"{v}.prov.json" for v in hri_videos()],
+    log:
+        "logs/video/hri.log",
+    benchmark:
+        "benchmarks/video/hri.tsv"
+    conda:
+        "../../envs/dpm.yaml"
+    threads: 1
+    resources:
+        mem_mb=1500,
+        runtime=10,
+    params:
+        cfg=params_of("video"),
+        code=code_hash("video"),
+    shell:
+        "dpm video --hri --params {params.cfg:q} --data {input.data} --labels {input.labels}"
+        " --predictions {input.predictions} --out {output.videos} > {log} 2>&1"
