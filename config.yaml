@@ -37,6 +37,8 @@ pam:
     cells: [ConvLSTM, ConvGRU]
     conditioning: [SA, none]
     modalities: [D, F]
+  baselines: [SA-only]       # scored beside the grid: states and actions, no frames
+  # seeds: [0]               # training seeds (absent: [seed]); configs/seeds.yaml: five
   window: 9        # j
   horizons: 10     # k
   pos_weight: 3    # w, Eq. 3.8

@@ -4,8 +4,8 @@ babble:
   steps: 100000
 simulate:
   resolution: 64
-  steps: 300
-  episodes: {train: 90, val: 10, test: 20}   # Table 4.1: 27000 train points; 4.2: 6000 test
+  steps: 319   # T - j - k = 300 windows an episode: 90 x 300 = 27000 train (Table 4.1),
+  episodes: {train: 90, val: 10, test: 20}   # 20 x 300 = 6000 test windows (Table 4.2)
 ddm:
   epochs: 100
 label:
@@ -15,7 +15,10 @@ pam:
     cells: [ConvLSTM, ConvGRU]
     conditioning: [SA, none]
     modalities: [D, F, DF]
-  channels: [32, 64, 64, 128]   # Fig. 3.5: 64x64x1 -> 32x32x32 -> 16x16x64 -> 8x8x64 -> 4x4x128
+  # Fig. 3.5: 64x64x1 -> 64x64x32 (stride 1) -> 32x32x32 -> 16x16x64 -> 8x8x64 -> 4x4x128
+  # (the 32x32 layer's width is not printed; docs/architecture.md, "The paper stack")
+  channels: [32, 32, 64, 64, 128]
+  strides: [1, 2, 2, 2, 2]
   epochs: 30
 hri:
   subjects: 13

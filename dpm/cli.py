@@ -149,6 +149,17 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             _req("--out-dir", "folder for the CSV tables"),
         ],
     ),
+    "seeds-table": (
+        "dpm.render.seeds",
+        "seeds.csv: each configuration's test MCC over pam.seeds, paired differences",
+        [
+            _PARAMS,
+            _SEED,
+            _req("--seeds", "pam.seeds, the first being the plain paths' models", nargs="+"),
+            _req("--predictions", "bar1_cw val and test predictions of every seed", nargs="+"),
+            _req("--out", "the CSV table"),
+        ],
+    ),
     "figures": (
         "dpm.render.figures",
         "the thesis' figures (4.2, 4.3, 4.5, 4.8, 4.11) from predictions and models",

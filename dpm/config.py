@@ -89,6 +89,12 @@ def _reference_error(config: dict[str, Any]) -> str | None:
             f"config key 'evaluate.saliency_config': '{wanted}' is not a configuration of "
             f"pam.grid ({', '.join(names)}){hint}"
         )
+    strides = pam.get("strides")
+    if strides is not None and len(strides) != len(pam["channels"]):
+        return (
+            f"config key 'pam.strides': {len(strides)} entries, pam.channels has "
+            f"{len(pam['channels'])} layers (one stride each)"
+        )
     horizon = evaluate.get("saliency_horizon")
     if horizon is not None and horizon > pam["horizons"]:
         return (
@@ -152,7 +158,7 @@ def section_of(command: str) -> str:
     """The config section a `dpm <command>` reads: its stage's (provenance.SECTION_OF)."""
     from dpm.provenance import SECTION_OF
 
-    stage = {"tables": "render", "figures": "render"}.get(command, command.replace("-", "_"))
+    stage = {"tables": "render", "figures": "render", "seeds-table": "render"}.get(command, command.replace("-", "_"))
     if stage not in SECTION_OF:
         raise InputError(f"--configfile: dpm {command} reads no config section")
     return SECTION_OF[stage]

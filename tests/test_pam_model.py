@@ -147,7 +147,9 @@ def test_parse_name_follows_the_thesis() -> None:
     assert parse_name("ConvLSTM-SA-D") == ("ConvLSTM", "SA", "D")
     assert parse_name("ConvGRU-F") == ("ConvGRU", "none", "F")
     assert parse_name("ConvLSTM-SA-DF") == ("ConvLSTM", "SA", "DF")
-    for bad in ("ConvGRU-none-F", "LSTM-SA-D", "ConvLSTM-SA-RGB", "ConvLSTM"):
+    assert parse_name("SA-only") == ("none", "SA", "none")  # the no-frames baseline
+    bad_names = ("ConvGRU-none-F", "ConvLSTM-SA-none", "none-SA-none", "LSTM-SA-D", "ConvLSTM")
+    for bad in (*bad_names, "ConvLSTM-SA-RGB"):
         with pytest.raises(InputError):
             parse_name(bad)
 
@@ -265,3 +267,52 @@ def test_sequence_model_predicts_like_streaming_from_episode_start(tmp_path) -> 
         prob = stream.step(data["states"][e, s], data["actions"][e, s], depth=data["depth"][e, s])
     row = int(np.flatnonzero((out["episode"] == e) & (out["t"] == J + 4))[0])
     np.testing.assert_allclose(prob, out["prob"][row], rtol=1e-4, atol=1e-6)
+
+
+def test_sa_only_streams_like_its_window() -> None:
+    """SA-only: no cell stack, window and sequence mode agree, the stream equals the window."""
+    torch.manual_seed(0)
+    cfg = PAMConfig(cell="none", conditioning="SA", modality="none", resolution=1,
+                    window=J, horizons=K, channels=[4, 6], dense=[8], sa_hidden=5)
+    model = PAM(cfg).eval()
+    assert len(model.cells) == 0 and cfg.channels == [] and not model.runs_fast()
+    _, sa = inputs("D")
+    frames = torch.zeros(3, J + 1, 0, 1, 1)
+    with torch.no_grad():
+        out = model(frames, sa)
+        torch.testing.assert_close(model(frames, sa, all_steps=True)[:, -1], out)
+        state: dict = {}
+        for s in range(J + 1):
+            step = model.stream_step(frames[:, s], sa[:, s], state)
+    torch.testing.assert_close(step, out)
+    with pytest.raises(InputError):
+        PAMConfig(cell="ConvLSTM", conditioning="SA", modality="none", resolution=1)
+
+
+def test_paper_stack_is_fig_3_5() -> None:
+    """configs/paper.yaml's stack (docs/architecture.md): 64x64x1 -> 64x64x32 (stride 1) ->
+    32x32x32 -> 16x16x64 -> 8x8x64 -> 4x4x128, layer by layer, on both paths."""
+    from pathlib import Path
+
+    import yaml
+
+    from dpm.config import load_config
+
+    root = Path(__file__).resolve().parents[1]
+    pam = load_config(["configs/paper.yaml"], root=root)["pam"]  # type: ignore[index]
+    assert pam["strides"][0] == 1
+    cfg = PAMConfig(cell="ConvLSTM", conditioning="SA", modality="D", resolution=64,
+                    channels=pam["channels"], strides=pam["strides"], dense=[8], sa_hidden=5)
+    assert cfg.feature_resolution == 4
+    quick = yaml.safe_load((root / "config.yaml").read_text())["pam"]
+    assert "strides" not in quick  # the quick stack: stride 2 each (its bytes unchanged)
+    want = [(64, 32), (32, 32), (16, 64), (8, 64), (4, 128)]
+    for implementation in ("fast", "plain"):
+        model = PAM(cfg, implementation)
+        x = torch.rand(2, 64, 64)[:, None]
+        for cell, (r, c) in zip(model.cells, want, strict=True):
+            x, _ = cell.step(x, None)
+            assert tuple(x.shape) == (2, c, r, r)
+        assert model.head[0].in_features == 4 * 4 * 128 + 5
+    out = model(torch.rand(1, 2, 1, 64, 64), torch.randn(1, 2, 35))  # the fast path end to end
+    assert out.shape == (1, 10)

@@ -263,3 +263,22 @@ def test_audit_reproduce_names_a_backend_difference(tmp_path, monkeypatch) -> No
     (problem,) = audit.reproduce("m.safetensors")
     assert "differs from the rerun's bytes" in problem
     assert "the backend differs: implementation fast -> plain" in problem
+
+
+def test_sa_only_baseline_trains_without_frames_and_predicts_from_sa(tmp_path) -> None:
+    """SA-only (item 5 of issue 18): `dpm train-pam --name SA-only` trains the SA encoder and the
+    dense head alone (no cell weights), recorded as plain (nothing for the fast path to run);
+    its predictions follow the states/actions and ignore the frames."""
+    out = str(tmp_path / "sa.safetensors")
+    assert cli_main(_argv(tmp_path, out, name="SA-only")) == 0
+    model, header = load_model(out)
+    assert (header["cell"], header["conditioning"], header["modality"]) == ("none", "SA", "none")
+    tensors, _ = load_safetensors(out)
+    assert tensors and all(k.startswith(("sa.", "head.")) for k in tensors)
+    assert header["implementation"] == "plain" and not model.runs_fast()
+    data, _ = synthetic_episodes(1, 30, 16, seed=4)
+    base = predict(model, header, data)["prob"]
+    blank = {**data, "depth": data["depth"] * 0, "frame": data["frame"] * 0}
+    np.testing.assert_array_equal(predict(model, header, blank)["prob"], base)
+    moved = {**data, "states": data["states"][:, ::-1].copy()}
+    assert np.abs(predict(model, header, moved)["prob"] - base).max() > 1e-4

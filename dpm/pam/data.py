@@ -61,7 +61,12 @@ def normalisation(data: dict[str, np.ndarray]) -> dict[str, Any]:
 def scale_frames(
     depth: np.ndarray | None, frame: np.ndarray | None, modality: str, norm: dict[str, Any]
 ) -> np.ndarray:
-    """[..., R, R] raw -> [..., c, R, R] float32 in [0, 1] (c = 2 for DF: depth, grayscale)."""
+    """[..., R, R] raw -> [..., c, R, R] float32 in [0, 1] (c = 2 for DF: depth, grayscale;
+    modality `none`, SA-only: c = 0 and R = 1, the model reads no pixel)."""
+    if modality == "none":
+        raw = depth if depth is not None else frame
+        lead = () if raw is None else np.shape(raw)[:-2]
+        return np.zeros((*lead, 0, 1, 1), np.float32)
     chans = []
     if "D" in modality:
         assert depth is not None
@@ -127,6 +132,8 @@ class Samples:
         return self.data["states"].shape[1]
 
     def _frames(self, e: np.ndarray, ts: np.ndarray) -> np.ndarray:
+        if self.modality == "none":  # SA-only: [..., 0, 1, 1], nothing to gather
+            return np.zeros((*np.broadcast_shapes(np.shape(e), np.shape(ts)), 0, 1, 1), np.float32)
         depth = self.data["depth"][e, ts] if "D" in self.modality else None
         frame = self.data["frame"][e, ts] if "F" in self.modality else None
         return scale_frames(depth, frame, self.modality, self.norm)

@@ -10,6 +10,10 @@ Conditioning `SA`: the window's standardised states and actions through their ow
 (GRU / LSTM) or dense encoder; `none`: vision only (the encoder does not exist, so states and
 actions cannot reach the output). Modalities: D (depth), F (grayscale), DF (both, 2 channels).
 
+`SA-only` (cell and modality `none`): the baseline with no frames, the SA encoder and the dense
+head alone, trained with the same loss (Eq. 3.8) and protocol: what the states and actions
+predict without vision.
+
 The cell stack runs one of two ways, the same function of the same weights: plain (each step of
 each layer through the cell's `step`, the reference) or, where `implementation` is `fast` and it
 can run, the CPU fast path in dpm/pam/fast/. The one branch is `PAM._fast`.
@@ -32,7 +36,8 @@ from dpm.errors import InputError
 from dpm.pam.cells import CELLS
 
 STATE_DIM, ACTION_DIM = 28, 7  # thesis §4: P = 28, Q = 7
-MODALITY_CHANNELS = {"D": 1, "F": 1, "DF": 2}
+MODALITY_CHANNELS = {"D": 1, "F": 1, "DF": 2, "none": 0}
+SA_ONLY = "SA-only"  # the no-frames baseline's name (cell and modality `none`)
 IMPLEMENTATIONS = ("fast", "plain")
 
 
@@ -45,7 +50,10 @@ def implementation(configured: str = "fast") -> str:
 
 
 def parse_name(name: str) -> tuple[str, str, str]:
-    """'ConvLSTM-SA-D' -> ('ConvLSTM', 'SA', 'D'); 'ConvGRU-F' -> ('ConvGRU', 'none', 'F')."""
+    """'ConvLSTM-SA-D' -> ('ConvLSTM', 'SA', 'D'); 'ConvGRU-F' -> ('ConvGRU', 'none', 'F');
+    'SA-only' -> ('none', 'SA', 'none')."""
+    if name == SA_ONLY:
+        return "none", "SA", "none"
     parts = name.split("-")
     if len(parts) == 2:
         parts = [parts[0], "none", parts[1]]
@@ -53,11 +61,12 @@ def parse_name(name: str) -> tuple[str, str, str]:
         len(parts) != 3
         or parts[0] not in CELLS
         or parts[1] not in ("SA", "none")
-        or parts[2] not in MODALITY_CHANNELS
+        or parts[2] not in ("D", "F", "DF")
         or (len(name.split("-")) == 3 and parts[1] == "none")
     ):
         raise InputError(
-            f"--name '{name}': expected <ConvLSTM|ConvGRU>[-SA]-<D|F|DF>, e.g. ConvLSTM-SA-D"
+            f"--name '{name}': expected <ConvLSTM|ConvGRU>[-SA]-<D|F|DF> or SA-only, "
+            "e.g. ConvLSTM-SA-D"
         )
     return parts[0], parts[1], parts[2]
 
@@ -66,9 +75,9 @@ def parse_name(name: str) -> tuple[str, str, str]:
 class PAMConfig:
     """Everything needed to rebuild the network (stored in the model file's header)."""
 
-    cell: str  # ConvLSTM | ConvGRU
+    cell: str  # ConvLSTM | ConvGRU | none (SA-only)
     conditioning: str  # SA | none
-    modality: str  # D | F | DF
+    modality: str  # D | F | DF | none (SA-only)
     resolution: int  # R = C of the frames
     window: int = 9  # j
     horizons: int = 10  # k
@@ -79,6 +88,10 @@ class PAMConfig:
     sa_hidden: int = 64
 
     def __post_init__(self) -> None:
+        if self.modality == "none":  # SA-only: no frames, so no cell stack
+            if self.cell != "none" or self.conditioning != "SA":
+                raise InputError("PAM without frames needs cell 'none' and conditioning SA")
+            self.channels, self.strides = [], []
         if self.strides is None:
             self.strides = [2] * len(self.channels)
         if len(self.strides) != len(self.channels):
@@ -137,15 +150,14 @@ class PAM(nn.Module):
         super().__init__()
         self.cfg = cfg
         self.implementation = implementation
-        cell_cls = CELLS[cfg.cell]
         widths = [cfg.in_channels, *cfg.channels]
         self.cells = nn.ModuleList(
-            cell_cls(widths[i], widths[i + 1], cfg.strides[i])  # type: ignore[index]
+            CELLS[cfg.cell](widths[i], widths[i + 1], cfg.strides[i])  # type: ignore[index]
             for i in range(len(cfg.channels))
         )
         if (fast := self._fast()) is not None:
             fast.prepare(self.cells)
-        feat = cfg.channels[-1] * cfg.feature_resolution**2
+        feat = cfg.channels[-1] * cfg.feature_resolution**2 if cfg.channels else 0
         # `none` = vision only: no encoder, so no path from states/actions to the output exists.
         sa = cfg.conditioning == "SA"
         self.sa = SAEncoder(cfg.sa_encoder, cfg.sa_hidden, cfg.window) if sa else None
@@ -160,7 +172,7 @@ class PAM(nn.Module):
 
     def _fast(self, x: Tensor | None = None) -> ModuleType | None:
         """dpm.pam.fast when the switch says fast and it runs these cells (on x), else None."""
-        if self.implementation != "fast":
+        if self.implementation != "fast" or not len(self.cells):  # SA-only: nothing to run
             return None
         from dpm.pam import fast  # behind the switch: a plain model never loads it
 
@@ -178,7 +190,7 @@ class PAM(nn.Module):
         return {
             "implementation": "plain" if fast is None else "fast",
             "native": None if fast is None else fast.native_key(),
-            "device": next(self.parameters()).device.type,
+            "device": next(self.head.parameters()).device.type,
             "precision": precision,
             "threads": torch.get_num_threads(),
         }
@@ -188,8 +200,11 @@ class PAM(nn.Module):
 
         Window mode (all_steps=False): T = j+1 frames t-j..t, returns [B, k] for step t.
         Sequence mode: returns [B, T, k], step s's logits from frames 0..s (state carried).
+        SA-only: the frames' channel axis is empty and only their leading shape is read.
         """
-        if (fast := self._fast(frames)) is not None:
+        if not len(self.cells):
+            visual = frames.new_zeros(*frames.shape[: 2 if all_steps else 1], 0)
+        elif (fast := self._fast(frames)) is not None:
             visual = fast.visual(self.cells, frames, all_steps)
         else:  # plain: each step of each layer through the cell's step (cells.py)
             states: list[Any] = [None] * len(self.cells)
@@ -212,7 +227,9 @@ class PAM(nn.Module):
 
     def stream_step(self, frame: Tensor, sa: Tensor | None, state: dict[str, Any]) -> Tensor:
         """One new frame [B, c, R, R] (+ sa [B, 35]) -> logits [B, k]; `state` updated in place."""
-        if (fast := self._fast(frame)) is not None:
+        if not len(self.cells):
+            visual = frame.new_zeros(frame.shape[0], 0)
+        elif (fast := self._fast(frame)) is not None:
             visual = fast.stream_visual(self.cells, frame, state)
         else:
             x = frame

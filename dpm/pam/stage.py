@@ -73,10 +73,14 @@ def main(args: argparse.Namespace) -> int:
     with Stage("train_pam", params, inputs=inputs, outputs=[args.out], seeds=seeds) as stage:
         train_data, train_labels = load_split(args.train_data, args.train_labels, modality)
         val_data, val_labels = load_split(args.val_data, args.val_labels, modality)
-        key = "depth" if "D" in modality else "frame"
-        res = int(train_data[key].shape[-1])
-        if val_data[key].shape[-1] != res:
-            raise InputError(f"{args.val_data}: {key} is {val_data[key].shape[-1]} px, train {res}")
+        res = 1  # SA-only reads no frame: its scaled frames are [0, 1, 1] (data.scale_frames)
+        if modality != "none":
+            key = "depth" if "D" in modality else "frame"
+            res = int(train_data[key].shape[-1])
+            if val_data[key].shape[-1] != res:
+                raise InputError(
+                    f"{args.val_data}: {key} is {val_data[key].shape[-1]} px, train {res}"
+                )
         norm = normalisation(train_data)
         train_set = Samples(train_data, train_labels, modality, p["window"], p["horizons"], norm)
         val_set = Samples(val_data, val_labels, modality, p["window"], p["horizons"], norm)

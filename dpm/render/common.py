@@ -10,9 +10,11 @@ set's episodes at the protocol's threshold (dpm.metrics.intervals), and an onset
 the windows with no perturbation at t-1 and t. "The best configuration" is chosen on validation
 data only.
 
-Baselines: `persistence` predicts label[t+h] := label[t-1] for every h (from the labels alone,
-no model), scored on the same sets, windows and intervals as the models; its predictions are
-0/1, so it has no threshold to choose (1 under both protocols).
+Baselines: `SA-only` (pam.baselines) is a trained model without frames (dpm/pam/model.py): it has
+predictions files and both protocols like any configuration, but is never ranked, so "the best
+configuration" is always a vision model. `persistence` predicts label[t+h] := label[t-1] for
+every h (from the labels alone, no model), scored on the same sets, windows and intervals as the
+models; its predictions are 0/1, so it has no threshold to choose (1 under both protocols).
 """
 
 from __future__ import annotations
@@ -32,7 +34,8 @@ from dpm.scenarios import SCENARIOS, TRAIN_SCENARIO, splits
 LABELS = ("ddm", "contact")
 PROTOCOLS = ("val", "set")
 PERSISTENCE = "persistence"
-BASELINES = (PERSISTENCE,)
+BASELINES = (PERSISTENCE,)  # label rules: no model, no predictions file
+MODEL_BASELINES = ("SA-only",)  # trained baselines (pam.baselines): files, but never ranked
 _KEY = {"ddm": "label", "contact": "contact"}
 SHAPES = {
     "prob": ("N", "K"),
@@ -221,8 +224,15 @@ def ranking(preds: Predictions) -> list[tuple[str, float]]:
     """Configs by validation MCC (bar1_cw val, DDM labels, at the val threshold), descending,
     ties by name: 'the best configuration' is chosen on validation data only, once for all
     tables and figures. Baselines are never ranked."""
-    rows = [(c, preds.val_mcc(c)) for c in preds.configs]
+    rows = [(c, preds.val_mcc(c)) for c in preds.configs if c not in MODEL_BASELINES]
     return sorted(rows, key=lambda cr: (-cr[1], cr[0]))
+
+
+def ordered(preds: Predictions) -> list[str]:
+    """Table rows: configs in selection order (validation MCC), then the trained baselines
+    (SA-only) present, then persistence."""
+    trained = [c for c in MODEL_BASELINES if c in preds.configs]
+    return [c for c, _ in ranking(preds)] + trained + list(BASELINES)
 
 
 def best_config(preds: Predictions, modality: str | None = None) -> str | None:

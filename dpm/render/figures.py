@@ -26,12 +26,12 @@ from dpm.io import load_npz, save_figure
 from dpm.provenance import Stage
 from dpm.render import plots
 from dpm.render.common import (
-    BASELINES,
     Predictions,
     best_config,
     bootstrap_from,
     load_predictions,
     onsets,
+    ordered,
     prob_grid,
     ranking,
     target,
@@ -175,7 +175,7 @@ def main(args: argparse.Namespace) -> int:
                     params.get("lead_quiet", DEFAULT_QUIET),
                     params.get("lead_tolerance", DEFAULT_TOLERANCE),
                 ),
-                [c for c, _ in ranking(preds)] + [*BASELINES, ALWAYS],
+                [*ordered(preds), ALWAYS],
                 list(SCENARIOS.values()),
             ),
             "saliency": plots.saliency_figure(

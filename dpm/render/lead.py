@@ -150,11 +150,11 @@ def _rows(
 def lead_table(
     preds: Predictions, quiet: int = DEFAULT_QUIET, tol: int = DEFAULT_TOLERANCE
 ) -> pd.DataFrame:
-    """lead_times.csv: config (models in selection order, then persistence and always-fires)
+    """lead_times.csv: config (models in selection order, SA-only, persistence, always-fires)
     x scenario (test splits) x predictor (p_t+1..p_t+k, then `all`)."""
-    from dpm.render.common import BASELINES, ranking
+    from dpm.render.common import ordered
 
-    configs = [c for c, _ in ranking(preds)] + [*BASELINES, ALWAYS]
+    configs = [*ordered(preds), ALWAYS]
     rows = []
     for config in configs:
         for slug in SCENARIOS:

@@ -1,6 +1,7 @@
 """`dpm tables`: the thesis' Tables 4.1-4.6 as CSV, from the stored predictions.
 
 test.csv        Table 4.2: bar1_cw test, DDM labels; one row per config, then the baselines
+                (SA-only: the trained model without frames; persistence)
 train.csv       Table 4.1: likewise on bar1_cw train
 test_protocols.csv  every config x labels {ddm, contact} x threshold chosen on {val, set}
 horizons.csv    Table 4.3: the best config (by validation MCC), rows p_t+1 .. p_t+k and Overall
@@ -24,12 +25,12 @@ from dpm.config import parse_params
 from dpm.io import save_csv
 from dpm.provenance import Stage
 from dpm.render.common import (
-    BASELINES,
     LABELS,
     PROTOCOLS,
     Predictions,
     bootstrap_from,
     load_predictions,
+    ordered,
     ranking,
 )
 from dpm.render.lead import DEFAULT_QUIET, DEFAULT_TOLERANCE, lead_table
@@ -67,14 +68,10 @@ def _set_columns(row: dict[str, float], names: list[str]) -> dict[str, float]:
     return out
 
 
-def ordered(preds: Predictions) -> list[str]:
-    """Configs in selection order (validation MCC), then the baselines."""
-    return [c for c, _ in ranking(preds)] + list(BASELINES)
-
-
 def config_table(preds: Predictions, split: str) -> pd.DataFrame:
     """Tables 4.1 / 4.2: one row per config in selection order (validation MCC, descending;
-    ties by name), then the baselines; headline at the val threshold, the thesis' beside it."""
+    ties by name), then the baselines (SA-only, persistence); headline at the val threshold,
+    the thesis' beside it."""
     rows = []
     for config in ordered(preds):
         val = preds.row(config, TRAIN_SCENARIO, split, "ddm", "val")

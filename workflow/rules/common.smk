@@ -52,8 +52,39 @@ def section(name):
 
 
 def pam_configs():
-    """Grid names as the thesis writes them: ConvLSTM-SA-D, ConvGRU-F, ..."""
-    return pam_config_names(config["pam"]["grid"])
+    """Grid names as the thesis writes them (ConvLSTM-SA-D, ConvGRU-F, ...), then the model
+    baselines (pam.baselines: SA-only)."""
+    return pam_config_names(config["pam"]["grid"]) + config["pam"].get("baselines", [])
+
+
+# pam.seeds and pam.baselines say which models the workflow trains, not how one is trained: left
+# out of train_pam's params, a model's job and bytes do not depend on them.
+WORKFLOW_ONLY = ("seeds", "baselines")
+
+
+def pam_section():
+    """section("pam") without the workflow-only keys."""
+    pam = {k: v for k, v in config["pam"].items() if k not in WORKFLOW_ONLY}
+    return json.dumps(pam, sort_keys=True)
+
+
+def pam_seeds():
+    """The training seeds (pam.seeds; absent: the global seed). The first's models keep the
+    plain paths; each further seed s lives under a `seed{s}/` replicate folder."""
+    return config["pam"].get("seeds", [config["seed"]])
+
+
+REPLICATE = "(seed[0-9]+/)?"  # the {replicate} wildcard: '' or 'seed{s}/'
+
+
+def replicates():
+    """The replicate path prefixes: '' for the first seed, 'seed{s}/' for the others."""
+    return [""] + [f"seed{s}/" for s in pam_seeds()[1:]]
+
+
+def replicate_seed(replicate):
+    """The training seed of a replicate prefix ('' or 'seed{s}/')."""
+    return int(replicate[4:-1]) if replicate else pam_seeds()[0]
 
 
 def scenario_splits():
@@ -70,12 +101,15 @@ def all_targets():
     return targets + render_targets() + hri_targets()  # hri_targets: hri.smk
 
 
-def predictions(configs=None, pairs=None):
-    """Predictions files of the given configs x (scenario, split) pairs (default: all)."""
+def predictions(configs=None, pairs=None, replicate=""):
+    """Predictions files of the given configs x (scenario, split) pairs (default: all) of one
+    replicate (default: the first seed's)."""
     configs = pam_configs() if configs is None else configs
     pairs = scenario_splits() if pairs is None else pairs
     return [
-        f"results/predictions/{c}/{sc}/{sp}.npz" for c in configs for sc, sp in pairs
+        f"results/predictions/{replicate}{c}/{sc}/{sp}.npz"
+        for c in configs
+        for sc, sp in pairs
     ]
 
 
@@ -91,6 +125,10 @@ TABLES = {
 FIGURES = ("collision_example", "roc_horizons", "spikes", "anticipation", "saliency")
 # results/results.md shows these tables, in this order, each with its caption.
 RESULTS_TABLES = [*TABLES, "labels", "ddm_grid"]
+# More than one of pam.seeds (configs/seeds.yaml): seeds.csv too (render.smk, seeds_table).
+SEEDS_TABLE = len(pam_seeds()) > 1
+if SEEDS_TABLE:
+    RESULTS_TABLES.append("seeds")
 
 
 def render_targets():
@@ -99,6 +137,7 @@ def render_targets():
         [f"results/tables/{t}.csv" for t in TABLES]
         + [f"results/figures/{f}.png" for f in FIGURES]
         + ["results/results.md"]
+        + (["results/tables/seeds.csv"] if SEEDS_TABLE else [])
     )
 
 

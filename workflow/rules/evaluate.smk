@@ -1,26 +1,28 @@
 # Stage evaluate (thesis §4.1.2-4.1.4): every trained PAM configuration over every scenario
 # split, stored as predictions with their DDM-label and contact-truth targets. One job per
 # configuration: a job's start (torch import, model load) costs more than one split's inference.
+# {replicate}: '' or 'seed{s}/', as train_pam's.
 rule evaluate:
     input:
-        model="results/models/pam/{config}.safetensors",
+        model="results/models/pam/{replicate}{config}.safetensors",
         data=[f"results/data/{sc}/{sp}.npz" for sc, sp in scenario_splits()],
         labels=[f"results/labels/{sc}/{sp}.npz" for sc, sp in scenario_splits()],
     output:
         pred=[
-            f"results/predictions/{{config}}/{sc}/{sp}.npz"
+            f"results/predictions/{{replicate}}{{config}}/{sc}/{sp}.npz"
             for sc, sp in scenario_splits()
         ],
         pred_prov=[
-            f"results/predictions/{{config}}/{sc}/{sp}.npz.prov.json"
+            f"results/predictions/{{replicate}}{{config}}/{sc}/{sp}.npz.prov.json"
             for sc, sp in scenario_splits()
         ],
     log:
-        "logs/evaluate/{config}.log",
+        "logs/evaluate/{replicate}{config}.log",
     benchmark:
-        "benchmarks/evaluate/{config}.tsv"
+        "benchmarks/evaluate/{replicate}{config}.tsv"
     wildcard_constraints:
         config="|".join(re.escape(c) for c in pam_configs()),
+        replicate=REPLICATE,
     priority: PRIORITY["evaluate"]
     conda:
         "../../envs/dpm.yaml"

@@ -30,6 +30,40 @@ rule tables:
         " --out-dir {params.out_dir} > {log} 2>&1"
 
 
+# seeds.csv: every configuration trained per seed of pam.seeds (configs/seeds.yaml), its mean
+# test MCC with a seed x episode bootstrap interval and paired differences (dpm/render/seeds.py).
+rule seeds_table:
+    input:
+        predictions=[
+            p
+            for r in replicates()
+            for p in predictions(
+                pairs=[(TRAIN_SCENARIO, "val"), (TRAIN_SCENARIO, "test")], replicate=r
+            )
+        ],
+    output:
+        table=reported("results/tables/seeds.csv", "seeds", "Tables"),
+        table_prov="results/tables/seeds.csv.prov.json",
+    log:
+        "logs/seeds_table.log",
+    benchmark:
+        "benchmarks/seeds_table.tsv"
+    conda:
+        "../../envs/dpm.yaml"
+    threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=10,
+    params:
+        cfg=section("evaluate"),
+        seed=config["seed"],
+        seeds=" ".join(str(s) for s in pam_seeds()),
+        code=code_hash("render"),
+    shell:
+        "dpm seeds-table --params {params.cfg:q} --seed {params.seed} --seeds {params.seeds}"
+        " --predictions {input.predictions} --out {output.table} > {log} 2>&1"
+
+
 rule figures:
     input:
         predictions=predictions(),

@@ -110,14 +110,14 @@ properties:
           cells: {type: array, minItems: 1, items: {enum: [ConvLSTM, ConvGRU]}}
           conditioning: {type: array, minItems: 1, items: {enum: [SA, none]}}
           modalities: {type: array, minItems: 1, items: {enum: [D, F, DF]}}
-      window: {type: integer, minimum: 0, description: j, the model sees frames t-j..t}
-      horizons: {type: integer, minimum: 1, description: k, predictions p_t+1..p_t+k}
+      window: {type: integer, minimum: 0, description: "j: the model sees frames t-j..t"}
+      horizons: {type: integer, minimum: 1, description: "k: predictions p_t+1..p_t+k"}
       pos_weight: {type: number, exclusiveMinimum: 0, description: w of Eq. 3.8}
       channels:
         type: array
         minItems: 1
         items: {type: integer, minimum: 1}
-        description: ConvLSTM/ConvGRU widths, one stride-2 layer each (Fig. 3.5)
+        description: ConvLSTM/ConvGRU widths, one layer each (Fig. 3.5), strided by pam.strides
       epochs: {type: integer, minimum: 1}
       batch_size: {type: integer, minimum: 1}
       lr: {type: number, exclusiveMinimum: 0}
@@ -125,7 +125,22 @@ properties:
         type: array
         minItems: 1
         items: {type: integer, minimum: 1, maximum: 2}
-        description: input-path stride per layer (default 2 each, Fig. 3.5); as long as channels
+        description: input-path stride per layer (default 2 each); as long as channels (checked
+          by dpm.config.validate_config); configs/paper.yaml's [1, 2, 2, 2, 2] is Fig. 3.5's
+      baselines:
+        type: array
+        uniqueItems: true
+        items: {enum: [SA-only]}
+        description: models trained and scored beside the grid; SA-only = the SA encoder and
+          dense head with no frames (Eq. 3.8, the grid's training and selection protocol)
+      seeds:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items: {type: integer, minimum: 0}
+        description: training seeds; the first's models are results/models/pam/{config}, each
+          other's results/models/pam/seed{s}/{config}; more than one adds
+          results/tables/seeds.csv (configs/seeds.yaml). Absent = [seed]
       dense:
         type: array
         items: {type: integer, minimum: 1}

@@ -44,9 +44,10 @@ def native_key() -> str | None:
 
 
 def usable(cells: nn.ModuleList, x: Tensor) -> bool:
-    """Whether the fast path runs these cells on this input."""
+    """Whether the fast path runs these cells on this input (never an empty stack: SA-only)."""
     return (
-        x.device.type == "cpu"
+        len(cells) > 0
+        and x.device.type == "cpu"
         and x.dtype in (torch.float32, torch.bfloat16)
         and available()
         and all(supports(cell) for cell in cells)
