@@ -37,6 +37,7 @@ pam:
     cells: [ConvLSTM, ConvGRU]
     conditioning: [SA, none]
     modalities: [D, F]
+  extra: [ConvLSTM-SA-DF, ConvGRU-SA-DF]   # the thesis' SA-DF (§4.1.3), no vision-only DF
   baselines: [SA-only]       # scored beside the grid: states and actions, no frames
   # seeds: [0]               # training seeds (absent: [seed]); configs/seeds.yaml: five
   window: 9        # j

@@ -17,6 +17,7 @@ pam:
     cells: [ConvLSTM, ConvGRU]
     conditioning: [SA]
     modalities: [D]
+  extra: []          # config.yaml's SA-DF pair: not needed to exercise the DAG
   channels: [4, 8]
   epochs: 1
   batch_size: 16

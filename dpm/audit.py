@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from dpm.config import load_config
+from dpm.config import load_config, section_params
 from dpm.errors import InputError
 from dpm.io import load_json, sha256
 from dpm.provenance import SECTION_OF, STAGE_SOURCES, code_hash, params_hash, sidecar_path
@@ -88,7 +88,8 @@ def _config_drift(record: dict[str, Any], config: dict[str, Any] | None) -> list
     if config is None:
         return problems
     section = SECTION_OF.get(stage or "")
-    if section and section in config and params_hash(config[section]) != record.get("params_hash"):
+    current = section_params(config, section) if section and section in config else None
+    if current is not None and params_hash(current) != record.get("params_hash"):
         problems.append(f"made with other '{section}' params than configured now")
     seed = record.get("seeds", {}).get("seed")
     if seed is not None and seed != config.get("seed"):

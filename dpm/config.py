@@ -67,6 +67,17 @@ def validate_config(config: dict[str, Any]) -> None:
         raise InputError(msg)
 
 
+# pam.seeds, .extra and .baselines say which models the workflow trains, not how one is trained:
+# left out of the pam section's params, a model's job, bytes and audit do not depend on them.
+WORKFLOW_ONLY = {"pam": ("seeds", "extra", "baselines")}
+
+
+def section_params(config: dict[str, Any], name: str) -> dict[str, Any]:
+    """A stage's params: its config section without the section's workflow-only keys."""
+    drop = WORKFLOW_ONLY.get(name, ())
+    return {k: v for k, v in config[name].items() if k not in drop}
+
+
 def pam_config_names(grid: dict[str, list[str]]) -> list[str]:
     """The grid's configurations as the thesis names them: ConvLSTM-SA-D, ConvGRU-F, ..."""
     return [
@@ -77,17 +88,24 @@ def pam_config_names(grid: dict[str, list[str]]) -> list[str]:
     ]
 
 
+def pam_configurations(pam: dict[str, Any]) -> list[str]:
+    """The configurations the pam section trains: the grid's, then `pam.extra` (configurations
+    beside the grid's cross product, e.g. the thesis' SA-DF without its vision-only DF)."""
+    names = pam_config_names(pam["grid"])
+    return names + [n for n in pam.get("extra", []) if n not in names]
+
+
 def _reference_error(config: dict[str, Any]) -> str | None:
     """A key whose value must name a configuration of the grid or one of its horizons."""
     evaluate, pam = config["evaluate"], config["pam"]
-    names = pam_config_names(pam["grid"])
+    names = pam_configurations(pam)
     wanted = evaluate.get("saliency_config")
     if wanted is not None and wanted not in names:
         near = difflib.get_close_matches(wanted, names, n=1)
         hint = f" (did you mean '{near[0]}'?)" if near else ""
         return (
             f"config key 'evaluate.saliency_config': '{wanted}' is not a configuration of "
-            f"pam.grid ({', '.join(names)}){hint}"
+            f"pam.grid / pam.extra ({', '.join(names)}){hint}"
         )
     strides = pam.get("strides")
     if strides is not None and len(strides) != len(pam["channels"]):
@@ -158,7 +176,8 @@ def section_of(command: str) -> str:
     """The config section a `dpm <command>` reads: its stage's (provenance.SECTION_OF)."""
     from dpm.provenance import SECTION_OF
 
-    stage = {"tables": "render", "figures": "render", "seeds-table": "render"}.get(command, command.replace("-", "_"))
+    renders = {"tables": "render", "figures": "render", "seeds-table": "render"}
+    stage = renders.get(command, command.replace("-", "_"))
     if stage not in SECTION_OF:
         raise InputError(f"--configfile: dpm {command} reads no config section")
     return SECTION_OF[stage]
@@ -174,7 +193,7 @@ def fill_from_configfile(args: Any, command: str) -> list[str]:
     if config is None:
         raise InputError(f"--configfile: no config.yaml in {Path.cwd()} or {root}")
     validate_config(config)
-    args.params = json.dumps(config[section_of(command)], sort_keys=True)
+    args.params = json.dumps(section_params(config, section_of(command)), sort_keys=True)
     words = ["--params", args.params]
     if getattr(args, "seed", 0) is None:
         args.seed = int(config["seed"])

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import time
@@ -30,6 +31,7 @@ from workflow_helpers import (
 )
 
 from dpm import metrics
+from dpm.config import pam_configurations
 from dpm.render.common import load_predictions
 from dpm.render.tables import MAIN_COLUMNS
 from dpm.scenarios import SCENARIOS
@@ -41,20 +43,19 @@ UPSTREAM = {"babble", "simulate", "train_ddm", "label"}
 
 def test_tables_have_the_thesis_shapes(project):
     cfg = tiny_config(project)
-    n_cfg = (
-        len(cfg["pam"]["grid"]["cells"])
-        * len(cfg["pam"]["grid"]["conditioning"])
-        * len(cfg["pam"]["grid"]["modalities"])
-    )
+    n_cfg = len(pam_configurations(cfg["pam"]))  # ranked: the grid and pam.extra
+    assert cfg["pam"]["baselines"] == ["SA-only"]
+    n_models = n_cfg + 1  # then the SA-only baseline, trained and scored like them
     tables = project / "results" / "tables"
     for name in ("test.csv", "train.csv"):
         df = pd.read_csv(tables / name)
-        assert list(df.columns) == MAIN_COLUMNS and len(df) == n_cfg + 1
+        assert list(df.columns) == MAIN_COLUMNS and len(df) == n_models + 1
         assert df["val_MCC"].iloc[:n_cfg].is_monotonic_decreasing  # selected on validation
-        assert df["config"].iloc[-1] == "persistence"
+        assert list(df["config"].iloc[-2:]) == ["SA-only", "persistence"]
+        assert df["threshold"].iloc[-2] != 1.0  # SA-only's own val threshold, not a rule's
         _check_intervals(df, ("precision", "recall", "MCC", "MCC_onset", "MCC_set"))
     protocols = pd.read_csv(tables / "test_protocols.csv")
-    assert len(protocols) == (n_cfg + 1) * 4
+    assert len(protocols) == (n_models + 1) * 4
     _check_intervals(protocols, ("precision", "recall", "MCC", "MCC_onset"))
     horizons = pd.read_csv(tables / "horizons.csv")
     assert len(horizons) == cfg["pam"]["horizons"] + 1
@@ -62,11 +63,11 @@ def test_tables_have_the_thesis_shapes(project):
     assert horizons["config"].iloc[0] == pd.read_csv(tables / "test.csv")["config"].iloc[0]
     _check_intervals(horizons, ("precision", "recall", "MCC", "MCC_onset"))
     gen = pd.read_csv(tables / "generalization.csv")
-    assert gen["scenario"].nunique() == 6 and len(gen) == (n_cfg + 1) * 6
+    assert gen["scenario"].nunique() == 6 and len(gen) == (n_models + 1) * 6
     _check_intervals(gen, ("precision", "recall", "MCC", "MCC_onset", "MCC_set"))
     lead = pd.read_csv(tables / "lead_times.csv")
     k = cfg["pam"]["horizons"]
-    assert len(lead) == (n_cfg + 2) * 6 * (k + 1)
+    assert len(lead) == (n_models + 2) * 6 * (k + 1)
     assert {"anticipated_share", "fired_share", "lead_median", f"lead_{k}"} <= set(lead.columns)
     always = lead[(lead["config"] == "always-fires") & (lead["onsets"] > 0)]
     assert len(always) and (always["anticipated_share"] == 0).all()
@@ -130,6 +131,44 @@ def _with_overlay(project: Path, overlay: dict) -> dict[str, int]:
     path = project / "overlay.yaml"
     path.write_text(yaml.safe_dump(overlay))
     return planned_jobs(project, overlays=(str(path),))
+
+
+def test_seeds_overlay_trains_the_other_seeds_and_writes_seeds_csv(project):
+    """pam.seeds [0, 1] (configs/seeds.yaml's layout, two seeds to stay tiny): only seed 1's
+    models are trained (seed 0's plain-path models are reused, bytes unchanged), and seeds.csv
+    has one row per model (and persistence) and one paired difference per pair."""
+    cfg = tiny_config(project)
+    models = project / "results" / "models" / "pam"
+    before = {p.name: p.read_bytes() for p in models.glob("*.safetensors")}
+    names = [*pam_configurations(cfg["pam"]), *cfg["pam"]["baselines"]]
+    overlay = project / "overlay.yaml"
+    overlay.write_text(yaml.safe_dump({"pam": {"seeds": [0, 1]}}))
+    jobs = planned_jobs(project, overlays=(str(overlay),))
+    assert jobs["train_pam"] == len(names) and jobs["seeds_table"] == 1 and "label" not in jobs
+    try:
+        snakemake(project, "results/tables/seeds.csv", overlays=(str(overlay),))
+        table = pd.read_csv(project / "results" / "tables" / "seeds.csv")
+        assert {p.name: p.read_bytes() for p in models.glob("*.safetensors")} == before
+        assert sorted(p.name for p in (models / "seed1").glob("*.safetensors")) == sorted(
+            f"{n}.safetensors" for n in names
+        )
+        test = pd.read_csv(project / "results" / "tables" / "test.csv").set_index("config")
+        rows = table[table["kind"] == "config"]
+        assert list(rows["config"]) == list(test.index)
+        assert (rows["seeds"] == 2).all() and len(table) == len(rows) * (len(rows) + 1) // 2
+        _check_intervals(table, ("MCC",))
+        diff = table[table["kind"] == "difference"]
+        resolved = (diff["MCC_lo"] > 0) | (diff["MCC_hi"] < 0)
+        assert (diff["resolved"].astype(str) == resolved.astype(str)).all()
+        for _, row in rows.iterrows():  # seed 0's value is test.csv's headline MCC
+            first = float(row["MCC_per_seed"].split(";")[0])
+            assert abs(first - test.loc[row["config"], "MCC"]) < 2e-4, row["config"]
+    finally:  # put the shared project back
+        for sub in ("models/pam/seed1", "predictions/seed1"):
+            shutil.rmtree(project / "results" / sub, ignore_errors=True)
+        for name in ("seeds.csv", "seeds.csv.prov.json"):
+            (project / "results" / "tables" / name).unlink(missing_ok=True)
+        overlay.unlink()
 
 
 def test_pam_epochs_reruns_training_onward_only(project):

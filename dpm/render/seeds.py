@@ -119,7 +119,8 @@ def main(args: argparse.Namespace) -> int:
     if missing:
         raise InputError(f"--predictions: no file of seed(s) {missing}")
     bootstrap = bootstrap_from(params, args.seed)
-    with Stage("render", params, inputs=args.predictions, outputs=[args.out], seeds={"seed": args.seed}):
+    record = {"seed": args.seed}
+    with Stage("render", params, inputs=args.predictions, outputs=[args.out], seeds=record):
         by_seed = {s: load_predictions(paths, bootstrap) for s, paths in groups.items()}
         save_csv(args.out, seeds_table(by_seed, bootstrap))
     return 0

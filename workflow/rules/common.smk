@@ -8,7 +8,7 @@ import sys
 
 from snakemake.utils import validate
 
-from dpm.config import pam_config_names, validate_config
+from dpm.config import pam_configurations, section_params, validate_config
 from dpm.errors import InputError
 from dpm.provenance import code_hash
 from dpm.scenarios import SCENARIOS, TRAIN_SCENARIO, splits
@@ -47,25 +47,15 @@ PRIORITY = {"babble": 50, "train_ddm": 50, "label": 40, "train_pam": 30, "evalua
 
 
 def section(name):
-    """A stage's config section as JSON: its params, so a change reruns that stage onward."""
-    return json.dumps(config[name], sort_keys=True)
+    """A stage's config section as JSON: its params, so a change reruns that stage onward
+    (the pam section without its workflow-only keys: dpm.config.section_params)."""
+    return json.dumps(section_params(config, name), sort_keys=True)
 
 
 def pam_configs():
-    """Grid names as the thesis writes them (ConvLSTM-SA-D, ConvGRU-F, ...), then the model
-    baselines (pam.baselines: SA-only)."""
-    return pam_config_names(config["pam"]["grid"]) + config["pam"].get("baselines", [])
-
-
-# pam.seeds and pam.baselines say which models the workflow trains, not how one is trained: left
-# out of train_pam's params, a model's job and bytes do not depend on them.
-WORKFLOW_ONLY = ("seeds", "baselines")
-
-
-def pam_section():
-    """section("pam") without the workflow-only keys."""
-    pam = {k: v for k, v in config["pam"].items() if k not in WORKFLOW_ONLY}
-    return json.dumps(pam, sort_keys=True)
+    """Grid names as the thesis writes them (ConvLSTM-SA-D, ConvGRU-F, ...), pam.extra's, then
+    the model baselines (pam.baselines: SA-only)."""
+    return pam_configurations(config["pam"]) + config["pam"].get("baselines", [])
 
 
 def pam_seeds():

@@ -30,7 +30,7 @@ rule train_pam:
         mem_mb=4000,
         runtime=120,
     params:
-        cfg=pam_section(),
+        cfg=section("pam"),
         seed=lambda wildcards: replicate_seed(wildcards.replicate),
         code=code_hash("train_pam"),
     shell:

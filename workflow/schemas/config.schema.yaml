@@ -127,6 +127,12 @@ properties:
         items: {type: integer, minimum: 1, maximum: 2}
         description: input-path stride per layer (default 2 each); as long as channels (checked
           by dpm.config.validate_config); configs/paper.yaml's [1, 2, 2, 2, 2] is Fig. 3.5's
+      extra:
+        type: array
+        uniqueItems: true
+        items: {type: string, pattern: "^Conv(LSTM|GRU)(-SA)?-(D|F|DF)$"}
+        description: configurations trained beside pam.grid's cross product (quick, the thesis'
+          SA-DF pair without the vision-only DF), named as the grid names them
       baselines:
         type: array
         uniqueItems: true
