@@ -207,5 +207,5 @@ def test_tiny_profile_through_slurm_matches_local(cluster, tmp_path):
     project = copy_project(tmp_path / "project")
     report = slurm_then_local(cluster, project, [])
     # every rule the workflow defines (but the local target `all`) went through sbatch
-    rules = workflow_rules(project)
+    rules = workflow_rules(project) - {"seeds_table"}  # in the DAG with several pam.seeds only
     assert set(report["per_rule"]) == rules, (report["per_rule"], sorted(rules))
