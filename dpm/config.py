@@ -77,20 +77,33 @@ def pam_config_names(grid: dict[str, list[str]]) -> list[str]:
     ]
 
 
+def pam_configurations(pam: dict[str, Any]) -> list[str]:
+    """The configurations the pam section trains: the grid's, then `pam.extra` (configurations
+    beside the grid's cross product, e.g. the thesis' SA-DF without its vision-only DF)."""
+    names = pam_config_names(pam["grid"])
+    return names + [n for n in pam.get("extra", []) if n not in names]
+
+
 def _reference_error(config: dict[str, Any]) -> str | None:
     """A key whose value must name a configuration of the grid or one of its horizons, and the
     scenarios' one rule the schema cannot say: at least one of them trains."""
     if not any(d.get("train", False) for d in config["scenarios"].values()):
         return "config key 'scenarios': no scenario has train: true (the PAMs train on those)"
     evaluate, pam = config["evaluate"], config["pam"]
-    names = pam_config_names(pam["grid"])
+    names = pam_configurations(pam)
     wanted = evaluate.get("saliency_config")
     if wanted is not None and wanted not in names:
         near = difflib.get_close_matches(wanted, names, n=1)
         hint = f" (did you mean '{near[0]}'?)" if near else ""
         return (
             f"config key 'evaluate.saliency_config': '{wanted}' is not a configuration of "
-            f"pam.grid ({', '.join(names)}){hint}"
+            f"pam.grid / pam.extra ({', '.join(names)}){hint}"
+        )
+    strides = pam.get("strides")
+    if strides is not None and len(strides) != len(pam["channels"]):
+        return (
+            f"config key 'pam.strides': {len(strides)} entries, pam.channels has "
+            f"{len(pam['channels'])} layers (one stride each)"
         )
     horizon = evaluate.get("saliency_horizon")
     if horizon is not None and horizon > pam["horizons"]:
@@ -195,6 +208,7 @@ def stage_of(command: str) -> str:
     from dpm.stages import STAGES
 
     stage = {"results-md": "results_page", "hri-tables": "hri_render", "hri-figures": "hri_render"}
+    stage["seeds-table"] = "seeds_table"
     name = stage.get(command, command.replace("-", "_"))
     if name not in STAGES or STAGES[name].section is None:
         raise InputError(f"--configfile: dpm {command} reads no config section")

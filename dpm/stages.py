@@ -84,6 +84,7 @@ STAGES: dict[str, StageSpec] = {
         ("bootstrap", "lead_quiet", "lead_tolerance", "saliency_config", "saliency_horizon"),
         "all",
     ),
+    "seeds_table": StageSpec(("dpm.render.seeds",), "evaluate", ("bootstrap",), "all"),
     "video": StageSpec(("dpm.render.video",), "evaluate", ("video_fps",), "all"),
     "results_page": StageSpec(("dpm.render.markdown",), "evaluate"),
     "simulate_hri": StageSpec(("dpm.hri.episode",), "hri", ("*",)),

@@ -16,7 +16,7 @@ from dpm.provenance import Stage, code_hash
 from dpm.stages import STAGES, sources, stage_params
 
 # Keys the workflow itself reads to shape the DAG (which jobs exist), not any stage's command.
-WORKFLOW_KEYS = {"pam.grid", "hri.grid"}
+WORKFLOW_KEYS = {"pam.grid", "pam.extra", "pam.baselines", "pam.seeds", "hri.grid"}
 
 
 def _config():

@@ -238,7 +238,8 @@ def bar_clips(args: argparse.Namespace, scenarios: dict) -> tuple[str, list[Clip
     best = best_config(preds)
     assert best is not None  # load_predictions refuses an empty list
     run = preds.get(best, scenario, split)
-    where = next(p for p in args.predictions if parse_path(p, preds.scenarios) == (best, scenario, split))
+    key = (best, scenario, split)
+    where = next(p for p in args.predictions if parse_path(p, preds.scenarios) == key)
     check_windows(run, data["contact"].astype(bool), where, args.data[0])
     titles = [f"{scenario} {split} ep {e:02d}  {best}" for e in range(len(data["contact"]))]
     return best, list(clips(data, label, run, preds.val_threshold(best, "ddm"), titles)), data

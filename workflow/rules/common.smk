@@ -8,7 +8,7 @@ import sys
 
 from snakemake.utils import validate
 
-from dpm.config import pam_config_names, validate_config
+from dpm.config import pam_configurations, validate_config
 from dpm.errors import InputError
 from dpm.provenance import code_hash
 from dpm.scenarios import splits, training
@@ -58,8 +58,28 @@ def params_of(stage, scenario=None):
 
 
 def pam_configs():
-    """Grid names as the thesis writes them: ConvLSTM-SA-D, ConvGRU-F, ..."""
-    return pam_config_names(config["pam"]["grid"])
+    """Grid names as the thesis writes them (ConvLSTM-SA-D, ConvGRU-F, ...), pam.extra's, then
+    the model baselines (pam.baselines: SA-only)."""
+    return pam_configurations(config["pam"]) + config["pam"].get("baselines", [])
+
+
+def pam_seeds():
+    """The training seeds (pam.seeds; absent: the global seed). The first's models keep the
+    plain paths; each further seed s lives under a `seed{s}/` replicate folder."""
+    return config["pam"].get("seeds", [config["seed"]])
+
+
+REPLICATE = "(seed[0-9]+/)?"  # the {replicate} wildcard: '' or 'seed{s}/'
+
+
+def replicates():
+    """The replicate path prefixes: '' for the first seed, 'seed{s}/' for the others."""
+    return [""] + [f"seed{s}/" for s in pam_seeds()[1:]]
+
+
+def replicate_seed(replicate):
+    """The training seed of a replicate prefix ('' or 'seed{s}/')."""
+    return int(replicate[4:-1]) if replicate else pam_seeds()[0]
 
 
 def scenario_splits():
@@ -77,12 +97,15 @@ def all_targets():
     return targets + render_targets() + hri_targets() + video_targets()
 
 
-def predictions(configs=None, pairs=None):
-    """Predictions files of the given configs x (scenario, split) pairs (default: all)."""
+def predictions(configs=None, pairs=None, replicate=""):
+    """Predictions files of the given configs x (scenario, split) pairs (default: all) of one
+    replicate (default: the first seed's)."""
     configs = pam_configs() if configs is None else configs
     pairs = scenario_splits() if pairs is None else pairs
     return [
-        f"results/predictions/{c}/{sc}/{sp}.npz" for c in configs for sc, sp in pairs
+        f"results/predictions/{replicate}{c}/{sc}/{sp}.npz"
+        for c in configs
+        for sc, sp in pairs
     ]
 
 
@@ -98,6 +121,10 @@ TABLES = {
 FIGURES = ("collision_example", "roc_horizons", "spikes", "anticipation", "saliency")
 # results/results.md shows these tables, in this order, each with its caption.
 RESULTS_TABLES = [*TABLES, "labels", "ddm_grid"]
+# More than one of pam.seeds (configs/seeds.yaml): seeds.csv too (render.smk, seeds_table).
+SEEDS_TABLE = len(pam_seeds()) > 1
+if SEEDS_TABLE:
+    RESULTS_TABLES.append("seeds")
 
 
 def render_targets():
@@ -106,6 +133,7 @@ def render_targets():
         [f"results/tables/{t}.csv" for t in TABLES]
         + [f"results/figures/{f}.png" for f in FIGURES]
         + ["results/results.md"]
+        + (["results/tables/seeds.csv"] if SEEDS_TABLE else [])
     )
 
 

@@ -1,6 +1,8 @@
 # Stage train_pam (thesis §3.2, Eq. 3.5-3.8, Fig. 3.5): one Perceptual Anticipation Model per
 # grid configuration (ConvLSTM-SA-D, ConvGRU-F, ...), trained on the train splits of the
-# training scenarios (`train: true`; the thesis: bar1_cw) with early stopping on their val splits.
+# training scenarios (`train: true`; the thesis: bar1_cw) with early stopping on their val splits;
+# plus the model baselines (pam.baselines: SA-only, no frames). {replicate} is '' for the first of
+# pam.seeds (the plain paths) and 'seed{s}/' for each other seed (configs/seeds.yaml).
 import re
 
 
@@ -11,14 +13,15 @@ rule train_pam:
         val_data=[f"results/data/{s}/val.npz" for s in TRAINING],
         val_labels=[f"results/labels/{s}/val.npz" for s in TRAINING],
     output:
-        model="results/models/pam/{config}.safetensors",
-        model_prov="results/models/pam/{config}.safetensors.prov.json",
+        model="results/models/pam/{replicate}{config}.safetensors",
+        model_prov="results/models/pam/{replicate}{config}.safetensors.prov.json",
     log:
-        "logs/train_pam/{config}.log",
+        "logs/train_pam/{replicate}{config}.log",
     benchmark:
-        "benchmarks/train_pam/{config}.tsv"
+        "benchmarks/train_pam/{replicate}{config}.tsv"
     wildcard_constraints:
         config="|".join(re.escape(c) for c in pam_configs()),
+        replicate=REPLICATE,
     priority: PRIORITY["train_pam"]
     conda:
         "../../envs/dpm.yaml"
@@ -28,7 +31,7 @@ rule train_pam:
         runtime=120,
     params:
         cfg=params_of("train_pam"),
-        seed=config["seed"],
+        seed=lambda wildcards: replicate_seed(wildcards.replicate),
         code=code_hash("train_pam"),
     shell:
         "dpm train-pam --params {params.cfg:q} --seed {params.seed} --name {wildcards.config}"
