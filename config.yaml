@@ -62,20 +62,20 @@ evaluate:
   lead_tolerance: 1  # steps before the onset, more than 1 step early, is a false alarm
 
 hri:             # thesis §4.2: simulated subjects touch or feint the moving arm (dpm/hri)
-  subjects: 6                            # thesis: 13 (configs/paper.yaml)
-  folds: {train: 4, val: 1, test: 1}     # leave-subjects-out; thesis 9/1/3
+  subjects: 8                            # thesis: 13 (configs/paper.yaml)
+  folds: {train: 5, val: 1, test: 2}     # leave-subjects-out; thesis 9/1/3
   rotate: 0                              # rotating folds: turn the subject order by r test folds
-  steps: 400                             # 80 s at 5 Hz per subject; thesis ~3000 (10 min)
+  steps: 500                             # 100 s at 5 Hz per subject; thesis ~3000 (10 min)
   resolution: 32
   grid: {cells: [ConvLSTM, ConvGRU], conditioning: [SA, none], modalities: [D, F]}  # Tab. 4.7/4.8
   feint_fraction: 0.45                   # thesis: 40-50 % of the interactions
   divergence_steps: [3, 10]              # a feint leaves its touch's plan d steps before contact
   state_noise: 0.0                       # std of Gaussian noise on every state component
-  force_range: [2.0, 80.0]               # N: every touch's peak force lies inside (tested)
+  force_range: [2.0, 50.0]               # N: every touch's peak force lies inside (tested)
   contact:                               # the palm: soft contact on a sprung 0.4 kg sphere
     solref: [0.02, 1.0]
     solimp: [0.9, 0.95, 0.005]
-    palm_stiffness: 1500.0               # N/m: a pushing human arm's stiffness
+    palm_stiffness: 800.0                # N/m: a pushing human arm's stiffness
   people:                                # per-subject draws, uniform in these ranges
     stature: [1.55, 1.95]                # m
     arm_ratio: [0.31, 0.35]              # shoulder-to-palm / stature
@@ -90,7 +90,13 @@ hri:             # thesis §4.2: simulated subjects touch or feint the moving ar
     grey: [0.15, 0.85]                   # clothing grey levels
     skin: [0.45, 0.80]
   timing:
-    idle_s: [0.3, 1.5]                   # s
-    walk_m: [1.0, 1.8]                   # m, in and out
+    idle_s: [0.2, 0.6]                   # s
+    walk_m: [0.6, 1.0]                   # m, in and out
     hold_s: [0.3, 0.6]                   # s
-    wait_s: [0.3, 1.5]                   # s
+    wait_s: [0.2, 0.6]                   # s
+  heldout:                               # beyond the thesis: kinds of people outside the ranges
+    steps: 300                           # above, each one subject, evaluated by every model
+    kinds:                               # each: hri.people with these ranges replaced
+      child: {stature: [1.10, 1.30]}     # children's stature (the training range 1.55-1.95)
+      clothing: {grey: [0.92, 1.0]}      # white clothing (training 0.15-0.85)
+      sector: {sector: [-125, -110]}     # another approach sector (training -80 to -20)

@@ -216,8 +216,10 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
         "the HRI tables (Tables 4.7-4.10, per subject, labels vs contact) from predictions",
         [
             _PARAMS,
+            _SEED,
+            (("--bootstrap",), {"default": "{}", "help": "evaluate.bootstrap as JSON"}),
             _req("--folds", "folds .json"),
-            _req("--data", "train, val, test episodes .npz of dpm hri-split", nargs="+"),
+            _req("--data", "train, val, test, heldout episodes .npz of dpm hri-split", nargs="+"),
             _req("--labels", "their labels .npz, in the same order", nargs="+"),
             _req("--predictions", "predictions .npz, .../{config}/hri/{split}.npz", nargs="+"),
             _req("--out-dir", "folder for the CSV tables"),

@@ -141,7 +141,7 @@ def test_peak_forces_in_the_configured_range() -> None:
                 window = slice(_step(it.t_reach), _step(it.t_back) + 2)
                 peaks.append(float(ep["contact_force"][window].max()))
     assert peaks and lo <= min(peaks) and max(peaks) <= hi, peaks
-    assert max(peaks) < 60.0  # far below the bars' 60-430 N
+    assert hi <= 50.0 and max(peaks) < 50.0  # soft: far below the bars' 60-430 N
 
 
 def test_same_config_same_bytes_and_noise_is_configurable() -> None:
@@ -211,14 +211,11 @@ def test_bar_experiment_untouched() -> None:
 
 # --- the HRI part of the workflow on the tiny profile, in a throwaway copy of the project ---
 
+HRI_TABLE_NAMES = ("train", "test", "horizons_D", "horizons_F", "subjects", "labels", "heldout")
+HRI_FIGURE_NAMES = ("approach", "ddm_score", "predictions", "ahead", "feint_alarms", "feint_curve")
 HRI_TARGETS = [
-    *(f"results/tables/hri_{t}.csv" for t in ("train", "test", "horizons_D", "horizons_F")),
-    "results/tables/hri_subjects.csv",
-    "results/tables/hri_labels.csv",
-    *(
-        f"results/figures/hri_{f}.png"
-        for f in ("approach", "ddm_score", "predictions", "ahead", "feint_alarms")
-    ),
+    *(f"results/tables/hri_{t}.csv" for t in HRI_TABLE_NAMES),
+    *(f"results/figures/hri_{f}.png" for f in HRI_FIGURE_NAMES),
 ]
 
 
@@ -256,10 +253,69 @@ def test_hri_tables_have_the_thesis_shapes(hri_project: Path) -> None:
     assert sorted(set(subjects["subject"])) == folds["test"]
     assert {"MCC", "all_ahead", "feint_alarm", "label_F1"} <= set(subjects.columns)
     labels = pd.read_csv(tables / "hri_labels.csv")
-    assert set(labels["split"]) == set(SPLITS) and set(labels["score"]) == {"thesis", "bound"}
-    for fig in HRI_TARGETS[6:]:
+    assert set(labels["split"]) == {*SPLITS, "heldout"}
+    assert set(labels["score"]) == {"thesis", "bound"}
+    for fig in HRI_TARGETS[len(HRI_TABLE_NAMES) :]:
         assert (hri_project / fig).stat().st_size > 1000
         assert (hri_project / f"{fig}.prov.json").is_file()
+
+
+@pytest.mark.slow
+def test_every_rate_has_its_interval_and_thresholds_round_trip(hri_project: Path) -> None:
+    """Each precision / recall / MCC column of the HRI tables has _lo <= value <= _hi (the
+    bootstrap over interactions), and applying a written threshold to the predictions gives
+    the table's counts exactly (thresholds at full precision)."""
+    import pandas as pd
+
+    from dpm import metrics
+
+    tables = hri_project / "results" / "tables"
+    for name in ("train", "test", "horizons_D", "horizons_F", "subjects", "heldout"):
+        frame = pd.read_csv(tables / f"hri_{name}.csv")
+        rates = [c for c in frame.columns if c.startswith(("precision", "recall", "MCC"))]
+        rates = [c for c in rates if not c.endswith(("_lo", "_hi"))]
+        assert rates, name
+        for col in rates:
+            lo, hi, v = frame[f"{col}_lo"], frame[f"{col}_hi"], frame[col]
+            ok = v.isna() | ((lo <= v + 1e-4) & (v <= hi + 1e-4))
+            assert ok.all(), (name, col)
+    test = pd.read_csv(tables / "hri_test.csv", dtype={"threshold": str, "threshold_val": str})
+    row = test.iloc[0]
+    run = np.load(hri_project / "results" / "hri" / "predictions" / row["config"] / "test.npz")
+    counts = metrics.confusion(run["label"].astype(bool), run["prob"], float(row["threshold"]))
+    assert counts.true_pos == row["true+"] and counts.pred_pos == row["pred+"]
+
+
+@pytest.mark.slow
+def test_heldout_kinds_in_their_own_table(hri_project: Path) -> None:
+    """Item 6a: every held-out kind (config hri.heldout.kinds) with a depth and a grayscale
+    row; its session drawn outside the training ranges and in no fold."""
+    import pandas as pd
+
+    params = tiny_params()
+    kinds = list(params["heldout"]["kinds"])
+    frame = pd.read_csv(hri_project / "results" / "tables" / "hri_heldout.csv")
+    for kind in kinds:
+        assert set(frame.loc[frame["subject"] == kind, "modality"]) == {"D", "F"}, kind
+    folds = json.loads((hri_project / "results" / "hri" / "folds.json").read_text())
+    assert not set(kinds) & {s for split in SPLITS for s in folds[split]}
+    child = np.load(hri_project / "results" / "hri" / "subjects" / "child.npz")
+    assert child["states"].shape[1] == params["heldout"]["steps"]
+
+
+def test_heldout_subjects_drawn_outside_the_training_ranges() -> None:
+    from dpm.hri import session_params, subject_index
+    from dpm.hri.subjects import draw_subject
+
+    params = tiny_params()
+    for kind, ranges in params["heldout"]["kinds"].items():
+        p = session_params(params, kind)
+        s = draw_subject(p["people"], 0, subject_index(kind, params))
+        assert p["steps"] == params["heldout"]["steps"]
+        if "stature" in ranges:
+            lo, hi = ranges["stature"]
+            assert lo <= s.build.stature <= hi < params["people"]["stature"][0]
+    assert session_params(params, "S01") is params
 
 
 @pytest.mark.slow

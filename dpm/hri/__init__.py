@@ -4,11 +4,17 @@
 session (body, habits and interaction plan from the config's `hri` section and seed), with the
 bar experiment's arm, camera and contact truth; the same npz keys as a scenario split, so the
 shared stages (`dpm label`, `dpm train-pam`, `dpm evaluate`) read it unchanged.
+`--subject child` (a kind of `hri.heldout.kinds`): a held-out subject, drawn from `hri.people`
+with that kind's ranges replaced (beyond the thesis, item 6a), never in any fold.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
+from typing import Any
+
+import numpy as np
 
 from dpm.config import parse_params
 from dpm.errors import InputError
@@ -17,11 +23,29 @@ from dpm.provenance import Stage
 
 
 def subject_index(name: str, params: dict) -> int:
-    """'S03' -> 2, checked against hri.subjects."""
+    """'S03' -> 2, checked against hri.subjects; a held-out kind -> subjects + its position."""
     n = params["subjects"]
+    kinds = list(params.get("heldout", {}).get("kinds", {}))
+    if name in kinds:
+        return n + kinds.index(name)
     if len(name) < 2 or name[0] != "S" or not name[1:].isdigit() or not 1 <= int(name[1:]) <= n:
-        raise InputError(f"--subject: '{name}' is not one of S01..S{n:02d} (hri.subjects = {n})")
+        raise InputError(
+            f"--subject: '{name}' is not one of S01..S{n:02d} (hri.subjects = {n})"
+            f" or of hri.heldout.kinds {kinds}"
+        )
     return int(name[1:]) - 1
+
+
+def session_params(params: dict[str, Any], name: str) -> dict[str, Any]:
+    """The hri section a subject's session is simulated with: as it is for S01.., with the
+    kind's people ranges and `heldout.steps` for a held-out kind."""
+    heldout = params.get("heldout", {})
+    if name not in heldout.get("kinds", {}):
+        return params
+    out = copy.deepcopy(params)
+    out["people"].update(heldout["kinds"][name])
+    out["steps"] = heldout["steps"]
+    return out
 
 
 def main(args: argparse.Namespace) -> int:
@@ -48,7 +72,8 @@ def simulate_main(args: argparse.Namespace) -> int:
     params = parse_params(args.params, "hri")
     index = subject_index(args.subject, params)
     with Stage("simulate_hri", params, inputs=[], outputs=[args.out], seeds={"seed": args.seed}):
-        arrays = simulate_subject(params, args.seed, index)
+        arrays = simulate_subject(session_params(params, args.subject), args.seed, index)
+        arrays["subject"] = np.array([args.subject])
         save_npz(args.out, arrays)
     contact = arrays["contact"][0]
     peak = float(arrays["contact_force"][0].max())

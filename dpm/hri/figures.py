@@ -9,6 +9,8 @@ hri_predictions.png  Fig. 4.9: contact truth and the p_t+1..p_t+k activations ov
 hri_ahead.png        Fig. 4.11: per test subject, the share of touches all k predictors saw coming
 hri_feint_alarms.png beyond the thesis: over the threshold, the feints' false-alarm rate against the
                      share of touches all predictors saw coming (test subjects pooled)
+hri_feint_curve.png  beyond the thesis (the feint curve): each predictor p_t+h's false alarms on
+                     feints against the steps before the would-be contact the feint diverged
 """
 
 from __future__ import annotations
@@ -20,13 +22,13 @@ from typing import Any
 import numpy as np
 
 from dpm.config import parse_params
-from dpm.hri.scores import HRI, anticipation, interactions, load, step
+from dpm.hri.scores import HRI, anticipation, feint_alarms, interactions, load, step
 from dpm.io import save_figure
 from dpm.provenance import Stage
 from dpm.render.common import prob_grid
 from dpm.robot import CONTROL_DT
 
-FIGURES = ("approach", "ddm_score", "predictions", "ahead", "feint_alarms")
+FIGURES = ("approach", "ddm_score", "predictions", "ahead", "feint_alarms", "feint_curve")
 FLOOR = 1e-3  # where a score of 0 is drawn (log axis)
 
 
@@ -187,6 +189,36 @@ def feint_alarms_figure(hri: HRI) -> Any:
     return fig
 
 
+def feint_curve_figure(hri: HRI) -> Any:
+    """Per modality's best config at its validation threshold, test subjects pooled: the share
+    of feints that diverged d steps before the would-be contact on which p_t+h fired."""
+    plt = _plt()
+    configs = [c for c in (hri.best("D"), hri.best("F")) if c]
+    fig, axes = plt.subplots(1, max(len(configs), 1), figsize=(5 * max(len(configs), 1), 3.6),
+                             squeeze=False, sharey=True)  # fmt: skip
+    for ax, config in zip(axes[0], configs, strict=False):
+        alarms = feint_alarms(hri, config, "test", hri.threshold(config))
+        if not alarms:
+            continue
+        ds = sorted({d for d, _ in alarms})
+        fired = {d: np.array([f for dd, f in alarms if dd == d], float) for d in ds}
+        k = len(alarms[0][1])
+        colours = plt.cm.viridis(np.linspace(0, 0.9, k))
+        for h in range(k):
+            ax.plot(ds, [fired[d][:, h].mean() for d in ds], "o-", ms=3, lw=1,
+                    color=colours[h], label=f"p_t+{h + 1}")  # fmt: skip
+        for d in ds:
+            ax.annotate(f"n={len(fired[d])}", (d, -0.02), ha="center", va="top", fontsize=6,
+                        annotation_clip=False)  # fmt: skip
+        ax.set_title(f"{config} (validation threshold)", fontsize=9)
+        ax.set_xlabel("feint diverged d steps before the would-be contact")
+        ax.set_ylim(-0.08, 1.02)
+    axes[0, 0].set_ylabel("feints with a false alarm")
+    axes[0, -1].legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    return fig
+
+
 def main(args: argparse.Namespace) -> int:
     params = parse_params(args.params, "hri")
     out_dir = Path(args.out_dir)
@@ -198,6 +230,7 @@ def main(args: argparse.Namespace) -> int:
         predictions_figure,
         subjects_figure,
         feint_alarms_figure,
+        feint_curve_figure,
     )
     with Stage("hri_render", params, inputs=inputs, outputs=outputs):
         hri = load(args.data, args.labels, args.predictions)

@@ -6,6 +6,7 @@ train / val / test; `hri.rotate = r` turns the permutation by r test-fold sizes 
 folds). `dpm hri-split --split X` stacks exactly the fold's subject files into one episodes
 file (one episode per subject, plan arrays padded), refusing any other subject's file, so
 normalisation, thresholds, early stopping and model selection never see a test subject.
+`--split heldout` stacks the held-out kinds' sessions (`hri.heldout.kinds`), in no fold.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from dpm.io import load_json, load_npz, save_json, save_npz
 from dpm.provenance import Stage
 
 SPLITS = ("train", "val", "test")
+HELDOUT = "heldout"  # beyond the thesis: kinds of people outside the training ranges (item 6a)
 
 
 def assign(params: dict[str, Any], seed: int) -> dict[str, list[str]]:
@@ -76,13 +78,17 @@ def stack(subjects: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
 def split_main(args: argparse.Namespace) -> int:
     params = parse_params(args.params, "hri")
     folds = read_folds(args.folds)
-    if args.split not in SPLITS:
-        raise InputError(f"--split: '{args.split}' is not one of {list(SPLITS)}")
-    wanted = folds[args.split]
+    if args.split == HELDOUT:
+        wanted = list(params.get("heldout", {}).get("kinds", {}))
+    elif args.split in SPLITS:
+        wanted = folds[args.split]
+    else:
+        raise InputError(f"--split: '{args.split}' is not one of {[*SPLITS, HELDOUT]}")
     given = {Path(p).stem: p for p in args.subjects}
     if sorted(given) != sorted(wanted):
         raise InputError(
-            f"--subjects: {args.split} holds {wanted} ({args.folds}), given {sorted(given)}"
+            f"--subjects: {args.split} holds {wanted} ({args.folds}, hri.heldout),"
+            f" given {sorted(given)}"
         )
     files = [given[name] for name in wanted]
     with Stage("hri_split", params, inputs=[args.folds, *files], outputs=[args.out]):

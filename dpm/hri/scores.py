@@ -5,6 +5,13 @@ Predictions live at `.../{config}/{split}.npz` (hri.smk's layout). Protocols as 
 the thesis') or on the validation subjects' predictions of the same configuration (`val`).
 "The best configuration" of a modality is the one with the highest validation MCC (ties by
 name): test subjects never choose a model.
+
+Intervals: evaluate's percentile bootstrap (dpm/metrics.py `group_counts`, `resample_weights`,
+`intervals`), with one interaction (one approach of one subject: from the end of the previous
+interaction's return to the end of its own) as the resampling unit instead of a whole episode,
+since a split holds only a few subjects (quick profile: 2 test subjects) but tens of approaches.
+The threshold is the protocol's and is not re-searched per replicate; the draws are seeded
+from the global seed and the split, the same for every config (paired rows).
 """
 
 from __future__ import annotations
@@ -16,11 +23,14 @@ from pathlib import Path
 import numpy as np
 
 from dpm import metrics
+from dpm.config import derive_seed
 from dpm.errors import InputError
-from dpm.hri.folds import SPLITS
+from dpm.hri.folds import HELDOUT, SPLITS
 from dpm.io import load_npz
-from dpm.render.common import SHAPES, prob_grid
+from dpm.render.common import SHAPES, Bootstrap, prob_grid
 from dpm.robot import CONTROL_DT
+
+EVAL_SPLITS = (*SPLITS, HELDOUT)
 
 DATA_SHAPES = {"contact": ("E", "T"), "subject": ("E",), "plan_t_contact": ("E", "I")}
 LABEL_SHAPES = {"label": ("E", "T")}
@@ -34,6 +44,7 @@ class HRI:
     labels: dict[str, dict[str, np.ndarray]]
     runs: dict[tuple[str, str], dict[str, np.ndarray]] = field(default_factory=dict)
     configs: list[str] = field(default_factory=list)
+    bootstrap: Bootstrap = field(default_factory=Bootstrap)
 
     def run(self, config: str, split: str) -> dict[str, np.ndarray]:
         if (config, split) not in self.runs:
@@ -45,10 +56,36 @@ class HRI:
         run = self.run(config, "val")
         return metrics.best_threshold(run["label"].astype(bool), run["prob"])[0]
 
-    def row(self, config: str, split: str, protocol: str = "set") -> dict[str, float]:
+    def row(
+        self,
+        config: str,
+        split: str,
+        protocol: str = "set",
+        threshold: float | None = None,
+        horizon: int | None = None,
+        episode: int | None = None,
+    ) -> dict[str, float]:
+        """metrics.summary with 95 % intervals (`precision_lo`, ..., `MCC_hi`) of the samples of
+        one split (pooled over the k horizons, or p_t+h's column with `horizon` = h - 1; only
+        `episode`'s samples if given), at the protocol's threshold or at `threshold`."""
         run = self.run(config, split)
-        thr = None if protocol == "set" else self.threshold(config)
-        return metrics.summary(run["label"].astype(bool), run["prob"], thr)
+        y, prob = run["label"].astype(bool), run["prob"]
+        if threshold is None and protocol != "set":
+            threshold = self.threshold(config)
+        groups, n_groups = interaction_groups(self.data[split], run)
+        if episode is not None:
+            mine = run["episode"] == episode
+            y, prob, groups = y[mine], prob[mine], groups[mine]
+        if horizon is not None:
+            y, prob = y[:, horizon], prob[:, horizon]
+        out = metrics.summary(y, prob, threshold)
+        counts = metrics.group_counts(y, prob, out["threshold"], groups, n_groups)
+        counts = counts[counts.sum(axis=1) > 0]  # the groups of this selection only
+        seed = derive_seed(self.bootstrap.seed, "bootstrap", "hri", split, str(episode))
+        weights = metrics.resample_weights(len(counts), self.bootstrap.samples, seed)
+        for name, (lo, hi) in metrics.intervals(counts, weights, self.bootstrap.level).items():
+            out[f"{name}_lo"], out[f"{name}_hi"] = lo, hi
+        return out
 
     def best(self, modality: str) -> str | None:
         """The config of this modality (D, F, DF) with the highest validation MCC."""
@@ -60,15 +97,34 @@ class HRI:
 def _split_of(path: str, arrays: dict[str, np.ndarray]) -> str:
     name = str(arrays.get("scenario", ""))
     split = name.removeprefix("hri_") if name.startswith("hri_") else Path(path).stem
-    if split not in SPLITS:
+    if split not in EVAL_SPLITS:
         raise InputError(f"{path}: not an HRI split file (scenario '{name}')")
     return split
 
 
-def load(data: list[str], labels: list[str], predictions: Iterable[str]) -> HRI:
+def interaction_groups(data: dict[str, np.ndarray], run: dict[str, np.ndarray]) -> tuple:
+    """([N] resampling unit of every sample, number of units): sample (e, t) belongs to the
+    first interaction of episode e whose return (`plan_t_back`) is not over at step t; steps
+    after an episode's last return form a unit of their own."""
+    ends = np.where(np.isfinite(data["plan_t_back"]), data["plan_t_back"], np.inf)
+    n_ep, width = ends.shape
+    episode, t = run["episode"].astype(np.int64), run["t"].astype(np.float64) * CONTROL_DT
+    index = np.zeros(episode.shape, np.int64)
+    for e in range(n_ep):
+        mine = episode == e
+        index[mine] = np.searchsorted(np.sort(ends[e]), t[mine], side="left")
+    return episode * (width + 1) + index, n_ep * (width + 1)
+
+
+def load(
+    data: list[str],
+    labels: list[str],
+    predictions: Iterable[str],
+    bootstrap: Bootstrap | None = None,
+) -> HRI:
     if len(data) != len(labels):
         raise InputError("--data and --labels need the same number of files")
-    hri = HRI(data={}, labels={})
+    hri = HRI(data={}, labels={}, bootstrap=bootstrap or Bootstrap())
     for d, lab in zip(data, labels, strict=True):
         arrays = load_npz(d, DATA_SHAPES)
         split = _split_of(d, arrays)
@@ -82,8 +138,8 @@ def load(data: list[str], labels: list[str], predictions: Iterable[str]) -> HRI:
     for path in predictions:
         p = Path(path)
         config, split = p.parent.name, p.stem
-        if split not in SPLITS:
-            raise InputError(f"{p}: expected .../{{config}}/{{train,val,test}}.npz")
+        if split not in hri.data:
+            raise InputError(f"{p}: expected .../{{config}}/{{split}}.npz of a --data split")
         hri.runs[(config, split)] = load_npz(p, SHAPES)
         if config not in hri.configs:
             hri.configs.append(config)
@@ -106,6 +162,7 @@ def interactions(data: dict[str, np.ndarray], e: int) -> list[dict[str, float]]:
                     "t_contact": float(tc),
                     "feint": bool(data["plan_feint"][e, i]),
                     "t_reach": float(data["plan_t_reach"][e, i]),
+                    "t_div": float(data["plan_t_div"][e, i]),
                     "t_back": float(data["plan_t_back"][e, i]),
                 }
             )
@@ -148,3 +205,24 @@ def anticipation(
         "all_ahead": ahead / scoreable if scoreable else float("nan"),
         "feint_alarm": alarms / feints if feints else float("nan"),
     }
+
+
+def feint_alarms(hri: HRI, config: str, split: str, threshold: float) -> list[tuple[int, list]]:
+    """Beyond the thesis (the feint curve): for every feint of the split, the steps d before
+    its would-be contact at which it left its touch's plan, and for each predictor p_t+h
+    whether it fired (prob >= threshold) at some t whose target step t + h lies within the
+    feint's reach (t_reach .. t_back, as `anticipation`)."""
+    run = hri.run(config, split)
+    contact = hri.data[split]["contact"]
+    grid = np.nan_to_num(prob_grid(run, contact.shape[1]), nan=-1.0) >= threshold
+    k = grid.shape[2]
+    out = []
+    for e in range(contact.shape[0]):
+        for it in interactions(hri.data[split], e):
+            if not it["feint"]:
+                continue
+            lo, hi = step(it["t_reach"]), min(step(it["t_back"]) + 2, contact.shape[1])
+            d = int(round((it["t_contact"] - it["t_div"]) / CONTROL_DT))
+            fired = [grid[e, max(lo - h, 0) : max(hi - h, 0), h - 1].any() for h in range(1, k + 1)]
+            out.append((d, [bool(f) for f in fired]))
+    return out

@@ -6,78 +6,101 @@ hri_horizons_D.csv  Table 4.9: the best depth config (by validation MCC), p_t+1 
 hri_horizons_F.csv  Table 4.10: likewise for grayscale frames
 hri_subjects.csv    per test subject and modality: MCC, Fig. 4.11's share, feint false alarms
 hri_labels.csv      the DDM labels against the simulator's contact truth, per split and subject
+hri_heldout.csv     beyond the thesis: held-out kinds of people, depth against grayscale
+
+Every precision, recall and MCC carries its 95 % bootstrap interval (`_lo`, `_hi`; resampled
+interactions, dpm/hri/scores.py); thresholds are written as the float's repr.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from dpm import metrics
 from dpm.config import parse_params
 from dpm.errors import InputError
 from dpm.hri.folds import read_folds
-from dpm.hri.scores import HRI, anticipation, load
+from dpm.hri.scores import HELDOUT, HRI, anticipation, load
 from dpm.io import save_csv
 from dpm.label.report import match_counts, prf
 from dpm.label.score import VARIANTS
 from dpm.provenance import Stage
+from dpm.render.common import bootstrap_from
 
-TABLES = ("train", "test", "horizons_D", "horizons_F", "subjects", "labels")
+TABLES = ("train", "test", "horizons_D", "horizons_F", "subjects", "labels", "heldout")
 COLUMNS = ["config", "true+", "pred+", "precision", "recall", "MCC", "threshold", "AUC"]
+RATES = ("precision", "recall", "MCC")
 TOLERANCE = 1  # steps: a label within +-1 step of a contact counts (as label.tolerance)
 
 
+def ci(name: str) -> list[str]:
+    return [name, f"{name}_lo", f"{name}_hi"]
+
+
+def suffixed(name: str, suffix: str) -> str:
+    """MCC -> MCC_val, MCC_lo -> MCC_val_lo."""
+    base, _, bound = name.partition("_") if name.endswith(("_lo", "_hi")) else (name, "", "")
+    return f"{base}_{suffix}{'_' + bound if bound else ''}"
+
+
+def with_suffix(row: dict[str, float], names: list[str], suffix: str) -> dict[str, float]:
+    return {suffixed(name, suffix): row[name] for name in names}
+
+
+RATE_CI = [c for r in RATES for c in ci(r)]
+VAL_COLUMNS = [suffixed(c, "val") for c in [*RATE_CI, "threshold"]]
+
+
 def config_table(hri: HRI, split: str) -> pd.DataFrame:
-    """Tables 4.7 / 4.8: one row per config, by MCC (descending; ties by name)."""
+    """Tables 4.7 / 4.8: one row per config, by MCC (descending; ties by name); every rate with
+    its 95 % interval; on the test subjects also the validation threshold's rates (*_val)."""
     rows = []
     for c in hri.configs:
         row = {"config": c, **hri.row(c, split)}
         if split == "test":
-            val = hri.row(c, split, "val")
-            row.update({f"{k}_val": val[k] for k in ("precision", "recall", "MCC", "threshold")})
+            row.update(with_suffix(hri.row(c, split, "val"), [*RATE_CI, "threshold"], "val"))
         rows.append(row)
-    extra = [f"{k}_val" for k in ("precision", "recall", "MCC", "threshold")]
-    frame = pd.DataFrame(rows)[COLUMNS + (extra if split == "test" else []) + ["positives", "n"]]
+    cis = [c for c in RATE_CI if c not in COLUMNS]
+    cols = COLUMNS + cis + (VAL_COLUMNS if split == "test" else []) + ["positives", "n"]
+    frame = pd.DataFrame(rows)[cols]
     return frame.sort_values(["MCC", "config"], ascending=[False, True], kind="stable")
 
 
 def horizons_table(hri: HRI, config: str | None) -> pd.DataFrame:
     """Tables 4.9 / 4.10 on the test subjects: each horizon at the pooled MCC-optimal threshold
     (the Overall row's counts are the pooled counts / k, as Table 4.9's Overall), MCC_own at the
-    horizon's own optimum, MCC_val at the validation threshold. Empty without such a config."""
-    cols = ["config", "horizon", "true+", "pred+", "precision", "recall", "MCC", "AUC"]
-    cols += ["threshold", "MCC_own", "MCC_val"]
+    horizon's own optimum, MCC_val at the validation threshold; each with its interval. Empty
+    without such a config."""
+    cols = ["config", "horizon", "true+", "pred+", *RATE_CI, "AUC", "threshold"]
+    cols += [*ci("MCC_own"), *ci("MCC_val")]
     if config is None:
         return pd.DataFrame(columns=cols)
-    run = hri.run(config, "test")
-    y, prob = run["label"].astype(bool), run["prob"]
-    k = prob.shape[1]
-    overall = metrics.summary(y, prob)
-    val_thr = hri.threshold(config)
+    k = hri.run(config, "test")["prob"].shape[1]
+    overall = hri.row(config, "test")
+    mcc = ci("MCC")
     rows = []
-    for h in range(k):
-        row = metrics.summary(y[:, h], prob[:, h], overall["threshold"])
-        row["MCC_own"] = metrics.best_threshold(y[:, h], prob[:, h])[1].mcc
-        row["MCC_val"] = metrics.confusion(y[:, h], prob[:, h], val_thr).mcc
-        rows.append({"config": config, "horizon": f"p_t+{h + 1}", **row})
-    mean = {"true+": overall["true+"] / k, "pred+": overall["pred+"] / k}
-    val = metrics.confusion(y, prob, val_thr).mcc
-    rows.append(
-        {"config": config, "horizon": "Overall", **overall, **mean, "MCC_own": overall["MCC"],
-         "MCC_val": val}
-    )  # fmt: skip
+    for h in [*range(k), None]:
+        row = hri.row(config, "test", threshold=overall["threshold"], horizon=h)
+        own = hri.row(config, "test", horizon=h)
+        val = hri.row(config, "test", "val", horizon=h)
+        name = "Overall" if h is None else f"p_t+{h + 1}"
+        if h is None:
+            row.update({"true+": overall["true+"] / k, "pred+": overall["pred+"] / k})
+        rows.append({"config": config, "horizon": name, **row, **with_suffix(own, mcc, "own"),
+                     **with_suffix(val, mcc, "val")})  # fmt: skip
     return pd.DataFrame(rows)[cols]
 
 
-def subjects_table(hri: HRI) -> pd.DataFrame:
-    """Per test subject x modality (its best config by validation MCC): MCC on the subject
-    (threshold on the test set, and the validation one), Fig. 4.11's all-ahead share and the
-    feints' false-alarm rate at the validation threshold, and the DDM labels' F1."""
-    data, labels = hri.data["test"], hri.labels["test"]
+def subject_rows(hri: HRI, split: str) -> list[dict]:
+    """Per subject of a split x modality (its best config by validation MCC): rates on the
+    subject at the validation threshold (*_val) and at the threshold chosen on the whole split
+    (MCC), each with its interval over the subject's interactions; Fig. 4.11's all-ahead share
+    and the feints' false-alarm rate at the validation threshold; the DDM labels' F1."""
+    data, labels = hri.data[split], hri.labels[split]
     rows = []
     for e, subject in enumerate(data["subject"].astype(str)):
         counts = match_counts(labels["label"][e : e + 1], data["contact"][e : e + 1], TOLERANCE)
@@ -86,34 +109,48 @@ def subjects_table(hri: HRI) -> pd.DataFrame:
             config = hri.best(modality)
             if config is None:
                 continue
-            run = hri.run(config, "test")
-            mine = run["episode"] == e
-            y, prob = run["label"][mine].astype(bool), run["prob"][mine]
-            set_thr = metrics.best_threshold(run["label"].astype(bool), run["prob"])[0]
-            val_thr = hri.threshold(config)
-            share = anticipation(hri, config, "test", e, val_thr)
+            set_thr = hri.row(config, split)["threshold"]
+            mine = hri.row(config, split, threshold=set_thr, episode=e)
+            val = hri.row(config, split, "val", episode=e)
+            share = anticipation(hri, config, split, e, val["threshold"])
             rows.append(
-                {
-                    "subject": subject,
-                    "modality": modality,
-                    "config": config,
-                    "MCC": metrics.confusion(y, prob, set_thr).mcc,
-                    "MCC_val": metrics.confusion(y, prob, val_thr).mcc,
-                    **share,
-                    "label_F1": f1,
-                }
-            )
-    return pd.DataFrame(rows)
+                {"subject": subject, "modality": modality, "config": config,
+                 **{c: mine[c] for c in ci("MCC")}, **with_suffix(val, RATE_CI, "val"),
+                 "threshold_val": val["threshold"], **share, "label_F1": f1}
+            )  # fmt: skip
+    return rows
+
+
+def subjects_table(hri: HRI) -> pd.DataFrame:
+    """Per test subject (Fig. 4.11, MCC, feint false alarms)."""
+    return pd.DataFrame(subject_rows(hri, "test"))
+
+
+def heldout_table(hri: HRI) -> pd.DataFrame:
+    """Beyond the thesis: each held-out kind of person (a subject drawn outside the training
+    ranges) x modality, depth against grayscale, as subjects_table; then the test subjects
+    pooled at the same validation threshold, the in-range reference."""
+    rows = subject_rows(hri, HELDOUT)
+    for modality in ("D", "F", "DF"):
+        config = hri.best(modality)
+        if config is not None:
+            val = hri.row(config, "test", "val")
+            rows.append(
+                {"subject": "test subjects", "modality": modality, "config": config,
+                 **with_suffix(val, RATE_CI, "val"), "threshold_val": val["threshold"]}
+            )  # fmt: skip
+    frame = pd.DataFrame(rows)
+    return frame.sort_values(["modality"], kind="stable")
 
 
 def labels_table(hri: HRI) -> pd.DataFrame:
     """DDM labels vs contact truth (±TOLERANCE steps; dpm/label/report.py's matching) per split
     and per test subject, for both score variants of Eq. 3.4."""
     rows = []
-    for split in ("train", "val", "test"):
+    for split in ("train", "val", "test", HELDOUT):
         data, labels = hri.data[split], hri.labels[split]
         groups = [(split, "all", slice(None))]
-        if split == "test":
+        if split in ("test", HELDOUT):
             groups += [(split, s, slice(e, e + 1)) for e, s in enumerate(data["subject"])]
         for sp, subject, sel in groups:
             for variant in VARIANTS:
@@ -128,6 +165,8 @@ def labels_table(hri: HRI) -> pd.DataFrame:
 
 
 def build_tables(hri: HRI, folds: dict[str, list[str]]) -> dict[str, pd.DataFrame]:
+    if HELDOUT not in hri.data:
+        raise InputError(f"--data: no file for the HRI split '{HELDOUT}' (hri.heldout)")
     for split in ("train", "val", "test"):
         held = sorted(hri.data[split]["subject"].astype(str))
         if held != sorted(folds[split]):
@@ -139,7 +178,17 @@ def build_tables(hri: HRI, folds: dict[str, list[str]]) -> dict[str, pd.DataFram
         "horizons_F": horizons_table(hri, hri.best("F")),
         "subjects": subjects_table(hri),
         "labels": labels_table(hri),
+        "heldout": heldout_table(hri),
     }
+
+
+def exact_thresholds(frame: pd.DataFrame) -> pd.DataFrame:
+    """Threshold columns as the float's repr (round-trips exactly; '%.4f' would not), as
+    dpm/render/tables.py writes them."""
+    frame = frame.copy()
+    for col in [c for c in frame.columns if str(c).startswith("threshold")]:
+        frame[col] = [repr(float(v)) for v in frame[col]]
+    return frame
 
 
 def main(args: argparse.Namespace) -> int:
@@ -148,11 +197,12 @@ def main(args: argparse.Namespace) -> int:
     out_dir = Path(args.out_dir)
     outputs = [out_dir / f"hri_{name}.csv" for name in TABLES]
     inputs = [args.folds, *args.data, *args.labels, *args.predictions]
-    with Stage("hri_render", params, inputs=inputs, outputs=outputs):
-        hri = load(args.data, args.labels, args.predictions)
+    boot = bootstrap_from({"bootstrap": json.loads(args.bootstrap)}, args.seed)
+    with Stage("hri_render", params, inputs=inputs, outputs=outputs, seeds={"seed": args.seed}):
+        hri = load(args.data, args.labels, args.predictions, boot)
         tables = build_tables(hri, folds)
         for name, path in zip(TABLES, outputs, strict=True):
-            save_csv(path, tables[name])
+            save_csv(path, exact_thresholds(tables[name]))
     test = tables["test"]
     print(f"hri-tables: best test MCC {np.nanmax(test['MCC']):.3f} ({test.iloc[0]['config']})")
     return 0

@@ -39,7 +39,7 @@ rule simulate_hri:
     benchmark:
         "benchmarks/hri/simulate/{subject}.tsv"
     wildcard_constraints:
-        subject="|".join(HRI_SUBJECTS),
+        subject="|".join(HRI_SUBJECTS + HRI_FOLDS[HRI_HELDOUT]),
     conda:
         "../../envs/dpm.yaml"
     threads: 1
@@ -67,7 +67,7 @@ rule hri_split:
     benchmark:
         "benchmarks/hri/split/{split}.tsv"
     wildcard_constraints:
-        split="|".join(HRI_SPLITS),
+        split="|".join(HRI_EVAL_SPLITS),
     conda:
         "../../envs/dpm.yaml"
     threads: 1
@@ -95,7 +95,7 @@ rule hri_label:
     benchmark:
         "benchmarks/hri/label/{split}.tsv"
     wildcard_constraints:
-        split="|".join(HRI_SPLITS),
+        split="|".join(HRI_EVAL_SPLITS),
     priority: PRIORITY["label"]
     conda:
         "../../envs/dpm.yaml"
@@ -149,13 +149,13 @@ rule hri_train_pam:
 rule hri_evaluate:
     input:
         model="results/hri/models/{config}.safetensors",
-        data=[f"results/hri/data/{sp}.npz" for sp in HRI_SPLITS],
-        labels=[f"results/hri/labels/{sp}.npz" for sp in HRI_SPLITS],
+        data=[f"results/hri/data/{sp}.npz" for sp in HRI_EVAL_SPLITS],
+        labels=[f"results/hri/labels/{sp}.npz" for sp in HRI_EVAL_SPLITS],
     output:
-        pred=[f"results/hri/predictions/{{config}}/{sp}.npz" for sp in HRI_SPLITS],
+        pred=[f"results/hri/predictions/{{config}}/{sp}.npz" for sp in HRI_EVAL_SPLITS],
         pred_prov=[
             f"results/hri/predictions/{{config}}/{sp}.npz.prov.json"
-            for sp in HRI_SPLITS
+            for sp in HRI_EVAL_SPLITS
         ],
     log:
         "logs/hri/evaluate/{config}.log",
@@ -181,8 +181,8 @@ rule hri_evaluate:
 rule hri_tables:
     input:
         folds="results/hri/folds.json",
-        data=[f"results/hri/data/{sp}.npz" for sp in HRI_SPLITS],
-        labels=[f"results/hri/labels/{sp}.npz" for sp in HRI_SPLITS],
+        data=[f"results/hri/data/{sp}.npz" for sp in HRI_EVAL_SPLITS],
+        labels=[f"results/hri/labels/{sp}.npz" for sp in HRI_EVAL_SPLITS],
         predictions=hri_predictions(),
     output:
         **{
@@ -202,9 +202,12 @@ rule hri_tables:
         runtime=10,
     params:
         cfg=section("hri"),
+        seed=config["seed"],
+        bootstrap=json.dumps(config["evaluate"]["bootstrap"], sort_keys=True),
         code=code_hash("hri_render"),
     shell:
-        "dpm hri-tables --params {params.cfg:q} --folds {input.folds} --data {input.data}"
+        "dpm hri-tables --params {params.cfg:q} --seed {params.seed}"
+        " --bootstrap {params.bootstrap:q} --folds {input.folds} --data {input.data}"
         " --labels {input.labels} --predictions {input.predictions}"
         " --out-dir results/tables > {log} 2>&1"
 
@@ -213,7 +216,7 @@ rule hri_figures:
     input:
         data=[f"results/hri/data/{sp}.npz" for sp in HRI_SPLITS],
         labels=[f"results/hri/labels/{sp}.npz" for sp in HRI_SPLITS],
-        predictions=hri_predictions(),
+        predictions=hri_predictions(HRI_SPLITS),
     output:
         **{
             f: hri_reported(f"results/figures/hri_{f}.png", f, "Figures")

@@ -4,6 +4,7 @@ import re
 import sys
 
 from dpm.hri.folds import SPLITS as HRI_SPLITS
+from dpm.hri.folds import HELDOUT as HRI_HELDOUT
 from dpm.errors import InputError
 from dpm.hri.folds import assign as hri_assign
 
@@ -13,8 +14,26 @@ except InputError as exc:
     sys.stderr.write(f"dpm: error: {exc}\n")
     sys.exit(2)
 HRI_SUBJECTS = sorted(s for split in HRI_SPLITS for s in HRI_FOLDS[split])
-HRI_TABLES = ("train", "test", "horizons_D", "horizons_F", "subjects", "labels")
-HRI_FIGURES = ("approach", "ddm_score", "predictions", "ahead", "feint_alarms")
+# held-out kinds of people (beyond the thesis): simulated and evaluated, in no fold
+HRI_FOLDS[HRI_HELDOUT] = list(config["hri"]["heldout"]["kinds"])
+HRI_EVAL_SPLITS = (*HRI_SPLITS, HRI_HELDOUT)
+HRI_TABLES = (
+    "train",
+    "test",
+    "horizons_D",
+    "horizons_F",
+    "subjects",
+    "labels",
+    "heldout",
+)
+HRI_FIGURES = (
+    "approach",
+    "ddm_score",
+    "predictions",
+    "ahead",
+    "feint_alarms",
+    "feint_curve",
+)
 
 
 def hri_configs():
@@ -28,11 +47,9 @@ def hri_configs():
     ]
 
 
-def hri_predictions():
+def hri_predictions(splits=HRI_EVAL_SPLITS):
     return [
-        f"results/hri/predictions/{c}/{sp}.npz"
-        for c in hri_configs()
-        for sp in HRI_SPLITS
+        f"results/hri/predictions/{c}/{sp}.npz" for c in hri_configs() for sp in splits
     ]
 
 
