@@ -23,3 +23,9 @@ hri:
   steps: 3000                          # ~10 min a subject at 5 Hz
   resolution: 64
   grid: {cells: [ConvLSTM, ConvGRU], conditioning: [SA, none], modalities: [D, F]}
+  timing:                              # unhurried people; the quick profile's waits are shorter
+    idle_s: [0.3, 1.5]
+    walk_m: [1.0, 1.8]
+    hold_s: [0.3, 0.6]
+    wait_s: [0.3, 1.5]
+  heldout: {steps: 1500}               # each held-out kind, ~5 min

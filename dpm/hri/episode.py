@@ -1,9 +1,9 @@
 """One subject's session (thesis §4.2: ~3000 steps a person): the arm on its periodic policy,
 the person posed before every physics step, the bar experiment's camera and contact truth.
 
-The scene is the bar experiment's arm and camera (dpm/simulate/scene.py) without bars, plus the
-person's mocap bodies (dpm/hri/body.py); frames come from dpm/simulate/episode.py's Camera, so
-depth and grayscale are rendered exactly as for the bars. States may carry measurement noise:
+The scene is the bar experiment's arm (dpm/simulate/scene.py) without bars, plus the person's
+mocap bodies (dpm/hri/body.py), seen by HRI_CAMERA; frames come from dpm/simulate/episode.py's
+Camera, so depth and grayscale are rendered as for the bars. States may carry measurement noise:
 N(0, state_noise^2) on every state component, drawn from the subject's own noise seed.
 """
 
@@ -19,11 +19,16 @@ from dpm.hri.body import SEGMENTS, body_xml, pose
 from dpm.hri.nominal import NominalArm
 from dpm.hri.plan import Interaction, Person, plan_interactions
 from dpm.hri.subjects import Subject, draw_subject
-from dpm.robot import CONTROL_DT, PHYSICS_DT, SUBSTEPS, Arm
+from dpm.robot import CONTROL_DT, PHYSICS_DT, SUBSTEPS, Arm, CameraSpec
 from dpm.robot.mjcf import CAMERA_FAR, CAMERA_NEAR
 from dpm.simulate.episode import Camera
 from dpm.simulate.policy import policy_actions
-from dpm.simulate.scene import CAMERA
+
+# The bar camera (dpm/simulate/scene.py: 3.4 m up, 62 deg) sees the whole bar workspace, where a
+# person is ~4 x 5 pixels and a reaching hand about one at 32 x 32 (the PAMs then learned nothing:
+# test AUC 0.50). Like Baxter's head camera in §4.2, this one sits behind and above the arm's
+# base and looks at where people touch it (touched points x 0.2-0.85 m, y -1.0 to -0.4 m).
+HRI_CAMERA = CameraSpec(eye=(-0.2, 0.0, 2.0), target=(0.7, -1.2, 0.8), fovy=55.0)
 
 PLAN_KEYS = ("t_contact", "t_div", "t_reach", "t_release", "t_back")
 
@@ -46,7 +51,9 @@ def run_session(
     render: bool = True,
 ) -> dict[str, np.ndarray]:
     """States, actions, frames, contact truth of `steps` control steps (no leading E axis)."""
-    arm = Arm(camera=CAMERA, extra_bodies=body_xml(subject.build, subject.side, params["contact"]))
+    arm = Arm(
+        camera=HRI_CAMERA, extra_bodies=body_xml(subject.build, subject.side, params["contact"])
+    )
     m, d = arm.model, arm.data
     mocap = np.array([m.body_mocapid[m.body(f"person_{n}").id] for n in SEGMENTS])
     person = Person(subject, plan, nominal)
