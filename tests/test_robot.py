@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from dpm.config import defaults
 from dpm.robot import (
     CONTROL_DT,
     HOME,
@@ -15,13 +16,14 @@ from dpm.robot import (
     Arm,
     build_mjcf,
 )
-from dpm.simulate.scene import BAR_SLOTS, CAMERA
+from dpm.simulate.scene import CAMERA, scenario_arm
 
 
 def test_mjcf_compiles_with_and_without_bars() -> None:
     import mujoco  # after dpm, which selects headless EGL before mujoco loads
 
-    for bars in ((), BAR_SLOTS[:1], BAR_SLOTS):
+    two_bars = scenario_arm(defaults()["scenarios"]["bar2_cw_cw"])[0].bars
+    for bars in ((), two_bars[:1], two_bars):
         model = mujoco.MjModel.from_xml_string(build_mjcf(bars, CAMERA))
         assert model.nu == 7 + len(bars)
         assert model.opt.timestep == pytest.approx(PHYSICS_DT)
