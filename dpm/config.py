@@ -174,15 +174,15 @@ def parse_params(text: str, stage: str) -> dict[str, Any]:
     if not isinstance(params, dict):
         raise InputError(f"--params: expected a JSON object for section '{section}'")
     scenarios = {k: params.pop(k) for k in ("scenario", "scenarios") if k in params}
-    if spec.scenarios and not scenarios:
-        key = "scenario" if spec.scenarios == "one" else "scenarios"
-        raise InputError(f"--params: {stage} needs '{key}' (the config's scenario definitions)")
     sub = dict(schema()["properties"][section])
     if spec.reads != ("*",):
         sub["required"] = [k for k in sub.get("required", []) if k in spec.reads]
     msg = _first_error(params, sub, section) or _scenarios_error(scenarios)
     if msg:
         raise InputError(msg)
+    if spec.scenarios and not scenarios:
+        key = "scenario" if spec.scenarios == "one" else "scenarios"
+        raise InputError(f"--params: {stage} needs '{key}' (the config's scenario definitions)")
     if spec.reads != ("*",):
         params = {k: v for k, v in params.items() if k in spec.reads}
     return {**params, **scenarios}

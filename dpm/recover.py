@@ -50,7 +50,10 @@ def params_match(record: Mapping[str, Any], config: Mapping[str, Any]) -> bool:
     stage = record.get("stage") or ""
     if stage not in STAGES or STAGES[stage].section not in config:
         return True
-    return params_hash(stage_params(config, stage)) == record.get("params_hash")
+    scenario = ((record.get("params") or {}).get("scenario") or {}).get("slug")
+    if STAGES[stage].scenarios == "one" and scenario not in config.get("scenarios", {}):
+        return False
+    return params_hash(stage_params(config, stage, scenario)) == record.get("params_hash")
 
 
 def matches(records: Iterable[Mapping[str, Any]], config: Mapping[str, Any]) -> bool:

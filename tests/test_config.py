@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from dpm.config import derive_seed, parse_params, validate_config
+from dpm.config import derive_seed, merge, parse_params, validate_config
 from dpm.errors import InputError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -65,11 +65,7 @@ def test_default_profiles_are_valid():
     validate_config(base)
     for overlay in sorted((ROOT / "configs").glob("*.yaml")):
         merged = yaml.safe_load((ROOT / "config.yaml").read_text())
-        for section, values in (yaml.safe_load(overlay.read_text()) or {}).items():
-            if isinstance(values, dict):
-                merged[section].update(values)
-            else:
-                merged[section] = values
+        merge(merged, yaml.safe_load(overlay.read_text()) or {})  # recursive, as Snakemake
         validate_config(merged)
 
 

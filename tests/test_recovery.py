@@ -14,6 +14,7 @@ import pytest
 from workflow_helpers import TINY, audit, env_for, tiny_config
 
 from dpm.io import sha256
+from dpm.stages import stage_params
 
 pytestmark = pytest.mark.slow
 
@@ -136,7 +137,9 @@ def test_a_stage_run_by_hand_from_the_configfile_repeats_the_workflow(project, t
     assert out.read_bytes() == (project / "results" / "labels" / "thresholds.json").read_bytes()
     recorded = json.loads(Path(f"{out}.prov.json").read_text())["argv"]
     assert "--configfile" not in recorded and recorded[recorded.index("--seed") + 1] == "0"
-    assert json.loads(recorded[recorded.index("--params") + 1]) == tiny_config(project)["label"]
+    # exactly the keys label-threshold reads (dpm/stages.py)
+    expected = stage_params(tiny_config(project), "label_threshold")
+    assert json.loads(recorded[recorded.index("--params") + 1]) == expected
 
 
 def test_the_runs_crate_holds_every_artifact_and_validates(project, tmp_path):

@@ -12,13 +12,24 @@ import pytest
 import yaml
 from workflow_helpers import planned_jobs, snakemake, tiny_config
 
-from dpm.config import pam_config_names
+from dpm.config import pam_configurations
 
 pytestmark = pytest.mark.slow
 
 # Everything downstream of the labels of the bar scenarios and of the HRI sessions.
-AFTER_LABELS = {"train_pam", "evaluate", "tables", "figures", "results_page"}
+AFTER_PREDICTIONS = {"tables", "figures", "results_page", "video_hri"}
+AFTER_LABELS = {"train_pam", "evaluate"} | AFTER_PREDICTIONS
 HRI_AFTER_LABELS = {"hri_label", "hri_train_pam", "hri_evaluate", "hri_tables", "hri_figures"}
+
+
+def _videos(project: Path) -> set[str]:
+    """One video rule per scenario: each reads its scenario's predictions."""
+    return {f"video_{s}" for s in tiny_config(project)["scenarios"]}
+
+
+def _models(config: dict) -> int:
+    """Models the tiny profile trains and evaluates: the configurations and the baselines."""
+    return len(pam_configurations(config["pam"])) + len(config["pam"].get("baselines", []))
 
 
 def _plan(project: Path, overlay: dict) -> dict[str, int]:
@@ -47,19 +58,16 @@ def test_an_evaluate_key_reruns_evaluation_onward(project):
     batch = tiny_config(project)["evaluate"]["batch_size"]
     assert set(_plan(project, {"evaluate": {"batch_size": batch + 1}})) == {
         "evaluate",
-        "tables",
-        "figures",
-        "results_page",
         "hri_evaluate",
         "hri_tables",
         "hri_figures",
-    }
+    } | AFTER_PREDICTIONS | _videos(project)
 
 
 def test_a_label_key_reruns_labels_onward(project):
     jobs = _plan(project, {"label": {"quantile": 0.99}})
     assert set(jobs) == {"label_threshold", "label", "label_report"} | AFTER_LABELS | (
-        HRI_AFTER_LABELS
+        HRI_AFTER_LABELS | _videos(project)
     )
 
 
@@ -67,7 +75,7 @@ def test_a_ddm_key_reruns_the_ddm_onward(project):
     epochs = tiny_config(project)["ddm"]["epochs"]
     jobs = _plan(project, {"ddm": {"epochs": epochs + 1}})
     assert set(jobs) == {"train_ddm", "label_threshold", "label", "label_report"} | (
-        AFTER_LABELS | HRI_AFTER_LABELS
+        AFTER_LABELS | HRI_AFTER_LABELS | _videos(project)
     )
 
 
@@ -76,16 +84,17 @@ def test_one_scenarios_definition_reruns_that_scenario_onward(project):
     bars = [dict(b) for b in config["scenarios"]["bar2_cw_cw"]["bars"]]
     bars[1]["length"] = 1.3
     jobs = _plan(project, {"scenarios": {"bar2_cw_cw": {"bars": bars}}})
-    n_configs = len(pam_config_names(config["pam"]["grid"]))
-    # one scenario's simulation and labels; every model scores every scenario (one job each)
+    # one scenario's simulation and labels; every model scores every scenario (one job each);
+    # every scenario's video reruns too (evaluate rewrites every scenario's predictions)
     assert jobs == {
         "simulate_test": 1,
         "label": 1,
         "label_report": 1,
-        "evaluate": n_configs,
+        "evaluate": _models(config),
         "tables": 1,
         "figures": 1,
         "results_page": 1,
+        **{v: 1 for v in _videos(project)},
     }
 
 

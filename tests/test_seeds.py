@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from render_synth import SCENARIOS
 
 from dpm.errors import InputError
 from dpm.render.common import Bootstrap, Predictions
@@ -33,7 +34,7 @@ def _run(rng: np.random.Generator, noise: float) -> dict[str, np.ndarray]:
 
 
 def _seed(seed: int, noise: dict[str, float]) -> Predictions:
-    preds = Predictions(bootstrap=Bootstrap(samples=300, seed=0))
+    preds = Predictions(bootstrap=Bootstrap(samples=300, seed=0), scenarios=SCENARIOS)
     for config, sigma in noise.items():
         for split in ("val", "test"):
             rng = np.random.default_rng([seed, len(config), split == "test"])

@@ -16,6 +16,7 @@ import pytest
 from workflow_helpers import env_for, tiny_config
 
 from dpm.render.video import HEADER, size
+from dpm.scenarios import catalogue
 
 pytestmark = pytest.mark.slow
 
@@ -90,7 +91,8 @@ def _dpm_video(
     project: Path, preds: list[Path], out: list[Path], **evaluate: float
 ) -> subprocess.CompletedProcess:
     sc = "bar1_ccw"
-    params = json.dumps({**tiny_config(project)["evaluate"], **evaluate})
+    cfg = tiny_config(project)
+    params = json.dumps({**cfg["evaluate"], **evaluate, "scenarios": catalogue(cfg["scenarios"])})
     argv = ["dpm", "video", "--params", params, "--data", f"results/data/{sc}/test.npz"]
     argv += ["--labels", f"results/labels/{sc}/test.npz", "--predictions", *map(str, preds)]
     argv += ["--out", *map(str, out)]

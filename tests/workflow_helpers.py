@@ -7,8 +7,6 @@ import shutil
 import subprocess
 from pathlib import Path
 
-import yaml
-
 ROOT = Path(__file__).resolve().parents[1]
 TINY = "configs/tiny.yaml"
 
@@ -92,13 +90,9 @@ def artifacts(project: Path) -> dict[str, bytes]:
 
 def tiny_config(proj: Path) -> dict:
     """config.yaml overlaid with configs/tiny.yaml, as the tiny run sees it."""
-    merged = yaml.safe_load((proj / "config.yaml").read_text())
-    for key, value in yaml.safe_load((proj / TINY).read_text()).items():
-        if isinstance(value, dict):
-            merged[key].update(value)
-        else:
-            merged[key] = value
-    return merged
+    from dpm.config import load_config
+
+    return load_config([TINY], root=proj) or {}
 
 
 def audit(project: Path, *args: str, overlay: bool = True) -> subprocess.CompletedProcess:
