@@ -169,7 +169,8 @@ def sources(module: str, root: Path = PACKAGE_DIR) -> tuple[Path, ...]:
     return tuple(sorted(files))
 
 
-def _data_files(package: Path) -> set[Path]:
+@cache
+def _data_files(package: Path) -> frozenset[Path]:
     out: set[Path] = set()
     for path in package.rglob("*"):
         if path.suffix not in DATA_SUFFIXES:
@@ -179,4 +180,4 @@ def _data_files(package: Path) -> set[Path]:
             inner = inner.parent
         if inner == package:
             out.add(path)
-    return out
+    return frozenset(out)

@@ -12,6 +12,7 @@ from dpm.config import parse_params
 from dpm.errors import InputError
 from dpm.io import save_figure, save_npz
 from dpm.provenance import Stage
+from dpm.scenarios import splits
 from dpm.simulate.episode import simulate
 from dpm.simulate.policy import nominal_rollout, policy_actions
 
@@ -25,7 +26,7 @@ def main(args: argparse.Namespace) -> int:
         raise InputError(
             f"--scenario: '{args.scenario}', but --params defines scenario '{definition['slug']}'"
         )
-    known = ["train", "val", "test"] if definition.get("train", False) else ["test"]
+    known = splits({args.scenario: definition}, args.scenario)
     if args.split not in known:
         raise InputError(
             f"--split: '{args.split}' is not a split of '{args.scenario}' (one of {known})"
