@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import json
 import sys
 import tempfile
 from datetime import UTC, datetime
@@ -21,7 +22,7 @@ from typing import Any
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from workflow_helpers import copy_project, planned_jobs, snakemake, tiny_config  # noqa: E402
+from workflow_helpers import copy_project, job_stats, snakemake, tiny_config  # noqa: E402
 
 from dpm.config import validate_config  # noqa: E402
 from dpm.errors import InputError  # noqa: E402
@@ -52,18 +53,19 @@ def _candidates(value: Any) -> list[Any]:
     if isinstance(value, list) and len(value) > 1:
         return [value[:-1]]
     if isinstance(value, dict) and value:
-        first = next(iter(value))
-        if first == "bars":  # a scenario: move its first bar's rod length
+        if "bars" in value:  # a scenario: move its first bar's rod length
             bars = copy.deepcopy(value["bars"])
             bars[0]["length"] = round(bars[0]["length"] * 0.9, 4)
             return [{**value, "bars": bars}]
+        first = next(iter(value))
         return [{**value, first: c} for c in _candidates(value[first])]
     return []
 
 
-def changed_value(config: dict[str, Any], key: tuple[str, ...]) -> Any | None:
-    """A new value for `key` that the config check accepts, or None."""
+def _trials(config: dict[str, Any], key: tuple[str, ...]) -> list[Any]:
+    """New values for `key` that the config check accepts, in the order tried."""
     current = config[key[0]] if len(key) == 1 else config[key[0]][key[1]]
+    out = []
     for candidate in _candidates(current):
         trial = copy.deepcopy(config)
         if len(key) == 1:
@@ -74,24 +76,29 @@ def changed_value(config: dict[str, Any], key: tuple[str, ...]) -> Any | None:
             validate_config(trial)
         except InputError:
             continue
-        return candidate
-    return None
+        out.append(candidate)
+    return out
 
 
 def measure(project: Path) -> list[tuple[str, str, dict[str, int]]]:
+    """(key, the new value, the jobs a dry run plans) for each key; a value that the workflow's
+    own checks refuse (a key tied to another, e.g. hri.subjects to hri.folds) is skipped."""
     config = tiny_config(project)
     rows = []
     overlay = project / "reruns_overlay.yaml"
     for key in _keys(config):
-        value = changed_value(config, key)
-        name = ".".join(key)
-        if value is None:
-            rows.append((name, "(no valid other value found)", {}))
-            continue
-        overlay.write_text(yaml.safe_dump({key[0]: value if len(key) == 1 else {key[1]: value}}))
-        jobs = planned_jobs(project, overlays=(str(overlay),))
-        rows.append((name, yaml.safe_dump(value, default_flow_style=True).strip(), jobs))
-        print(f"{name}: {jobs}", file=sys.stderr)
+        name, row = ".".join(key), None
+        for value in _trials(config, key):
+            overlay.write_text(
+                yaml.safe_dump({key[0]: value if len(key) == 1 else {key[1]: value}})
+            )
+            res = snakemake(project, "-n", overlays=(str(overlay),), check=False)
+            if res.returncode == 0:
+                shown = json.dumps(value)
+                row = (name, shown, job_stats(res.stdout))
+                break
+        rows.append(row or (name, "(no other value the config accepts alone)", {}))
+        print(f"{name}: {rows[-1][2]}", file=sys.stderr)
     overlay.unlink(missing_ok=True)
     return rows
 
@@ -104,8 +111,10 @@ def render(rows: list[tuple[str, str, dict[str, int]]]) -> str:
         f"({datetime.now(UTC):%Y-%m-%d}); do not edit by hand. Each row: the key, the new value "
         "the overlay gave it, and the jobs (rule x count) of `snakemake -n` afterwards. "
         "`results_page` prints the whole config it ran with, so every key reruns that one page. "
-        "`threads` is a Snakemake resource, not a param: changing it reruns nothing (the sidecars "
-        "record the thread count each model was trained with).",
+        "`threads` is a Snakemake resource, not a stage param: beyond that page it reruns nothing "
+        "(the sidecars record the thread count each model was trained with). A key with no "
+        "row of jobs had no other value the config check accepts on its own (an empty list, a "
+        "key tied to another).",
         "",
         "| key | new value | jobs rerun |",
         "|---|---|---|",
