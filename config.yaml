@@ -95,8 +95,7 @@ hri:             # thesis §4.2: simulated subjects touch or feint the moving ar
     hold_s: [0.3, 0.6]                   # s
     wait_s: [0.2, 0.6]                   # s
   heldout:                               # beyond the thesis: kinds of people outside the ranges
-    steps: 300                           # above, each one subject, evaluated by every model
-    kinds:                               # each: hri.people with these ranges replaced
-      child: {stature: [1.10, 1.30]}     # children's stature (the training range 1.55-1.95)
-      clothing: {grey: [0.92, 1.0]}      # white clothing (training 0.15-0.85)
-      sector: {sector: [-125, -110]}     # another approach sector (training -80 to -20)
+    child: {stature: [1.10, 1.30]}       # above, each one subject evaluated by every model, its
+    clothing: {grey: [0.92, 1.0]}        # hri.people with these ranges replaced: children's
+    sector: {sector: [-125, -110]}       # stature, white clothing, another approach sector
+  heldout_steps: 300                     # control steps of each held-out session

@@ -28,4 +28,4 @@ hri:
     walk_m: [1.0, 1.8]
     hold_s: [0.3, 0.6]
     wait_s: [0.3, 1.5]
-  heldout: {steps: 1500}               # each held-out kind, ~5 min
+  heldout_steps: 1500                  # each held-out kind, ~5 min

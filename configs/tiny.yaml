@@ -27,4 +27,4 @@ hri:
   resolution: 16
   grid: {cells: [ConvLSTM], conditioning: [SA], modalities: [D, F]}
   timing: {idle_s: [0.2, 0.6], walk_m: [0.8, 1.2], hold_s: [0.3, 0.6], wait_s: [0.2, 0.6]}
-  heldout: {steps: 60}
+  heldout_steps: 60

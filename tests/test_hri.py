@@ -288,19 +288,19 @@ def test_every_rate_has_its_interval_and_thresholds_round_trip(hri_project: Path
 
 @pytest.mark.slow
 def test_heldout_kinds_in_their_own_table(hri_project: Path) -> None:
-    """Item 6a: every held-out kind (config hri.heldout.kinds) with a depth and a grayscale
+    """Item 6a: every held-out kind (config hri.heldout) with a depth and a grayscale
     row; its session drawn outside the training ranges and in no fold."""
     import pandas as pd
 
     params = tiny_params()
-    kinds = list(params["heldout"]["kinds"])
+    kinds = list(params["heldout"])
     frame = pd.read_csv(hri_project / "results" / "tables" / "hri_heldout.csv")
     for kind in kinds:
         assert set(frame.loc[frame["subject"] == kind, "modality"]) == {"D", "F"}, kind
     folds = json.loads((hri_project / "results" / "hri" / "folds.json").read_text())
     assert not set(kinds) & {s for split in SPLITS for s in folds[split]}
     child = np.load(hri_project / "results" / "hri" / "subjects" / "child.npz")
-    assert child["states"].shape[1] == params["heldout"]["steps"]
+    assert child["states"].shape[1] == params["heldout_steps"]
 
 
 def test_heldout_subjects_drawn_outside_the_training_ranges() -> None:
@@ -308,10 +308,10 @@ def test_heldout_subjects_drawn_outside_the_training_ranges() -> None:
     from dpm.hri.subjects import draw_subject
 
     params = tiny_params()
-    for kind, ranges in params["heldout"]["kinds"].items():
+    for kind, ranges in params["heldout"].items():
         p = session_params(params, kind)
         s = draw_subject(p["people"], 0, subject_index(kind, params))
-        assert p["steps"] == params["heldout"]["steps"]
+        assert p["steps"] == params["heldout_steps"]
         if "stature" in ranges:
             lo, hi = ranges["stature"]
             assert lo <= s.build.stature <= hi < params["people"]["stature"][0]

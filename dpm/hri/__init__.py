@@ -4,7 +4,7 @@
 session (body, habits and interaction plan from the config's `hri` section and seed), with the
 bar experiment's arm, camera and contact truth; the same npz keys as a scenario split, so the
 shared stages (`dpm label`, `dpm train-pam`, `dpm evaluate`) read it unchanged.
-`--subject child` (a kind of `hri.heldout.kinds`): a held-out subject, drawn from `hri.people`
+`--subject child` (a kind of `hri.heldout`): a held-out subject, drawn from `hri.people`
 with that kind's ranges replaced (beyond the thesis, item 6a), never in any fold.
 """
 
@@ -25,26 +25,26 @@ from dpm.provenance import Stage
 def subject_index(name: str, params: dict) -> int:
     """'S03' -> 2, checked against hri.subjects; a held-out kind -> subjects + its position."""
     n = params["subjects"]
-    kinds = list(params.get("heldout", {}).get("kinds", {}))
+    kinds = list(params.get("heldout", {}))
     if name in kinds:
         return n + kinds.index(name)
     if len(name) < 2 or name[0] != "S" or not name[1:].isdigit() or not 1 <= int(name[1:]) <= n:
         raise InputError(
             f"--subject: '{name}' is not one of S01..S{n:02d} (hri.subjects = {n})"
-            f" or of hri.heldout.kinds {kinds}"
+            f" or of the hri.heldout kinds {kinds}"
         )
     return int(name[1:]) - 1
 
 
 def session_params(params: dict[str, Any], name: str) -> dict[str, Any]:
     """The hri section a subject's session is simulated with: as it is for S01.., with the
-    kind's people ranges and `heldout.steps` for a held-out kind."""
+    kind's people ranges and `heldout_steps` for a held-out kind."""
     heldout = params.get("heldout", {})
-    if name not in heldout.get("kinds", {}):
+    if name not in heldout:
         return params
     out = copy.deepcopy(params)
-    out["people"].update(heldout["kinds"][name])
-    out["steps"] = heldout["steps"]
+    out["people"].update(heldout[name])
+    out["steps"] = params["heldout_steps"]
     return out
 
 

@@ -15,7 +15,7 @@ except InputError as exc:
     sys.exit(2)
 HRI_SUBJECTS = sorted(s for split in HRI_SPLITS for s in HRI_FOLDS[split])
 # held-out kinds of people (beyond the thesis): simulated and evaluated, in no fold
-HRI_FOLDS[HRI_HELDOUT] = list(config["hri"]["heldout"]["kinds"])
+HRI_FOLDS[HRI_HELDOUT] = list(config["hri"]["heldout"])
 HRI_EVAL_SPLITS = (*HRI_SPLITS, HRI_HELDOUT)
 HRI_TABLES = (
     "train",

@@ -187,7 +187,7 @@ properties:
     additionalProperties: false
     description: the human-robot interaction experiment (thesis §4.2); dpm/hri
     required: [subjects, folds, steps, resolution, grid, feint_fraction, divergence_steps,
-      state_noise, force_range, contact, people, timing, heldout]
+      state_noise, force_range, contact, people, timing, heldout, heldout_steps]
     properties:
       subjects: {type: integer, minimum: 3, description: "simulated subjects (thesis 13)"}
       folds:
@@ -267,27 +267,21 @@ properties:
           wait_s: {<<: *range, description: "s, waiting after walking away"}
       heldout:
         type: object
-        additionalProperties: false
-        required: [steps, kinds]
-        description: beyond the thesis, held-out kinds of people, one subject each, in no fold
-        properties:
-          steps: {type: integer, minimum: 60, description: "control steps per held-out session"}
-          kinds:
-            type: object
-            minProperties: 1
-            description: "kind name -> the hri.people ranges it replaces"
-            propertyNames: {pattern: "^[a-z][a-z_]*$"}
-            additionalProperties:
-              type: object
-              minProperties: 1
-              additionalProperties: false
-              properties:
-                stature: *range
-                girth: *range
-                walk_speed: *range
-                sector: {type: array, minItems: 2, maxItems: 2, items: {type: number}}
-                reach_s: *range
-                push_depth: *range
-                grey: *range
-                skin: *range
+        minProperties: 1
+        description: "beyond the thesis: kind name -> the hri.people ranges it replaces"
+        propertyNames: {pattern: "^[a-z][a-z_]*$"}
+        additionalProperties:
+          type: object
+          minProperties: 1
+          additionalProperties: false
+          properties:
+            stature: *range
+            girth: *range
+            walk_speed: *range
+            sector: {type: array, minItems: 2, maxItems: 2, items: {type: number}}
+            reach_s: *range
+            push_depth: *range
+            grey: *range
+            skin: *range
+      heldout_steps: {type: integer, minimum: 60, description: "control steps per held-out session"}
 
