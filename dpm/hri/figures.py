@@ -190,30 +190,36 @@ def feint_alarms_figure(hri: HRI) -> Any:
 
 
 def feint_curve_figure(hri: HRI) -> Any:
-    """Per modality's best config at its validation threshold, test subjects pooled: the share
-    of feints that diverged d steps before the would-be contact on which p_t+h fired."""
+    """Per modality's best config, test subjects pooled: the share of feints that diverged d
+    steps before the would-be contact on which p_t+h fired; top row at the validation threshold,
+    bottom row at the threshold chosen on the test subjects (Table 4.8's protocol)."""
     plt = _plt()
     configs = [c for c in (hri.best("D"), hri.best("F")) if c]
-    fig, axes = plt.subplots(1, max(len(configs), 1), figsize=(5 * max(len(configs), 1), 3.6),
-                             squeeze=False, sharey=True)  # fmt: skip
-    for ax, config in zip(axes[0], configs, strict=False):
-        alarms = feint_alarms(hri, config, "test", hri.threshold(config))
-        if not alarms:
-            continue
-        ds = sorted({d for d, _ in alarms})
-        fired = {d: np.array([f for dd, f in alarms if dd == d], float) for d in ds}
-        k = len(alarms[0][1])
-        colours = plt.cm.viridis(np.linspace(0, 0.9, k))
-        for h in range(k):
-            ax.plot(ds, [fired[d][:, h].mean() for d in ds], "o-", ms=3, lw=1,
-                    color=colours[h], label=f"p_t+{h + 1}")  # fmt: skip
-        for d in ds:
-            ax.annotate(f"n={len(fired[d])}", (d, -0.02), ha="center", va="top", fontsize=6,
-                        annotation_clip=False)  # fmt: skip
-        ax.set_title(f"{config} (validation threshold)", fontsize=9)
-        ax.set_xlabel("feint diverged d steps before the would-be contact")
-        ax.set_ylim(-0.08, 1.02)
-    axes[0, 0].set_ylabel("feints with a false alarm")
+    cols = max(len(configs), 1)
+    fig, axes = plt.subplots(2, cols, figsize=(5 * cols, 6.4), squeeze=False, sharey=True)
+    for col, config in enumerate(configs):
+        thresholds = (("validation", hri.threshold(config)),
+                      ("test-set", hri.row(config, "test")["threshold"]))  # fmt: skip
+        for row, (name, thr) in enumerate(thresholds):
+            ax = axes[row, col]
+            alarms = feint_alarms(hri, config, "test", thr)
+            if not alarms:
+                continue
+            ds = sorted({d for d, _ in alarms})
+            fired = {d: np.array([f for dd, f in alarms if dd == d], float) for d in ds}
+            k = len(alarms[0][1])
+            colours = plt.cm.viridis(np.linspace(0, 0.9, k))
+            for h in range(k):
+                ax.plot(ds, [fired[d][:, h].mean() for d in ds], "o-", ms=3, lw=1,
+                        color=colours[h], label=f"p_t+{h + 1}")  # fmt: skip
+            for d in ds:
+                ax.annotate(f"n={len(fired[d])}", (d, -0.02), ha="center", va="top", fontsize=6,
+                            annotation_clip=False)  # fmt: skip
+            ax.set_title(f"{config} ({name} threshold {thr:.3f})", fontsize=9)
+            ax.set_ylim(-0.08, 1.02)
+        axes[1, col].set_xlabel("feint diverged d steps before the would-be contact")
+    for row in range(2):
+        axes[row, 0].set_ylabel("feints with a false alarm")
     axes[0, -1].legend(fontsize=6, ncol=2)
     fig.tight_layout()
     return fig
