@@ -71,3 +71,18 @@ def test_replicate_of_reads_the_seed_folder() -> None:
     assert replicate_of("results/predictions/seed5/ConvGRU-F/bar1_cw/test.npz", [3, 5]) == 5
     with pytest.raises(InputError, match="seed 7"):
         replicate_of("results/predictions/seed7/ConvGRU-F/bar1_cw/test.npz", [3, 5])
+
+
+def test_seeds_table_cli_refuses_bad_input_in_one_line(tmp_path, capsys) -> None:
+    from dpm.cli import main
+
+    base = ["seeds-table", "--params", "{}", "--seed", "0", "--out", str(tmp_path / "s.csv")]
+    pred = str(tmp_path / "seed9" / "ConvGRU-F" / "bar1_cw" / "test.npz")
+    for extra, says in (
+        (["--seeds", "0", "0", "--predictions", pred], "repeats a seed"),
+        (["--seeds", "0", "1", "--predictions", pred], "seed 9 is not one of"),
+    ):
+        assert main([*base, *extra]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and says in err[0], err
+    assert not (tmp_path / "s.csv").exists()
