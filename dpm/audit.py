@@ -25,7 +25,13 @@ from dpm.config import load_config
 from dpm.errors import InputError
 from dpm.io import load_json, sha256
 from dpm.provenance import code_hash, sidecar_path
-from dpm.recover import matching_profiles, params_match, rebuild_hint, snakemake_command
+from dpm.recover import (
+    matching_profiles,
+    params_match,
+    rebuild_hint,
+    seed_match,
+    snakemake_command,
+)
 from dpm.stages import STAGES
 
 __all__ = ["main", "render_tree", "reproduce", "walk"]
@@ -91,8 +97,8 @@ def _config_drift(record: dict[str, Any], config: dict[str, Any] | None) -> list
     section = STAGES[stage].section if stage in STAGES else None
     if section and section in config and not params_match(record, config):
         problems.append(f"made with other '{section}' params than configured now")
-    seed = record.get("seeds", {}).get("seed")
-    if seed is not None and seed != config.get("seed"):
+    if not seed_match(record, config):
+        seed = record["seeds"]["seed"]
         problems.append(f"made with seed {seed}, configured seed is {config.get('seed')}")
     return problems
 

@@ -56,15 +56,19 @@ def params_match(record: Mapping[str, Any], config: Mapping[str, Any]) -> bool:
     return params_hash(stage_params(config, stage, scenario)) == record.get("params_hash")
 
 
+def seed_match(record: Mapping[str, Any], config: Mapping[str, Any]) -> bool:
+    """Whether a sidecar's global seed is one `config` gives its stage: the config's seed, or
+    for a PAM training any of pam.seeds (each replicate's model records its own seed)."""
+    seed = (record.get("seeds") or {}).get("seed")
+    allowed = {config.get("seed")}
+    if record.get("stage") == "train_pam":
+        allowed |= set(config.get("pam", {}).get("seeds", []))
+    return seed is None or seed in allowed
+
+
 def matches(records: Iterable[Mapping[str, Any]], config: Mapping[str, Any]) -> bool:
     """Whether every record's params and seed are those `config` gives its stage."""
-    for rec in records:
-        if not params_match(rec, config):
-            return False
-        seed = (rec.get("seeds") or {}).get("seed")
-        if seed is not None and seed != config.get("seed"):
-            return False
-    return True
+    return all(params_match(rec, config) and seed_match(rec, config) for rec in records)
 
 
 def matching_profiles(records: Iterable[Mapping[str, Any]], root: Path) -> list[tuple[str, ...]]:

@@ -73,6 +73,16 @@ def test_replicate_of_reads_the_seed_folder() -> None:
         replicate_of("results/predictions/seed7/ConvGRU-F/bar1_cw/test.npz", [3, 5])
 
 
+def test_a_replicate_models_seed_is_accepted_for_training_only() -> None:
+    from dpm.recover import seed_match
+
+    config = {"seed": 0, "pam": {"seeds": [0, 1, 2]}}
+    assert seed_match({"stage": "train_pam", "seeds": {"seed": 2}}, config)
+    assert not seed_match({"stage": "train_pam", "seeds": {"seed": 3}}, config)
+    assert not seed_match({"stage": "label", "seeds": {"seed": 2}}, config)
+    assert seed_match({"stage": "label", "seeds": {"seed": 0}}, config)
+
+
 def test_seeds_table_cli_refuses_bad_input_in_one_line(tmp_path, capsys) -> None:
     from dpm.cli import main
 
