@@ -3,6 +3,8 @@ and interval, and paired differences that say which are resolved."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from render_synth import SCENARIOS
@@ -86,7 +88,8 @@ def test_a_replicate_models_seed_is_accepted_for_training_only() -> None:
 def test_seeds_table_cli_refuses_bad_input_in_one_line(tmp_path, capsys) -> None:
     from dpm.cli import main
 
-    base = ["seeds-table", "--params", "{}", "--seed", "0", "--out", str(tmp_path / "s.csv")]
+    params = json.dumps({"scenarios": SCENARIOS})
+    base = ["seeds-table", "--params", params, "--seed", "0", "--out", str(tmp_path / "s.csv")]
     pred = str(tmp_path / "seed9" / "ConvGRU-F" / "bar1_cw" / "test.npz")
     for extra, says in (
         (["--seeds", "0", "0", "--predictions", pred], "repeats a seed"),
