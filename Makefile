@@ -42,4 +42,4 @@ lint: install
 	. $(VENV)/bin/activate && ruff check dpm tests bench envs && snakefmt --check Snakefile workflow/rules && snakemake --lint
 
 clean:
-	rm -rf results .snakemake
+	rm -rf results results-tiny results-paper .snakemake

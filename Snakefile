@@ -5,6 +5,9 @@
 configfile: "config.yaml"
 
 
+report: "workflow/report/workflow.rst"
+
+
 include: "workflow/rules/common.smk"
 include: "workflow/rules/babble.smk"
 include: "workflow/rules/simulate.smk"
@@ -12,8 +15,8 @@ include: "workflow/rules/ddm.smk"
 include: "workflow/rules/label.smk"
 include: "workflow/rules/pam.smk"
 include: "workflow/rules/evaluate.smk"
-include: "workflow/rules/render.smk"
 include: "workflow/rules/hri.smk"
+include: "workflow/rules/render.smk"
 include: "workflow/rules/video.smk"
 
 

@@ -2,6 +2,7 @@
 # configs/tiny.yaml (tests) and configs/paper.yaml (thesis scale) overlay this file.
 seed: 0
 threads: 1
+results: results   # this profile's folder: every artifact, log and benchmark of its run
 
 babble:
   steps: 20000

@@ -1,10 +1,10 @@
 """End to end: a finished run's wall time and every job's time and peak memory.
 
 Reads Snakemake's benchmark files (`benchmarks/**/*.tsv`: s, max_rss in MB, cpu_time, ...) of
-a project directory after a run, and the provenance sidecars (`results/**/*.prov.json`, start
-and end time of every artifact's job) for the run's wall time: last end - first start. Does
-not run anything. For a 2-core estimate without the real run: the larger of (sum of job
-seconds) / 2 and the longest chain of jobs is a lower bound.
+a finished run's results folder (results/, results-tiny/, ...), and its provenance sidecars
+(`**/*.prov.json`, start and end time of every artifact's job) for the run's wall time: last
+end - first start. Does not run anything. For a 2-core estimate without the real run: the
+larger of (sum of job seconds) / 2 and the longest chain of jobs is a lower bound.
 """
 
 from __future__ import annotations
@@ -37,15 +37,16 @@ def _span(prov: dict[str, Any]) -> tuple[float, float] | None:
     return (start, end) if start is not None and end is not None else None
 
 
-def read(project: Path) -> dict[str, Any]:
+def read(run: Path) -> dict[str, Any]:
+    """The jobs and wall time of the run whose results folder is `run`."""
     jobs = []
-    for tsv in sorted((project / "benchmarks").rglob("*.tsv")):
+    for tsv in sorted((run / "benchmarks").rglob("*.tsv")):
         with tsv.open() as f:
             rows = list(csv.DictReader(f, delimiter="\t"))
         if not rows:
             continue
         row = rows[-1]  # a rerun with `repeat` appends rows; the last is the latest
-        rel = tsv.relative_to(project / "benchmarks").with_suffix("")
+        rel = tsv.relative_to(run / "benchmarks").with_suffix("")
         stage = rel.parts[0] if len(rel.parts) > 1 else rel.name
         jobs.append(
             {
@@ -59,7 +60,7 @@ def read(project: Path) -> dict[str, Any]:
             }
         )
     spans = []
-    for prov in (project / "results").rglob("*.prov.json"):
+    for prov in run.rglob("*.prov.json"):
         span = _span(json.loads(prov.read_text()))
         if span:
             spans.append(span)
@@ -72,7 +73,7 @@ def read(project: Path) -> dict[str, Any]:
         st["max_rss_mb"] = max(st["max_rss_mb"], j["max_rss_mb"] or 0.0)
     total = sum(j["s"] for j in jobs)
     return {
-        "project": str(project),
+        "run": str(run),
         "wall_s": (max(e for _, e in spans) - min(s for s, _ in spans)) if spans else None,
         "job_seconds_total": total,
         "two_core_lower_bound_s": total / 2,

@@ -176,4 +176,4 @@ def e2e(res: dict[str, Any]) -> str:
         for name, s in sorted(res["stages"].items(), key=lambda kv: -kv[1]["s"])
     ]
     cols = ["stage", "jobs", "seconds (sum)", "longest job s", "peak max_rss MB"]
-    return _table(f"end to end: {res['project']}\n\n{summary}", cols, rows)
+    return _table(f"end to end: {res['run']}\n\n{summary}", cols, rows)

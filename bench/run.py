@@ -3,7 +3,7 @@
     python -m bench.run                        # simulate, train speed, streaming, DDM (+ MCC)
     python -m bench.run --only train streaming # a subset
     python -m bench.run --quick-data DIR       # MCC of reference vs fast on DIR's quick data
-    python -m bench.run --e2e-from DIR         # read a finished run's benchmarks/*.tsv only
+    python -m bench.run --e2e-from RUN         # a finished run's RUN/benchmarks/*.tsv only
     python -m bench.run --mcc-from A.json B.json  # merge MCC runs (e.g. reference and fast
                                                # run apart), with the paired differences
 
@@ -109,7 +109,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--variants", nargs="+", help="MCC comparison variants (default: all of bench/train.py)"
     )
-    ap.add_argument("--e2e-from", type=Path, help="read a finished run's benchmarks; run nothing")
+    ap.add_argument(
+        "--e2e-from", type=Path, help="a finished run's results folder: its benchmarks; run nothing"
+    )
     ap.add_argument(
         "--mcc-from", type=Path, nargs="+", help="merge saved MCC runs (JSON); run nothing"
     )

@@ -1,5 +1,6 @@
 # Thesis scale (overlay on config.yaml): 64x64 frames, Fig. 3.5 widths, the full grid plus DF.
 # Hours on a CPU; meant for a GPU or a cluster (profiles/slurm).
+results: results-paper
 babble:
   steps: 100000
 simulate:

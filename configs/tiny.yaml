@@ -1,4 +1,5 @@
 # Tiny profile: the whole DAG in well under 3 minutes, for the test suite (overlay on config.yaml).
+results: results-tiny   # its own folder: a tiny run never touches the quick results/
 babble:
   steps: 2000
 simulate:

@@ -4,6 +4,8 @@ For each artifact in the lineage it checks that
   - its `.prov.json` sidecar exists,
   - its bytes still hash to what its own sidecar recorded, and to what each consumer recorded,
   - it was made with the params, seed and stage code that are configured now.
+The config it compares with is the profile whose results folder holds the artifact (results-tiny/
+-> config.yaml + configs/tiny.yaml), or the --configfile overlays given; its first line names it.
 Exit 0 when everything matches, 1 when something does not (each problem named), 2 on bad input.
 """
 
@@ -28,7 +30,9 @@ from dpm.provenance import code_hash, sidecar_path
 from dpm.recover import (
     matching_profiles,
     params_match,
+    profile_of,
     rebuild_hint,
+    results_folder,
     seed_match,
     snakemake_command,
 )
@@ -166,12 +170,26 @@ def _numerics_difference(recorded: dict, rerun: dict) -> str:
     return f" (the backend differs: {changes}; the fast and plain paths round differently)"
 
 
-def assumed_config(configfiles: list[str], config: dict[str, Any] | None) -> str:
+def assumed_config(configfiles: list[str], config: dict[str, Any] | None, chosen: bool) -> str:
+    """The config line: which profile the audit compares with, and its results folder; `chosen`:
+    found from the folder of the audited path, not given by --configfile."""
     if config is None:
         return "config: none (no config.yaml in this folder): params and seeds not checked"
-    if not configfiles:
-        return "config: config.yaml (no --configfile overlay)"
-    return "config: config.yaml + " + " + ".join(configfiles)
+    name = " + ".join(["config.yaml", *configfiles])
+    how = "the profile of that folder" if chosen else "given"
+    if not configfiles and not chosen:
+        how = "no --configfile overlay"
+    return f"config: {name} ({how}; results folder {results_folder(config)}/)"
+
+
+def profile_for(path: str, configfiles: list[str]) -> tuple[list[str], bool]:
+    """The overlays to audit `path` with: --configfile's when given, else those of the profile
+    whose results folder holds `path` (results-tiny/... -> configs/tiny.yaml); and whether
+    they were found from the folder."""
+    if configfiles:
+        return configfiles, False
+    found = profile_of(path)
+    return (list(found), True) if found is not None else ([], False)
 
 
 def profile_note(nodes: dict[str, Node], configfiles: list[str]) -> str | None:
@@ -217,21 +235,23 @@ def main(args: argparse.Namespace) -> int:
     path = os.path.normpath(args.path)
     if not Path(path).is_file():
         raise InputError(f"{path}: file not found{rebuild_hint(path)}")
-    config = load_config(args.configfile)
-    nodes, problems = _check(path, args.configfile)
+    configfiles, chosen = profile_for(path, args.configfile)
+    config = load_config(configfiles)
+    nodes, problems = _check(path, configfiles)
     reproduced = None
     if args.reproduce:
         differ = reproduce(path)
         reproduced = not differ
         problems += differ
-    fix = fix_command(path, nodes, args.configfile)
-    note = profile_note(nodes, args.configfile)
+    fix = fix_command(path, nodes, configfiles)
+    note = profile_note(nodes, configfiles)
     rc = 0 if not problems else 1
     if args.json:
         out = {
             "root": path,
             "ok": not problems,
-            "config": ["config.yaml", *args.configfile] if config is not None else [],
+            "config": ["config.yaml", *configfiles] if config is not None else [],
+            "results": results_folder(config) if config is not None else None,
             "problems": problems,
             "reproduced": reproduced,
             "fix": shlex.join(fix) if fix else None,
@@ -241,7 +261,7 @@ def main(args: argparse.Namespace) -> int:
         }
         print(json.dumps(out, indent=2))
     else:
-        print(assumed_config(args.configfile, config))
+        print(assumed_config(configfiles, config, chosen))
         print("\n".join(render_tree(path, nodes)))
         print(f"\n{summary(nodes, problems)}")
         for line in problems:
@@ -253,7 +273,7 @@ def main(args: argparse.Namespace) -> int:
         if fix and (args.fix or args.run):
             print(f"fix: {shlex.join(fix)}")
     if fix and args.run:
-        return run_fix(path, fix, args.configfile)
+        return run_fix(path, fix, configfiles)
     return rc
 
 

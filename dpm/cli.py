@@ -182,6 +182,7 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             _req("--captions", "caption .rst files, in the same order", nargs="+"),
             _req("--run-config", "the whole config the workflow ran with, as JSON"),
             _req("--out", "the Markdown page"),
+            _req("--beside", "each table's caption as Markdown, in the same order", nargs="+"),
             (("--threads",), {"type": int, "default": 1, "help": "threads per job (reported)"}),
         ],
     ),

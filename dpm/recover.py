@@ -1,10 +1,11 @@
-"""The command that rebuilds a bad artifact, and the config profile a run's artifacts match.
+"""The command that rebuilds a bad artifact, and the config profile a run's artifacts belong to.
 
-A missing, truncated or otherwise unreadable artifact under a project's `results/` is rebuilt by
-Snakemake, from the project root: `snakemake -j2 --force PATH` (or `snakemake -j2 PATH` when the
-file is gone), with the `--configfile` overlay the artifact was made with. The overlay is found
-from the artifact's provenance sidecar: the profile (config.yaml alone, or config.yaml plus one
-of `configs/*.yaml`) whose config section hashes to the params the sidecar recorded.
+Each profile keeps its run in its own folder of the project root (config key `results`: results/
+for config.yaml alone, results-tiny/ for configs/tiny.yaml, ...). A missing, truncated or
+otherwise unreadable artifact is rebuilt by Snakemake, from the project root: `snakemake -j2
+--force PATH` (or `snakemake -j2 PATH` when the file is gone), with the `--configfile` overlay of
+the profile whose folder holds it; where several profiles share a folder (an overlay that only
+adds to its profile, like configs/seeds.yaml), the one whose params the sidecar recorded.
 """
 
 from __future__ import annotations
@@ -21,12 +22,17 @@ from dpm.stages import STAGES, stage_params
 
 
 def project_of(path: str | Path) -> tuple[Path, Path] | None:
-    """(project root, path relative to it) when `path` lies under a workflow's `results/`."""
+    """(project root, path relative to it) when `path` lies in a folder of a workflow's root
+    (a profile's results folder)."""
     absolute = Path(path).resolve()
     for parent in absolute.parents:
-        if parent.name == "results" and (parent.parent / "Snakefile").is_file():
+        if parent.parent != parent and (parent.parent / "Snakefile").is_file():
             return parent.parent, absolute.relative_to(parent.parent)
     return None
+
+
+def results_folder(config: Mapping[str, Any]) -> str:
+    return str(config.get("results", "results"))
 
 
 def profiles(root: Path) -> dict[tuple[str, ...], dict[str, Any]]:
@@ -77,6 +83,20 @@ def matching_profiles(records: Iterable[Mapping[str, Any]], root: Path) -> list[
     return [name for name, cfg in profiles(root).items() if matches(records, cfg)]
 
 
+def profile_of(path: str | Path) -> tuple[str, ...] | None:
+    """The overlays of the profile whose results folder holds `path`: of several sharing the
+    folder, the first whose params the artifact's sidecar recorded; None outside a project or
+    in a folder no profile writes."""
+    where = project_of(path)
+    if where is None:
+        return None
+    root, rel = where
+    owners = {n: c for n, c in profiles(root).items() if results_folder(c) == rel.parts[0]}
+    rec = _record(root / rel)
+    fitting = [n for n, c in owners.items() if rec is not None and matches([rec], c)]
+    return (fitting or list(owners) or [None])[0]
+
+
 def configfile_args(overlays: Iterable[str]) -> list[str]:
     overlays = list(overlays)
     return ["--configfile", *overlays] if overlays else []
@@ -106,16 +126,12 @@ def _record(path: Path) -> dict[str, Any] | None:
 
 
 def rebuild_hint(path: str | Path) -> str:
-    """'; rebuild it: <command>' for an artifact of a workflow's results/, else ''."""
+    """'; rebuild it: <command>' for an artifact of a profile's results folder, else ''."""
     where = project_of(path)
     if where is None:
         return ""
     root, rel = where
-    overlays: tuple[str, ...] = ()
-    rec = _record(root / rel)
-    if rec is not None:
-        found = matching_profiles([rec], root)
-        overlays = found[0] if found else ()
+    overlays = profile_of(root / rel) or ()
     force = ["--force"] if (root / rel).exists() else []
     cmd = ["snakemake", "-j2", *force, str(rel), *configfile_args(overlays)]
     prefix = "" if root == Path.cwd().resolve() else f"cd {shlex.quote(str(root))} && "

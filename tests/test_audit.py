@@ -47,7 +47,9 @@ def project(tmp_path, monkeypatch):
 def test_summary_names_the_config_counts_problems_and_the_profile_that_fits(project, capsys):
     assert audit.main(audit_args("results/labels/top.npz")) == 1
     out = capsys.readouterr().out
-    assert out.splitlines()[0] == "config: config.yaml (no --configfile overlay)"
+    # both profiles write results/: the one of config.yaml alone, which the artifact fits
+    first = "config: config.yaml (the profile of that folder; results folder results/)"
+    assert out.splitlines()[0] == first
     assert "2 artifacts checked: 1 problems in 1 artifacts" in out
     assert "made with other 'babble' params" in out
     assert "note: every artifact matches the params of the run with --configfile configs/sm" in out

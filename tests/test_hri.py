@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from workflow_helpers import RESULTS
 
 from dpm.hri.episode import run_session, simulate_subject, subject_plan
 from dpm.hri.folds import SPLITS, assign
@@ -215,8 +216,8 @@ def test_bar_experiment_untouched() -> None:
 HRI_TABLE_NAMES = ("train", "test", "horizons_D", "horizons_F", "subjects", "labels", "heldout")
 HRI_FIGURE_NAMES = ("approach", "ddm_score", "predictions", "ahead", "feint_alarms", "feint_curve")
 HRI_TARGETS = [
-    *(f"results/tables/hri_{t}.csv" for t in HRI_TABLE_NAMES),
-    *(f"results/figures/hri_{f}.png" for f in HRI_FIGURE_NAMES),
+    *(f"{RESULTS}/tables/hri_{t}.csv" for t in HRI_TABLE_NAMES),
+    *(f"{RESULTS}/figures/hri_{f}.png" for f in HRI_FIGURE_NAMES),
 ]
 
 
@@ -236,7 +237,7 @@ def test_hri_tables_have_the_thesis_shapes(hri_project: Path) -> None:
     params = tiny_params()
     grid = params["grid"]
     n_cfg = len(grid["cells"]) * len(grid["conditioning"]) * len(grid["modalities"])
-    tables = hri_project / "results" / "tables"
+    tables = hri_project / RESULTS / "tables"
     main = ["config", "true+", "pred+", "precision", "recall", "MCC", "threshold", "AUC"]
     train = pd.read_csv(tables / "hri_train.csv")
     test = pd.read_csv(tables / "hri_test.csv")
@@ -250,7 +251,7 @@ def test_hri_tables_have_the_thesis_shapes(hri_project: Path) -> None:
         assert len(hz) == k + 1 and hz["horizon"].iloc[-1] == "Overall"
         assert hz["config"].iloc[0].endswith(f"-{mod}")
     subjects = pd.read_csv(tables / "hri_subjects.csv")
-    folds = json.loads((hri_project / "results" / "hri" / "folds.json").read_text())
+    folds = json.loads((hri_project / RESULTS / "hri" / "folds.json").read_text())
     assert sorted(set(subjects["subject"])) == folds["test"]
     assert {"MCC", "all_ahead", "feint_alarm", "label_F1"} <= set(subjects.columns)
     labels = pd.read_csv(tables / "hri_labels.csv")
@@ -270,7 +271,7 @@ def test_every_rate_has_its_interval_and_thresholds_round_trip(hri_project: Path
 
     from dpm import metrics
 
-    tables = hri_project / "results" / "tables"
+    tables = hri_project / RESULTS / "tables"
     for name in ("train", "test", "horizons_D", "horizons_F", "subjects", "heldout"):
         frame = pd.read_csv(tables / f"hri_{name}.csv")
         rates = [c for c in frame.columns if c.startswith(("precision", "recall", "MCC"))]
@@ -282,7 +283,7 @@ def test_every_rate_has_its_interval_and_thresholds_round_trip(hri_project: Path
             assert ok.all(), (name, col)
     test = pd.read_csv(tables / "hri_test.csv", dtype={"threshold": str, "threshold_val": str})
     row = test.iloc[0]
-    run = np.load(hri_project / "results" / "hri" / "predictions" / row["config"] / "test.npz")
+    run = np.load(hri_project / RESULTS / "hri" / "predictions" / row["config"] / "test.npz")
     counts = metrics.confusion(run["label"].astype(bool), run["prob"], float(row["threshold"]))
     assert counts.true_pos == row["true+"] and counts.pred_pos == row["pred+"]
 
@@ -295,12 +296,12 @@ def test_heldout_kinds_in_their_own_table(hri_project: Path) -> None:
 
     params = tiny_params()
     kinds = list(params["heldout"])
-    frame = pd.read_csv(hri_project / "results" / "tables" / "hri_heldout.csv")
+    frame = pd.read_csv(hri_project / RESULTS / "tables" / "hri_heldout.csv")
     for kind in kinds:
         assert set(frame.loc[frame["subject"] == kind, "modality"]) == {"D", "F"}, kind
-    folds = json.loads((hri_project / "results" / "hri" / "folds.json").read_text())
+    folds = json.loads((hri_project / RESULTS / "hri" / "folds.json").read_text())
     assert not set(kinds) & {s for split in SPLITS for s in folds[split]}
-    child = np.load(hri_project / "results" / "hri" / "subjects" / "child.npz")
+    child = np.load(hri_project / RESULTS / "hri" / "subjects" / "child.npz")
     assert child["states"].shape[1] == params["heldout_steps"]
 
 
@@ -327,8 +328,8 @@ def test_no_test_subject_among_a_models_inputs(hri_project: Path) -> None:
 
     from workflow_helpers import TINY, env_for
 
-    folds = json.loads((hri_project / "results" / "hri" / "folds.json").read_text())
-    models = sorted((hri_project / "results" / "hri" / "models").glob("*.safetensors"))
+    folds = json.loads((hri_project / RESULTS / "hri" / "folds.json").read_text())
+    models = sorted((hri_project / RESULTS / "hri" / "models").glob("*.safetensors"))
     assert models
     for model in models:
         res = subprocess.run(
@@ -341,10 +342,10 @@ def test_no_test_subject_among_a_models_inputs(hri_project: Path) -> None:
         report = json.loads(res.stdout)
         assert res.returncode == 0 and report["ok"], report["problems"]
         lineage = report["artifacts"]
-        sessions = {Path(p).stem for p in lineage if p.startswith("results/hri/subjects/")}
+        sessions = {Path(p).stem for p in lineage if p.startswith(f"{RESULTS}/hri/subjects/")}
         assert sessions == set(folds["train"]) | set(folds["val"]), model.name
         assert not sessions & set(folds["test"])
-        assert "results/hri/folds.json" in lineage
+        assert f"{RESULTS}/hri/folds.json" in lineage
 
 
 def test_touch_times_spread_over_the_arms_phase() -> None:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from workflow_helpers import TINY, audit, env_for, tiny_config
+from workflow_helpers import RESULTS, TINY, audit, env_for, tiny_config
 
 from dpm.io import sha256
 from dpm.stages import stage_params
@@ -19,27 +19,37 @@ from dpm.stages import stage_params
 pytestmark = pytest.mark.slow
 
 
-def test_audit_names_the_config_it_assumed_and_the_profile_that_fits(project):
-    res = audit(project, "results/tables/test.csv", overlay=False)
+def test_audit_reads_the_profile_of_the_folder_and_names_it(project):
+    res = audit(project, f"{RESULTS}/tables/test.csv", overlay=False)
+    assert res.returncode == 0, res.stdout[-2000:]
+    first = res.stdout.splitlines()[0]
+    assert first == (
+        f"config: config.yaml + {TINY} (the profile of that folder; results folder {RESULTS}/)"
+    )
+    # Another profile named by hand: every drifted artifact counted, and the one that fits named
+    paper = "configs/paper.yaml"
+    res = audit(project, f"{RESULTS}/tables/test.csv", "--configfile", paper, overlay=False)
     assert res.returncode == 1
     lines = res.stdout.splitlines()
-    assert lines[0] == "config: config.yaml (no --configfile overlay)"
+    assert lines[0] == f"config: config.yaml + {paper} (given; results folder results-paper/)"
     summary = next(ln for ln in lines if " artifacts checked: " in ln)
-    n_problems = sum(1 for ln in lines if ln.startswith("  results/"))
+    n_problems = sum(1 for ln in lines if ln.startswith(f"  {RESULTS}/"))
+    assert n_problems > 0
     assert summary.endswith(f": {n_problems} problems in {n_problems} artifacts"), summary
     assert f"the run with --configfile {TINY}; audit with that" in res.stdout
 
 
 def test_audit_fix_run_rebuilds_a_truncated_artifact(project):
-    table = project / "results" / "tables" / "labels.csv"
+    table = project / RESULTS / "tables" / "labels.csv"
     original = table.read_bytes()
     try:
         table.write_bytes(original[: len(original) // 2])
-        res = audit(project, "results/tables/labels.csv", "--fix")
+        res = audit(project, f"{RESULTS}/tables/labels.csv", "--fix")
         assert res.returncode == 1
-        fix = "snakemake -j2 results/tables/labels.csv --forcerun results/tables/labels.csv"
+        table_path = f"{RESULTS}/tables/labels.csv"
+        fix = f"snakemake -j2 {table_path} --forcerun {table_path}"
         assert f"fix: {fix} --configfile {TINY}" in res.stdout.splitlines()
-        res = audit(project, "results/tables/labels.csv", "--fix", "--run")
+        res = audit(project, f"{RESULTS}/tables/labels.csv", "--fix", "--run")
         assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-3000:]
         assert "after the fix: " in res.stdout and res.stdout.rstrip().endswith("all match")
         assert table.read_bytes() == original
@@ -60,7 +70,7 @@ def _rerun(project: Path, command: str, inp: str, bad: Path, out_dir: Path):
 
 def _command_reading(project: Path, command: str, inp: str) -> dict:
     """The sidecar record of a `dpm <command>` run of the tiny run that read `inp`."""
-    for side in sorted((project / "results").rglob("*.prov.json")):
+    for side in sorted((project / RESULTS).rglob("*.prov.json")):
         rec = json.loads(side.read_text())
         if rec["argv"][1] == command and inp in rec["inputs"]:
             return rec
@@ -68,7 +78,7 @@ def _command_reading(project: Path, command: str, inp: str) -> dict:
 
 
 def test_a_truncated_episode_file_fails_label_naming_the_rebuild(project, tmp_path):
-    data = "results/data/bar1_ccw/test.npz"
+    data = f"{RESULTS}/data/bar1_ccw/test.npz"
     rec = _command_reading(project, "label", data)
     victim = project / data
     original = victim.read_bytes()
@@ -87,7 +97,7 @@ def test_a_truncated_episode_file_fails_label_naming_the_rebuild(project, tmp_pa
 
 
 def test_a_nan_joint_velocity_is_refused_by_every_stage_that_reads_it(project, tmp_path):
-    data = "results/data/bar1_cw/test.npz"
+    data = f"{RESULTS}/data/bar1_cw/test.npz"
     with np.load(project / data) as npz:
         arrays = {k: npz[k] for k in npz.files}
     arrays["states"][0, 5, 7] = np.nan  # joint 1's velocity, episode 0, step 5
@@ -104,7 +114,7 @@ def test_a_nan_joint_velocity_is_refused_by_every_stage_that_reads_it(project, t
 
 def test_the_venvs_snakemake_runs_without_activation(project):
     """`.venv/bin/snakemake` with no venv on PATH: the rules run the dpm of its Python."""
-    table = project / "results" / "tables" / "labels.csv"
+    table = project / RESULTS / "tables" / "labels.csv"
     before = table.read_bytes()
     env = dict(env_for(project), PATH="/usr/bin:/bin")
     snakemake_script = Path(sys.executable).parent / "snakemake"
@@ -113,7 +123,7 @@ def test_the_venvs_snakemake_runs_without_activation(project):
             str(snakemake_script),
             "-j2",
             "--forcerun",
-            "results/tables/labels.csv",
+            f"{RESULTS}/tables/labels.csv",
             "--configfile",
             TINY,
         ],
@@ -128,13 +138,13 @@ def test_the_venvs_snakemake_runs_without_activation(project):
 
 def test_a_stage_run_by_hand_from_the_configfile_repeats_the_workflow(project, tmp_path):
     out = tmp_path / "thresholds.json"
-    argv = ["label-threshold", "--configfile", TINY, "--ddm", "results/models/ddm.safetensors"]
-    argv += ["--babble", "results/data/babble.npz", "--out", str(out)]
+    argv = ["label-threshold", "--configfile", TINY, "--ddm", f"{RESULTS}/models/ddm.safetensors"]
+    argv += ["--babble", f"{RESULTS}/data/babble.npz", "--out", str(out)]
     res = subprocess.run(
         ["dpm", *argv], cwd=project, env=env_for(project), capture_output=True, text=True
     )
     assert res.returncode == 0, res.stderr[-2000:]
-    assert out.read_bytes() == (project / "results" / "labels" / "thresholds.json").read_bytes()
+    assert out.read_bytes() == (project / RESULTS / "labels" / "thresholds.json").read_bytes()
     recorded = json.loads(Path(f"{out}.prov.json").read_text())["argv"]
     assert "--configfile" not in recorded and recorded[recorded.index("--seed") + 1] == "0"
     # exactly the keys label-threshold reads (dpm/stages.py)
@@ -158,7 +168,7 @@ def test_the_runs_crate_holds_every_artifact_and_validates(project, tmp_path):
     back = ROCrate(out)
     assert back.root_dataset["license"].id == "https://spdx.org/licenses/MIT"
     files = {e.id: e for e in back.get_entities() if "File" in e.type}
-    for path in (project / "results").rglob("*"):
+    for path in (project / RESULTS).rglob("*"):
         if path.is_file():
             rel = str(path.relative_to(project))
             assert files[rel]["sha256"] == sha256(path), rel

@@ -392,11 +392,15 @@ def test_results_page_is_rendered_from_checked_tables(synth: list[Path], tmp_pat
         params=PARAMS,
         tables=[str(out / f"{n}.csv") for n in names],
         captions=[str(root / f"{n}.rst") for n in names],
-        run_config=json.dumps({"seed": 0, "threads": 1}),
+        run_config=json.dumps({"seed": 0, "threads": 1, "results": "results-x"}),
         out=str(tmp_path / "results.md"),
+        beside=[str(out / f"{n}.md") for n in names],
         threads=1,
     )
     assert markdown.main(page_args) == 0
+    beside = (out / "horizons.md").read_text()  # the caption beside its CSV, and whose run
+    assert beside.startswith("# horizons.csv\n\nAnalogue of the thesis' Table 4.3")
+    assert "the `tables` stage" in beside and "`results-x/`" in beside
     page = (tmp_path / "results.md").read_text()
     row = pd.read_csv(out / "test.csv", dtype=str).iloc[0]
     assert f"{row['MCC']} [{row['MCC_lo']}, {row['MCC_hi']}]" in page  # the CSV's own text

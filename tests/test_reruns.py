@@ -10,7 +10,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import yaml
-from workflow_helpers import planned_jobs, snakemake, tiny_config
+from workflow_helpers import RESULTS, planned_jobs, snakemake, tiny_config
 
 from dpm.config import pam_configurations
 
@@ -127,8 +127,8 @@ def test_a_seventh_scenario_declared_in_an_overlay_gets_its_row(project, tmp_pat
     assert jobs["simulate_test"] == 1 and jobs["label"] == 1
     assert not {"babble", "train_ddm", "train_pam", "simulate"} & set(jobs)
     snakemake(copy, overlays=(str(overlay),))
-    table = pd.read_csv(copy / "results" / "tables" / "generalization.csv")
+    table = pd.read_csv(copy / RESULTS / "tables" / "generalization.csv")
     assert "1-Bar Clockwise, fast" in set(table["scenario"])
-    labels = pd.read_csv(copy / "results" / "tables" / "labels.csv")
+    labels = pd.read_csv(copy / RESULTS / "tables" / "labels.csv")
     assert "1-Bar Clockwise, fast" in set(labels["scenario"])
-    assert (copy / "results" / "figures" / "scene_bar1_fast.png").is_file()
+    assert (copy / RESULTS / "figures" / "scene_bar1_fast.png").is_file()

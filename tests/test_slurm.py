@@ -25,6 +25,7 @@ import pytest
 import yaml
 from slurm_cluster import Cluster, ensure_slurm
 from workflow_helpers import (
+    RESULTS,
     TINY,
     artifacts,
     copy_project,
@@ -155,9 +156,8 @@ def slurm_then_local(cluster, project: Path, targets: list[str]) -> dict:
         assert f"_slurm_rpc_submit_batch_job: JobId={jobid} " in ctld, (rule, jobid)
         assert f"_job_complete: JobId={jobid} WEXITSTATUS 0" in ctld, (rule, jobid)
     on_slurm = artifacts(project)
-    for name in ("results", "benchmarks", "logs"):
-        if (project / name).exists():
-            shutil.move(project / name, project / f"{name}.slurm")
+    slurm_results = project / f"{RESULTS}.slurm"
+    shutil.move(project / RESULTS, slurm_results)
 
     t0 = time.monotonic()
     set_threads = ["--set-threads", *threads] if threads else []
@@ -169,15 +169,14 @@ def slurm_then_local(cluster, project: Path, targets: list[str]) -> dict:
     differ = [name for name in local if local[name] != on_slurm[name]]
     assert not differ, f"artifacts differ between the slurm and the local run: {differ}"
     sides = sorted(
-        p.relative_to(project / "results") for p in (project / "results").rglob("*.prov.json")
+        p.relative_to(project / RESULTS) for p in (project / RESULTS).rglob("*.prov.json")
     )
     assert sides == sorted(
-        p.relative_to(project / "results.slurm")
-        for p in (project / "results.slurm").rglob("*.prov.json")
+        p.relative_to(slurm_results) for p in slurm_results.rglob("*.prov.json")
     )
     drift = {}
     for rel in sides:
-        keys = sidecar_diff(project / "results" / rel, project / "results.slurm" / rel)
+        keys = sidecar_diff(project / RESULTS / rel, slurm_results / rel)
         if keys:
             drift[str(rel)] = keys
     assert not drift, f"provenance differs beyond timings and host: {drift}"
@@ -197,7 +196,7 @@ def slurm_then_local(cluster, project: Path, targets: list[str]) -> dict:
 @smoke
 def test_profile_runs_first_jobs_through_slurm(cluster, tmp_path):
     """A slice of the real DAG (babble and one simulation) via the profile: about a minute."""
-    targets = ["results/data/babble.npz", "results/data/bar1_ccw/test.npz"]
+    targets = [f"{RESULTS}/data/babble.npz", f"{RESULTS}/data/bar1_ccw/test.npz"]
     slurm_then_local(cluster, copy_project(tmp_path / "project"), targets)
 
 

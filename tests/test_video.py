@@ -13,7 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from workflow_helpers import env_for, tiny_config
+from workflow_helpers import RESULTS, TINY, env_for, tiny_config
 
 from dpm.render.video import HEADER, size
 from dpm.scenarios import catalogue
@@ -39,15 +39,16 @@ def _read(path: Path) -> tuple[list[np.ndarray], float]:
 def _videos(project: Path) -> list[tuple[Path, Path, int]]:
     """(video, its episodes file, episode index) for every video the default target makes."""
     cfg = tiny_config(project)
+    res = project / RESULTS
     out = [
-        (project / f"results/videos/{sc}/ep{e:02d}.mp4", project / f"results/data/{sc}/test.npz", e)
+        (res / f"videos/{sc}/ep{e:02d}.mp4", res / f"data/{sc}/test.npz", e)
         for sc in cfg["scenarios"]
         for e in range(cfg["simulate"]["episodes"]["test"])
     ]
-    hri = project / "results/hri/data/test.npz"
+    hri = res / "hri/data/test.npz"
     with np.load(hri) as z:
         subjects = z["subject"].astype(str).tolist()
-    return out + [(project / f"results/videos/hri/{s}.mp4", hri, e) for e, s in enumerate(subjects)]
+    return out + [(res / f"videos/hri/{s}.mp4", hri, e) for e, s in enumerate(subjects)]
 
 
 def _red(frame: np.ndarray) -> bool:
@@ -77,7 +78,7 @@ def test_a_video_per_test_episode_with_a_frame_per_step(project):
 
 def test_videos_are_outside_the_tables_dag(project):
     res = subprocess.run(
-        ["snakemake", "-n", "-F", "results/tables/test.csv", "--configfile", "configs/tiny.yaml"],
+        ["snakemake", "-n", "-F", f"{RESULTS}/tables/test.csv", "--configfile", TINY],
         cwd=project,
         env=env_for(project),
         capture_output=True,
@@ -93,15 +94,15 @@ def _dpm_video(
     sc = "bar1_ccw"
     cfg = tiny_config(project)
     params = json.dumps({**cfg["evaluate"], **evaluate, "scenarios": catalogue(cfg["scenarios"])})
-    argv = ["dpm", "video", "--params", params, "--data", f"results/data/{sc}/test.npz"]
-    argv += ["--labels", f"results/labels/{sc}/test.npz", "--predictions", *map(str, preds)]
+    argv = ["dpm", "video", "--params", params, "--data", f"{RESULTS}/data/{sc}/test.npz"]
+    argv += ["--labels", f"{RESULTS}/labels/{sc}/test.npz", "--predictions", *map(str, preds)]
     argv += ["--out", *map(str, out)]
     return subprocess.run(argv, cwd=project, env=env_for(project), capture_output=True, text=True)
 
 
 def test_predictions_of_another_length_are_refused_with_one_line(project, tmp_path):
-    config = sorted((project / "results/predictions").iterdir())[0].name
-    src = project / "results/predictions" / config
+    config = sorted((project / f"{RESULTS}/predictions").iterdir())[0].name
+    src = project / f"{RESULTS}/predictions" / config
     val = tmp_path / config / "bar1_cw" / "val.npz"
     test = tmp_path / config / "bar1_ccw" / "test.npz"
     val.parent.mkdir(parents=True)

@@ -20,6 +20,7 @@ import pandas as pd
 import pytest
 import yaml
 from workflow_helpers import (
+    RESULTS,
     TINY,
     artifacts,
     audit,
@@ -46,7 +47,7 @@ def test_tables_have_the_thesis_shapes(project):
     n_cfg = len(pam_configurations(cfg["pam"]))  # ranked: the grid and pam.extra
     assert cfg["pam"]["baselines"] == ["SA-only"]
     n_models = n_cfg + 1  # then the SA-only baseline, trained and scored like them
-    tables = project / "results" / "tables"
+    tables = project / RESULTS / "tables"
     for name in ("test.csv", "train.csv"):
         df = pd.read_csv(tables / name)
         assert list(df.columns) == MAIN_COLUMNS and len(df) == n_models + 1
@@ -88,9 +89,9 @@ def _check_intervals(df: pd.DataFrame, names: tuple[str, ...]) -> None:
 
 def test_table_thresholds_reproduce_the_counts_of_the_saved_predictions(project):
     """Each row's threshold applied to the predictions it came from gives its counts exactly."""
-    tables = project / "results" / "tables"
+    tables = project / RESULTS / "tables"
     runs = load_predictions(
-        sorted((project / "results" / "predictions").rglob("*.npz")),
+        sorted((project / RESULTS / "predictions").rglob("*.npz")),
         catalogue(tiny_config(project)["scenarios"]),
     )
     for name, split in (("test", "test"), ("train", "train")):
@@ -109,17 +110,50 @@ def test_table_thresholds_reproduce_the_counts_of_the_saved_predictions(project)
 
 
 def test_results_page_renders_every_table_from_the_csvs(project):
-    page = (project / "results" / "results.md").read_text()
+    page = (project / RESULTS / "results.md").read_text()
     for name in ("test", "train", "test_protocols", "horizons", "generalization", "lead_times"):
         assert f"## {name}.csv" in page
     assert "## labels.csv" in page and "## ddm_grid.csv" in page
     assert "MCC [95 % CI]" in page and "threads per job: 1" in page and "```yaml" in page
     assert "logical CPUs" in page
-    best = pd.read_csv(project / "results" / "tables" / "test.csv", dtype=str).iloc[0]
+    best = pd.read_csv(project / RESULTS / "tables" / "test.csv", dtype=str).iloc[0]
     assert f"| {best['config']} | {best['true+']} | {best['pred+']} |" in page
     assert f"{best['MCC']} [{best['MCC_lo']}, {best['MCC_hi']}]" in page
     caption = (project / "workflow" / "report" / "test.rst").read_text().split()[:8]
     assert " ".join(caption) in page
+
+
+def test_every_table_has_its_caption_beside_it(project):
+    tables = sorted((project / RESULTS / "tables").glob("*.csv"))
+    assert any(t.stem.startswith("hri_") for t in tables)
+    for table in tables:
+        beside = (table.with_suffix(".md")).read_text()
+        caption = (project / "workflow" / "report" / f"{table.stem}.rst").read_text().split()
+        assert beside.startswith(f"# {table.name}\n\n{' '.join(caption[:6])}"), table.name
+        assert f"results folder is `{RESULTS}/`" in beside
+        assert f"## {table.name}" in (project / RESULTS / "results.md").read_text()
+
+
+def test_another_profile_plans_only_in_its_own_folder(project, tmp_path):
+    # The README's plain `snakemake -n` (the quick profile) in a finished tiny project: every
+    # job it plans writes under results/, none touches the tiny run's folder.
+    res = subprocess.run(
+        ["snakemake", "--detailed-summary"],
+        cwd=project,
+        env=env_for(project),
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 0, res.stderr[-2000:]
+    lines = res.stdout.splitlines()
+    rows = lines[next(i for i, ln in enumerate(lines) if ln.startswith("output_file")) + 1 :]
+    outputs = [ln.split("\t")[0] for ln in rows if ln.strip()]
+    assert outputs and all(o.startswith("results/") for o in outputs), outputs[:5]
+    # the report reads one profile's files and names its folder
+    report = tmp_path / "report.html"
+    snakemake(project, "--report", str(report))
+    html = report.read_text(errors="ignore")
+    assert "the results folder <tt" in html and f"{RESULTS}/</span>" in html
 
 
 def test_wall_time_is_within_the_tiny_budget(project):
@@ -141,7 +175,7 @@ def test_seeds_overlay_trains_the_other_seeds_and_writes_seeds_csv(project):
     models are trained (seed 0's plain-path models are reused, bytes unchanged), and seeds.csv
     has one row per model (and persistence) and one paired difference per pair."""
     cfg = tiny_config(project)
-    models = project / "results" / "models" / "pam"
+    models = project / RESULTS / "models" / "pam"
     before = {p.name: p.read_bytes() for p in models.glob("*.safetensors")}
     names = [*pam_configurations(cfg["pam"]), *cfg["pam"]["baselines"]]
     overlay = project / "overlay.yaml"
@@ -149,13 +183,13 @@ def test_seeds_overlay_trains_the_other_seeds_and_writes_seeds_csv(project):
     jobs = planned_jobs(project, overlays=(str(overlay),))
     assert jobs["train_pam"] == len(names) and jobs["seeds_table"] == 1 and "label" not in jobs
     try:
-        snakemake(project, "results/tables/seeds.csv", overlays=(str(overlay),))
-        table = pd.read_csv(project / "results" / "tables" / "seeds.csv")
+        snakemake(project, f"{RESULTS}/tables/seeds.csv", overlays=(str(overlay),))
+        table = pd.read_csv(project / RESULTS / "tables" / "seeds.csv")
         assert {p.name: p.read_bytes() for p in models.glob("*.safetensors")} == before
         assert sorted(p.name for p in (models / "seed1").glob("*.safetensors")) == sorted(
             f"{n}.safetensors" for n in names
         )
-        test = pd.read_csv(project / "results" / "tables" / "test.csv").set_index("config")
+        test = pd.read_csv(project / RESULTS / "tables" / "test.csv").set_index("config")
         rows = table[table["kind"] == "config"]
         assert list(rows["config"]) == list(test.index)
         assert (rows["seeds"] == 2).all() and len(table) == len(rows) * (len(rows) + 1) // 2
@@ -168,9 +202,9 @@ def test_seeds_overlay_trains_the_other_seeds_and_writes_seeds_csv(project):
             assert abs(first - test.loc[row["config"], "MCC"]) < 2e-4, row["config"]
     finally:  # put the shared project back
         for sub in ("models/pam/seed1", "predictions/seed1"):
-            shutil.rmtree(project / "results" / sub, ignore_errors=True)
+            shutil.rmtree(project / RESULTS / sub, ignore_errors=True)
         for name in ("seeds.csv", "seeds.csv.prov.json"):
-            (project / "results" / "tables" / name).unlink(missing_ok=True)
+            (project / RESULTS / "tables" / name).unlink(missing_ok=True)
         overlay.unlink()
 
 
@@ -207,27 +241,27 @@ def test_ddm_section_reruns_ddm_onward_not_simulation(project):
 
 
 def test_audit_walks_back_to_the_simulator(project):
-    res = audit(project, "results/tables/test.csv")
+    res = audit(project, f"{RESULTS}/tables/test.csv")
     assert res.returncode == 0, res.stdout[-3000:]
-    assert "results/data/bar1_cw/test.npz" in res.stdout and "[simulate" in res.stdout
-    report = json.loads(audit(project, "results/tables/test.csv", "--json").stdout)
-    assert report["ok"] and "results/data/babble.npz" in report["artifacts"]
+    assert f"{RESULTS}/data/bar1_cw/test.npz" in res.stdout and "[simulate" in res.stdout
+    report = json.loads(audit(project, f"{RESULTS}/tables/test.csv", "--json").stdout)
+    assert report["ok"] and f"{RESULTS}/data/babble.npz" in report["artifacts"]
 
 
 def test_audit_names_a_file_whose_bytes_changed(project):
-    victim = project / "results" / "labels" / "bar1_cw" / "test.npz"
+    victim = project / RESULTS / "labels" / "bar1_cw" / "test.npz"
     original = victim.read_bytes()
     try:
         victim.write_bytes(original + b"\0")
-        res = audit(project, "results/tables/test.csv")
+        res = audit(project, f"{RESULTS}/tables/test.csv")
     finally:
         victim.write_bytes(original)
     assert res.returncode == 1
-    assert "results/labels/bar1_cw/test.npz" in res.stdout
+    assert f"{RESULTS}/labels/bar1_cw/test.npz" in res.stdout
 
 
 def test_audit_reproduce_reruns_the_recorded_command(project):
-    res = audit(project, "results/tables/test.csv", "--reproduce")
+    res = audit(project, f"{RESULTS}/tables/test.csv", "--reproduce")
     assert res.returncode == 0, res.stdout[-3000:]
     assert "reproduced: bytes identical" in res.stdout
 
@@ -235,7 +269,7 @@ def test_audit_reproduce_reruns_the_recorded_command(project):
 def _stage_commands(project: Path) -> dict[str, dict]:
     """One recorded command per stage, from the sidecars of the tiny run."""
     found: dict[str, dict] = {}
-    for side in sorted((project / "results").rglob("*.prov.json")):
+    for side in sorted((project / RESULTS).rglob("*.prov.json")):
         rec = json.loads(side.read_text())
         found.setdefault(rec["argv"][1], rec)
     return found
@@ -294,8 +328,8 @@ def test_bad_inputs_are_refused_with_one_line(project, tmp_path, corrupt):
 
 
 def test_sigkill_during_training_then_rerun_recovers(project):
-    name = sorted((project / "results" / "models" / "pam").glob("*.safetensors"))[0].name
-    model = project / "results" / "models" / "pam" / name
+    name = sorted((project / RESULTS / "models" / "pam").glob("*.safetensors"))[0].name
+    model = project / RESULTS / "models" / "pam" / name
     before = model.read_bytes()
     model.unlink()
     proc = subprocess.Popen(

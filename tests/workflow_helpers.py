@@ -9,6 +9,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = "configs/tiny.yaml"
+RESULTS = "results-tiny"  # the tiny profile's results folder (configs/tiny.yaml `results`)
 
 
 def copy_project(dest: Path) -> Path:
@@ -80,9 +81,13 @@ def job_stats(stdout: str) -> dict[str, int]:
 
 
 def artifacts(project: Path) -> dict[str, bytes]:
-    """Every file under results/ except provenance sidecars (their timestamps differ by design)."""
+    """Every artifact of the tiny run: its results folder without provenance sidecars (their
+    timestamps differ by design), logs and benchmarks (times)."""
     out = {}
-    for p in sorted((project / "results").rglob("*")):
+    folder = project / RESULTS
+    for p in sorted(folder.rglob("*")):
+        if p.parts[len(folder.parts)] in ("logs", "benchmarks"):
+            continue
         if p.is_file() and not p.name.endswith(".prov.json"):
             out[str(p.relative_to(project))] = p.read_bytes()
     return out

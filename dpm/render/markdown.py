@@ -1,4 +1,5 @@
-"""`dpm results-md`: results/results.md, every table with its caption, rendered from the CSVs.
+"""`dpm results-md`: results.md, every table with its caption, rendered from the CSVs; and each
+table's caption beside it (tables/X.md).
 
 The page is made from the files themselves: each cell is the CSV's text as written (a rate and
 its 95 % interval `X`, `X_lo`, `X_hi` are shown as one cell "X [lo, hi]"), each caption is the
@@ -134,10 +135,22 @@ def render(
     return "\n".join(parts) + "\n"
 
 
+def beside_text(path: Path, caption: Path, record: dict[str, Any], results: str) -> str:
+    """The caption that lies beside a CSV (tables/X.md): what the table is, which profile's
+    run, command and commit made it, so a table copied out of the run still says what it is."""
+    commit = (record.get("git") or {}).get("commit") or "unknown"
+    return (
+        f"# {path.name}\n\n{caption_text(caption)}\n\n"
+        f"Made by the `{record.get('stage')}` stage (dpm/stages.py) in the run of the profile "
+        f"whose results folder is `{results}/` (commit {commit}); its provenance: "
+        f"`{path.name}.prov.json`. The page with every table of this run: `../results.md`.\n"
+    )
+
+
 def main(args: argparse.Namespace) -> int:
     params = parse_params(args.params, "results_page")
-    if len(args.tables) != len(args.captions):
-        raise InputError("--tables and --captions need the same number of files")
+    if not len(args.tables) == len(args.captions) == len(args.beside):
+        raise InputError("--tables, --captions and --beside need the same number of files")
     try:
         run_config = json.loads(args.run_config)
     except json.JSONDecodeError as exc:
@@ -146,8 +159,13 @@ def main(args: argparse.Namespace) -> int:
     for cap in args.captions:
         if not Path(cap).is_file():
             raise InputError(f"{cap}: caption file not found")
-    with Stage("results_page", params, inputs=args.tables, outputs=[args.out]):
-        text = render(tables, [Path(c) for c in args.captions], run_config, args.threads)
+    captions = [Path(c) for c in args.captions]
+    results = str(run_config.get("results", "results"))
+    with Stage("results_page", params, inputs=args.tables, outputs=[args.out, *args.beside]):
+        text = render(tables, captions, run_config, args.threads)
         with atomic_path(args.out) as tmp:
             Path(tmp).write_text(text)
+        for table, cap, out in zip(tables, captions, args.beside, strict=True):
+            with atomic_path(out) as tmp:
+                Path(tmp).write_text(beside_text(table, cap, checked_record(table), results))
     return 0

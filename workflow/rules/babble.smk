@@ -3,24 +3,24 @@
 
 rule babble:
     output:
-        data="results/data/babble.npz",
-        data_prov="results/data/babble.npz.prov.json",
+        data=res("data/babble.npz"),
+        data_prov=res("data/babble.npz.prov.json"),
         coverage=report(
-            "results/figures/babble_coverage.png",
+            res("figures/babble_coverage.png"),
             caption="../report/babble_coverage.rst",
             category="Motor babbling",
         ),
-        coverage_prov="results/figures/babble_coverage.png.prov.json",
+        coverage_prov=res("figures/babble_coverage.png.prov.json"),
         end_effector=report(
-            "results/figures/babble_end_effector.png",
+            res("figures/babble_end_effector.png"),
             caption="../report/babble_end_effector.rst",
             category="Motor babbling",
         ),
-        end_effector_prov="results/figures/babble_end_effector.png.prov.json",
+        end_effector_prov=res("figures/babble_end_effector.png.prov.json"),
     log:
-        "logs/babble.log",
+        res("logs/babble.log"),
     benchmark:
-        "benchmarks/babble.tsv"
+        res("benchmarks/babble.tsv")
     priority: PRIORITY["babble"]
     conda:
         "../../envs/dpm.yaml"

@@ -29,6 +29,17 @@ TRAINING = training(SCENARIOS)
 
 THREADS = config.get("threads", 1)
 
+# Every file a rule reads or writes, logs and benchmarks too, lies in the profile's own results
+# folder (config key `results`: results/ for the quick default, results-tiny/, results-paper/),
+# so no command of one profile overwrites or mixes with another's files.
+RESULTS = config["results"]
+
+
+def res(path):
+    """`path` inside this profile's results folder."""
+    return f"{RESULTS}/{path}"
+
+
 # Every rule runs the `dpm` installed next to the Python that runs Snakemake, so that
 # `.venv/bin/snakemake` works without an activated venv (a Slurm job reruns this Snakemake and
 # finds the same one). Under --sdm conda a job runs in the env of its `conda:` directive, which
@@ -88,11 +99,11 @@ def scenario_splits():
 
 
 def all_targets():
-    targets = ["results/tables/test.csv"]
+    targets = [res("tables/test.csv")]
     for name in ("babble_coverage", "babble_end_effector", "perturbation_score"):
-        targets.append(f"results/figures/{name}.png")
-    targets += [f"results/figures/scene_{s}.png" for s in SCENARIOS]
-    targets += ["results/tables/ddm_grid.csv", "results/tables/labels.csv"]
+        targets.append(res(f"figures/{name}.png"))
+    targets += [res(f"figures/scene_{s}.png") for s in SCENARIOS]
+    targets += [res("tables/ddm_grid.csv"), res("tables/labels.csv")]
     # hri_targets: hri.smk; video_targets: video.smk
     return targets + render_targets() + hri_targets() + video_targets()
 
@@ -103,7 +114,7 @@ def predictions(configs=None, pairs=None, replicate=""):
     configs = pam_configs() if configs is None else configs
     pairs = scenario_splits() if pairs is None else pairs
     return [
-        f"results/predictions/{replicate}{c}/{sc}/{sp}.npz"
+        res(f"predictions/{replicate}{c}/{sc}/{sp}.npz")
         for c in configs
         for sc, sp in pairs
     ]
@@ -119,7 +130,7 @@ TABLES = {
     "lead_times": "Fig. 4.11 as a table: lead times of each predictor per contact onset",
 }
 FIGURES = ("collision_example", "roc_horizons", "spikes", "anticipation", "saliency")
-# results/results.md shows these tables, in this order, each with its caption.
+# results.md shows these tables, in this order, each with its caption.
 RESULTS_TABLES = [*TABLES, "labels", "ddm_grid"]
 # More than one of pam.seeds (configs/seeds.yaml): seeds.csv too (render.smk, seeds_table).
 SEEDS_TABLE = len(pam_seeds()) > 1
@@ -130,10 +141,10 @@ if SEEDS_TABLE:
 def render_targets():
     """Every table and figure the render rules produce (all_targets() includes them)."""
     return (
-        [f"results/tables/{t}.csv" for t in TABLES]
-        + [f"results/figures/{f}.png" for f in FIGURES]
-        + ["results/results.md"]
-        + (["results/tables/seeds.csv"] if SEEDS_TABLE else [])
+        [res(f"tables/{t}.csv") for t in TABLES]
+        + [res(f"figures/{f}.png") for f in FIGURES]
+        + [res("results.md")]
+        + ([res("tables/seeds.csv")] if SEEDS_TABLE else [])
     )
 
 
@@ -141,7 +152,7 @@ def saliency_model():
     """Fig. 4.8's model: evaluate.saliency_config (validate_config refuses one outside the
     grid), the grid's first configuration when the key is absent."""
     wanted = config["evaluate"].get("saliency_config", pam_configs()[0])
-    return f"results/models/pam/{wanted}.safetensors"
+    return res(f"models/pam/{wanted}.safetensors")
 
 
 def reported(path, name, subcategory):

@@ -3,20 +3,20 @@
 
 rule train_ddm:
     input:
-        babble="results/data/babble.npz",
+        babble=res("data/babble.npz"),
     output:
-        model="results/models/ddm.safetensors",
-        model_prov="results/models/ddm.safetensors.prov.json",
+        model=res("models/ddm.safetensors"),
+        model_prov=res("models/ddm.safetensors.prov.json"),
         grid=report(
-            "results/tables/ddm_grid.csv",
+            res("tables/ddm_grid.csv"),
             caption="../report/ddm_grid.rst",
             category="Deep Dynamics Model",
         ),
-        grid_prov="results/tables/ddm_grid.csv.prov.json",
+        grid_prov=res("tables/ddm_grid.csv.prov.json"),
     log:
-        "logs/train_ddm.log",
+        res("logs/train_ddm.log"),
     benchmark:
-        "benchmarks/train_ddm.tsv"
+        res("benchmarks/train_ddm.tsv")
     priority: PRIORITY["train_ddm"]
     conda:
         "../../envs/dpm.yaml"

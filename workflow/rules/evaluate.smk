@@ -4,22 +4,22 @@
 # {replicate}: '' or 'seed{s}/', as train_pam's.
 rule evaluate:
     input:
-        model="results/models/pam/{replicate}{config}.safetensors",
-        data=[f"results/data/{sc}/{sp}.npz" for sc, sp in scenario_splits()],
-        labels=[f"results/labels/{sc}/{sp}.npz" for sc, sp in scenario_splits()],
+        model=res("models/pam/{replicate}{config}.safetensors"),
+        data=[res(f"data/{sc}/{sp}.npz") for sc, sp in scenario_splits()],
+        labels=[res(f"labels/{sc}/{sp}.npz") for sc, sp in scenario_splits()],
     output:
         pred=[
-            f"results/predictions/{{replicate}}{{config}}/{sc}/{sp}.npz"
+            res(f"predictions/{{replicate}}{{config}}/{sc}/{sp}.npz")
             for sc, sp in scenario_splits()
         ],
         pred_prov=[
-            f"results/predictions/{{replicate}}{{config}}/{sc}/{sp}.npz.prov.json"
+            res(f"predictions/{{replicate}}{{config}}/{sc}/{sp}.npz.prov.json")
             for sc, sp in scenario_splits()
         ],
     log:
-        "logs/evaluate/{replicate}{config}.log",
+        res("logs/evaluate/{replicate}{config}.log"),
     benchmark:
-        "benchmarks/evaluate/{replicate}{config}.tsv"
+        res("benchmarks/evaluate/{replicate}{config}.tsv")
     wildcard_constraints:
         config="|".join(re.escape(c) for c in pam_configs()),
         replicate=REPLICATE,

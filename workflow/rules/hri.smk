@@ -9,12 +9,12 @@ include: "hri_common.smk"
 
 rule hri_folds:
     output:
-        folds="results/hri/folds.json",
-        folds_prov="results/hri/folds.json.prov.json",
+        folds=res("hri/folds.json"),
+        folds_prov=res("hri/folds.json.prov.json"),
     log:
-        "logs/hri/folds.log",
+        res("logs/hri/folds.log"),
     benchmark:
-        "benchmarks/hri/folds.tsv"
+        res("benchmarks/hri/folds.tsv")
     conda:
         "../../envs/dpm.yaml"
     threads: 1
@@ -32,12 +32,12 @@ rule hri_folds:
 
 rule simulate_hri:
     output:
-        data="results/hri/subjects/{subject}.npz",
-        data_prov="results/hri/subjects/{subject}.npz.prov.json",
+        data=res("hri/subjects/{subject}.npz"),
+        data_prov=res("hri/subjects/{subject}.npz.prov.json"),
     log:
-        "logs/hri/simulate/{subject}.log",
+        res("logs/hri/simulate/{subject}.log"),
     benchmark:
-        "benchmarks/hri/simulate/{subject}.tsv"
+        res("benchmarks/hri/simulate/{subject}.tsv")
     wildcard_constraints:
         subject="|".join(HRI_SUBJECTS + HRI_FOLDS[HRI_HELDOUT]),
     conda:
@@ -57,15 +57,15 @@ rule simulate_hri:
 
 rule hri_split:
     input:
-        folds="results/hri/folds.json",
-        subjects=lambda w: [f"results/hri/subjects/{s}.npz" for s in HRI_FOLDS[w.split]],
+        folds=res("hri/folds.json"),
+        subjects=lambda w: [res(f"hri/subjects/{s}.npz") for s in HRI_FOLDS[w.split]],
     output:
-        data="results/hri/data/{split}.npz",
-        data_prov="results/hri/data/{split}.npz.prov.json",
+        data=res("hri/data/{split}.npz"),
+        data_prov=res("hri/data/{split}.npz.prov.json"),
     log:
-        "logs/hri/split/{split}.log",
+        res("logs/hri/split/{split}.log"),
     benchmark:
-        "benchmarks/hri/split/{split}.tsv"
+        res("benchmarks/hri/split/{split}.tsv")
     wildcard_constraints:
         split="|".join(HRI_EVAL_SPLITS),
     conda:
@@ -84,16 +84,16 @@ rule hri_split:
 
 rule hri_label:
     input:
-        ddm="results/models/ddm.safetensors",
-        thresholds="results/labels/thresholds.json",
-        data="results/hri/data/{split}.npz",
+        ddm=res("models/ddm.safetensors"),
+        thresholds=res("labels/thresholds.json"),
+        data=res("hri/data/{split}.npz"),
     output:
-        labels="results/hri/labels/{split}.npz",
-        labels_prov="results/hri/labels/{split}.npz.prov.json",
+        labels=res("hri/labels/{split}.npz"),
+        labels_prov=res("hri/labels/{split}.npz.prov.json"),
     log:
-        "logs/hri/label/{split}.log",
+        res("logs/hri/label/{split}.log"),
     benchmark:
-        "benchmarks/hri/label/{split}.tsv"
+        res("benchmarks/hri/label/{split}.tsv")
     wildcard_constraints:
         split="|".join(HRI_EVAL_SPLITS),
     priority: PRIORITY["label"]
@@ -115,17 +115,17 @@ rule hri_label:
 
 rule hri_train_pam:
     input:
-        train_data="results/hri/data/train.npz",
-        train_labels="results/hri/labels/train.npz",
-        val_data="results/hri/data/val.npz",
-        val_labels="results/hri/labels/val.npz",
+        train_data=res("hri/data/train.npz"),
+        train_labels=res("hri/labels/train.npz"),
+        val_data=res("hri/data/val.npz"),
+        val_labels=res("hri/labels/val.npz"),
     output:
-        model="results/hri/models/{config}.safetensors",
-        model_prov="results/hri/models/{config}.safetensors.prov.json",
+        model=res("hri/models/{config}.safetensors"),
+        model_prov=res("hri/models/{config}.safetensors.prov.json"),
     log:
-        "logs/hri/train_pam/{config}.log",
+        res("logs/hri/train_pam/{config}.log"),
     benchmark:
-        "benchmarks/hri/train_pam/{config}.tsv"
+        res("benchmarks/hri/train_pam/{config}.tsv")
     wildcard_constraints:
         config="|".join(re.escape(c) for c in hri_configs()),
     priority: PRIORITY["train_pam"]
@@ -148,19 +148,19 @@ rule hri_train_pam:
 
 rule hri_evaluate:
     input:
-        model="results/hri/models/{config}.safetensors",
-        data=[f"results/hri/data/{sp}.npz" for sp in HRI_EVAL_SPLITS],
-        labels=[f"results/hri/labels/{sp}.npz" for sp in HRI_EVAL_SPLITS],
+        model=res("hri/models/{config}.safetensors"),
+        data=[res(f"hri/data/{sp}.npz") for sp in HRI_EVAL_SPLITS],
+        labels=[res(f"hri/labels/{sp}.npz") for sp in HRI_EVAL_SPLITS],
     output:
-        pred=[f"results/hri/predictions/{{config}}/{sp}.npz" for sp in HRI_EVAL_SPLITS],
+        pred=[res(f"hri/predictions/{{config}}/{sp}.npz") for sp in HRI_EVAL_SPLITS],
         pred_prov=[
-            f"results/hri/predictions/{{config}}/{sp}.npz.prov.json"
+            res(f"hri/predictions/{{config}}/{sp}.npz.prov.json")
             for sp in HRI_EVAL_SPLITS
         ],
     log:
-        "logs/hri/evaluate/{config}.log",
+        res("logs/hri/evaluate/{config}.log"),
     benchmark:
-        "benchmarks/hri/evaluate/{config}.tsv"
+        res("benchmarks/hri/evaluate/{config}.tsv")
     wildcard_constraints:
         config="|".join(re.escape(c) for c in hri_configs()),
     priority: PRIORITY["evaluate"]
@@ -180,20 +180,17 @@ rule hri_evaluate:
 
 rule hri_tables:
     input:
-        folds="results/hri/folds.json",
-        data=[f"results/hri/data/{sp}.npz" for sp in HRI_EVAL_SPLITS],
-        labels=[f"results/hri/labels/{sp}.npz" for sp in HRI_EVAL_SPLITS],
+        folds=res("hri/folds.json"),
+        data=[res(f"hri/data/{sp}.npz") for sp in HRI_EVAL_SPLITS],
+        labels=[res(f"hri/labels/{sp}.npz") for sp in HRI_EVAL_SPLITS],
         predictions=hri_predictions(),
     output:
-        **{
-            t: hri_reported(f"results/tables/hri_{t}.csv", t, "Tables")
-            for t in HRI_TABLES
-        },
-        **{f"{t}_prov": f"results/tables/hri_{t}.csv.prov.json" for t in HRI_TABLES},
+        **{t: hri_reported(res(f"tables/hri_{t}.csv"), t, "Tables") for t in HRI_TABLES},
+        **{f"{t}_prov": res(f"tables/hri_{t}.csv.prov.json") for t in HRI_TABLES},
     log:
-        "logs/hri/tables.log",
+        res("logs/hri/tables.log"),
     benchmark:
-        "benchmarks/hri/tables.tsv"
+        res("benchmarks/hri/tables.tsv")
     conda:
         "../../envs/dpm.yaml"
     threads: 1
@@ -205,28 +202,29 @@ rule hri_tables:
         seed=config["seed"],
         bootstrap=json.dumps(config["evaluate"]["bootstrap"], sort_keys=True),
         code=code_hash("hri_render"),
+        out_dir=lambda wildcards, output: os.path.dirname(output[0]),
     shell:
         "dpm hri-tables --params {params.cfg:q} --seed {params.seed}"
         " --bootstrap {params.bootstrap:q} --folds {input.folds} --data {input.data}"
         " --labels {input.labels} --predictions {input.predictions}"
-        " --out-dir results/tables > {log} 2>&1"
+        " --out-dir {params.out_dir} > {log} 2>&1"
 
 
 rule hri_figures:
     input:
-        data=[f"results/hri/data/{sp}.npz" for sp in HRI_SPLITS],
-        labels=[f"results/hri/labels/{sp}.npz" for sp in HRI_SPLITS],
+        data=[res(f"hri/data/{sp}.npz") for sp in HRI_SPLITS],
+        labels=[res(f"hri/labels/{sp}.npz") for sp in HRI_SPLITS],
         predictions=hri_predictions(HRI_SPLITS),
     output:
         **{
-            f: hri_reported(f"results/figures/hri_{f}.png", f, "Figures")
+            f: hri_reported(res(f"figures/hri_{f}.png"), f, "Figures")
             for f in HRI_FIGURES
         },
-        **{f"{f}_prov": f"results/figures/hri_{f}.png.prov.json" for f in HRI_FIGURES},
+        **{f"{f}_prov": res(f"figures/hri_{f}.png.prov.json") for f in HRI_FIGURES},
     log:
-        "logs/hri/figures.log",
+        res("logs/hri/figures.log"),
     benchmark:
-        "benchmarks/hri/figures.tsv"
+        res("benchmarks/hri/figures.tsv")
     conda:
         "../../envs/dpm.yaml"
     threads: 1
@@ -236,6 +234,7 @@ rule hri_figures:
     params:
         cfg=params_of("hri_render"),
         code=code_hash("hri_render"),
+        out_dir=lambda wildcards, output: os.path.dirname(output[0]),
     shell:
         "dpm hri-figures --params {params.cfg:q} --data {input.data} --labels {input.labels}"
-        " --predictions {input.predictions} --out-dir results/figures > {log} 2>&1"
+        " --predictions {input.predictions} --out-dir {params.out_dir} > {log} 2>&1"

@@ -49,14 +49,14 @@ def hri_configs():
 
 def hri_predictions(splits=HRI_EVAL_SPLITS):
     return [
-        f"results/hri/predictions/{c}/{sp}.npz" for c in hri_configs() for sp in splits
+        res(f"hri/predictions/{c}/{sp}.npz") for c in hri_configs() for sp in splits
     ]
 
 
 def hri_targets():
     """Every HRI table and figure (all_targets() includes them)."""
-    return [f"results/tables/hri_{t}.csv" for t in HRI_TABLES] + [
-        f"results/figures/hri_{f}.png" for f in HRI_FIGURES
+    return [res(f"tables/hri_{t}.csv") for t in HRI_TABLES] + [
+        res(f"figures/hri_{f}.png") for f in HRI_FIGURES
     ]
 
 

@@ -5,15 +5,15 @@
 
 rule label_threshold:
     input:
-        ddm="results/models/ddm.safetensors",
-        babble="results/data/babble.npz",
+        ddm=res("models/ddm.safetensors"),
+        babble=res("data/babble.npz"),
     output:
-        thresholds="results/labels/thresholds.json",
-        thresholds_prov="results/labels/thresholds.json.prov.json",
+        thresholds=res("labels/thresholds.json"),
+        thresholds_prov=res("labels/thresholds.json.prov.json"),
     log:
-        "logs/label_threshold.log",
+        res("logs/label_threshold.log"),
     benchmark:
-        "benchmarks/label_threshold.tsv"
+        res("benchmarks/label_threshold.tsv")
     priority: PRIORITY["label"]
     conda:
         "../../envs/dpm.yaml"
@@ -32,16 +32,16 @@ rule label_threshold:
 
 rule label:
     input:
-        ddm="results/models/ddm.safetensors",
-        thresholds="results/labels/thresholds.json",
-        data="results/data/{scenario}/{split}.npz",
+        ddm=res("models/ddm.safetensors"),
+        thresholds=res("labels/thresholds.json"),
+        data=res("data/{scenario}/{split}.npz"),
     output:
-        labels="results/labels/{scenario}/{split}.npz",
-        labels_prov="results/labels/{scenario}/{split}.npz.prov.json",
+        labels=res("labels/{scenario}/{split}.npz"),
+        labels_prov=res("labels/{scenario}/{split}.npz.prov.json"),
     log:
-        "logs/label/{scenario}/{split}.log",
+        res("logs/label/{scenario}/{split}.log"),
     benchmark:
-        "benchmarks/label/{scenario}/{split}.tsv"
+        res("benchmarks/label/{scenario}/{split}.tsv")
     priority: PRIORITY["label"]
     conda:
         "../../envs/dpm.yaml"
@@ -61,25 +61,25 @@ rule label:
 
 rule label_report:
     input:
-        data=[f"results/data/{sc}/{sp}.npz" for sc, sp in scenario_splits()],
-        labels=[f"results/labels/{sc}/{sp}.npz" for sc, sp in scenario_splits()],
+        data=[res(f"data/{sc}/{sp}.npz") for sc, sp in scenario_splits()],
+        labels=[res(f"labels/{sc}/{sp}.npz") for sc, sp in scenario_splits()],
     output:
         table=report(
-            "results/tables/labels.csv",
+            res("tables/labels.csv"),
             caption="../report/labels.rst",
             category="Deep Dynamics Model",
         ),
-        table_prov="results/tables/labels.csv.prov.json",
+        table_prov=res("tables/labels.csv.prov.json"),
         figure=report(
-            "results/figures/perturbation_score.png",
+            res("figures/perturbation_score.png"),
             caption="../report/perturbation_score.rst",
             category="Deep Dynamics Model",
         ),
-        figure_prov="results/figures/perturbation_score.png.prov.json",
+        figure_prov=res("figures/perturbation_score.png.prov.json"),
     log:
-        "logs/label_report.log",
+        res("logs/label_report.log"),
     benchmark:
-        "benchmarks/label_report.tsv"
+        res("benchmarks/label_report.tsv")
     conda:
         "../../envs/dpm.yaml"
     threads: 1

@@ -8,17 +8,17 @@ import re
 
 rule train_pam:
     input:
-        train_data=[f"results/data/{s}/train.npz" for s in TRAINING],
-        train_labels=[f"results/labels/{s}/train.npz" for s in TRAINING],
-        val_data=[f"results/data/{s}/val.npz" for s in TRAINING],
-        val_labels=[f"results/labels/{s}/val.npz" for s in TRAINING],
+        train_data=[res(f"data/{s}/train.npz") for s in TRAINING],
+        train_labels=[res(f"labels/{s}/train.npz") for s in TRAINING],
+        val_data=[res(f"data/{s}/val.npz") for s in TRAINING],
+        val_labels=[res(f"labels/{s}/val.npz") for s in TRAINING],
     output:
-        model="results/models/pam/{replicate}{config}.safetensors",
-        model_prov="results/models/pam/{replicate}{config}.safetensors.prov.json",
+        model=res("models/pam/{replicate}{config}.safetensors"),
+        model_prov=res("models/pam/{replicate}{config}.safetensors.prov.json"),
     log:
-        "logs/train_pam/{replicate}{config}.log",
+        res("logs/train_pam/{replicate}{config}.log"),
     benchmark:
-        "benchmarks/train_pam/{replicate}{config}.tsv"
+        res("benchmarks/train_pam/{replicate}{config}.tsv")
     wildcard_constraints:
         config="|".join(re.escape(c) for c in pam_configs()),
         replicate=REPLICATE,

@@ -8,12 +8,12 @@ rule tables:
     input:
         predictions=predictions(),
     output:
-        **{t: reported(f"results/tables/{t}.csv", t, "Tables") for t in TABLES},
-        **{f"{t}_prov": f"results/tables/{t}.csv.prov.json" for t in TABLES},
+        **{t: reported(res(f"tables/{t}.csv"), t, "Tables") for t in TABLES},
+        **{f"{t}_prov": res(f"tables/{t}.csv.prov.json") for t in TABLES},
     log:
-        "logs/tables.log",
+        res("logs/tables.log"),
     benchmark:
-        "benchmarks/tables.tsv"
+        res("benchmarks/tables.tsv")
     conda:
         "../../envs/dpm.yaml"
     threads: 1
@@ -42,12 +42,12 @@ rule seeds_table:
             )
         ],
     output:
-        table=reported("results/tables/seeds.csv", "seeds", "Tables"),
-        table_prov="results/tables/seeds.csv.prov.json",
+        table=reported(res("tables/seeds.csv"), "seeds", "Tables"),
+        table_prov=res("tables/seeds.csv.prov.json"),
     log:
-        "logs/seeds_table.log",
+        res("logs/seeds_table.log"),
     benchmark:
-        "benchmarks/seeds_table.tsv"
+        res("benchmarks/seeds_table.tsv")
     conda:
         "../../envs/dpm.yaml"
     threads: 1
@@ -68,14 +68,14 @@ rule figures:
     input:
         predictions=predictions(),
         models=saliency_model(),
-        data=f"results/data/{TRAINING[0]}/test.npz",
+        data=res(f"data/{TRAINING[0]}/test.npz"),
     output:
-        **{f: reported(f"results/figures/{f}.png", f, "Figures") for f in FIGURES},
-        **{f"{f}_prov": f"results/figures/{f}.png.prov.json" for f in FIGURES},
+        **{f: reported(res(f"figures/{f}.png"), f, "Figures") for f in FIGURES},
+        **{f"{f}_prov": res(f"figures/{f}.png.prov.json") for f in FIGURES},
     log:
-        "logs/figures.log",
+        res("logs/figures.log"),
     benchmark:
-        "benchmarks/figures.tsv"
+        res("benchmarks/figures.tsv")
     conda:
         "../../envs/dpm.yaml"
     threads: THREADS
@@ -93,25 +93,31 @@ rule figures:
         " --threads {threads} > {log} 2>&1"
 
 
-# results/results.md: every table with its caption, the machine and the whole config, rendered
-# from the CSVs (each checked against its sidecar). The captions are inputs so that an edit
+# results.md: every table (the bar experiment's, then the HRI experiment's) with its caption,
+# the machine and the whole config, rendered from the CSVs (each checked against its sidecar);
+# and beside each CSV its caption as tables/{table}.md. The captions are inputs so that an edit
 # rerenders the page; they are documentation, not data, so the sidecar hashes only the tables.
+PAGE_TABLES = RESULTS_TABLES + [f"hri_{t}" for t in HRI_TABLES]
+
+
 rule results_page:
     input:
-        tables=[f"results/tables/{t}.csv" for t in RESULTS_TABLES],
-        tables_prov=[f"results/tables/{t}.csv.prov.json" for t in RESULTS_TABLES],
-        captions=[f"workflow/report/{t}.rst" for t in RESULTS_TABLES],
+        tables=[res(f"tables/{t}.csv") for t in PAGE_TABLES],
+        tables_prov=[res(f"tables/{t}.csv.prov.json") for t in PAGE_TABLES],
+        captions=[f"workflow/report/{t}.rst" for t in PAGE_TABLES],
     output:
         page=report(
-            "results/results.md",
+            res("results.md"),
             caption="../report/results.rst",
             category="Results",
         ),
-        page_prov="results/results.md.prov.json",
+        page_prov=res("results.md.prov.json"),
+        beside=[res(f"tables/{t}.md") for t in PAGE_TABLES],
+        beside_prov=[res(f"tables/{t}.md.prov.json") for t in PAGE_TABLES],
     log:
-        "logs/results_page.log",
+        res("logs/results_page.log"),
     benchmark:
-        "benchmarks/results_page.tsv"
+        res("benchmarks/results_page.tsv")
     conda:
         "../../envs/dpm.yaml"
     threads: 1
@@ -126,4 +132,5 @@ rule results_page:
     shell:
         "dpm results-md --params {params.cfg:q} --tables {input.tables}"
         " --captions {input.captions} --run-config {params.run_config:q}"
-        " --threads {params.threads} --out {output.page} > {log} 2>&1"
+        " --threads {params.threads} --out {output.page} --beside {output.beside}"
+        " > {log} 2>&1"

@@ -7,12 +7,12 @@
 
 rule simulate:
     output:
-        data="results/data/{scenario}/{split}.npz",
-        data_prov="results/data/{scenario}/{split}.npz.prov.json",
+        data=res("data/{scenario}/{split}.npz"),
+        data_prov=res("data/{scenario}/{split}.npz.prov.json"),
     log:
-        "logs/simulate/{scenario}_{split}.log",
+        res("logs/simulate/{scenario}_{split}.log"),
     benchmark:
-        "benchmarks/simulate/{scenario}_{split}.tsv"
+        res("benchmarks/simulate/{scenario}_{split}.tsv")
     wildcard_constraints:
         scenario="|".join(SCENARIOS),
         split="train|val",
@@ -33,19 +33,19 @@ rule simulate:
 
 rule simulate_test:
     output:
-        data="results/data/{scenario}/test.npz",
-        data_prov="results/data/{scenario}/test.npz.prov.json",
+        data=res("data/{scenario}/test.npz"),
+        data_prov=res("data/{scenario}/test.npz.prov.json"),
         figure=report(
-            "results/figures/scene_{scenario}.png",
+            res("figures/scene_{scenario}.png"),
             caption="../report/scene.rst",
             category="Simulation",
             subcategory="{scenario}",
         ),
-        figure_prov="results/figures/scene_{scenario}.png.prov.json",
+        figure_prov=res("figures/scene_{scenario}.png.prov.json"),
     log:
-        "logs/simulate/{scenario}_test.log",
+        res("logs/simulate/{scenario}_test.log"),
     benchmark:
-        "benchmarks/simulate/{scenario}_test.tsv"
+        res("benchmarks/simulate/{scenario}_test.tsv")
     wildcard_constraints:
         scenario="|".join(SCENARIOS),
     conda:

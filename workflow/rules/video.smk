@@ -14,17 +14,17 @@ for _scenario in SCENARIOS:
         name:
             f"video_{_scenario}"
         input:
-            data=f"results/data/{_scenario}/test.npz",
-            labels=f"results/labels/{_scenario}/test.npz",
+            data=res(f"data/{_scenario}/test.npz"),
+            labels=res(f"labels/{_scenario}/test.npz"),
             # every configuration on the primary training scenario's val chooses the model
             predictions=predictions(pairs=[(TRAINING[0], "val"), (_scenario, "test")]),
         output:
             videos=videos(scenario_videos(_scenario), "../report/video.rst", _scenario),
             videos_prov=[f"{v}.prov.json" for v in scenario_videos(_scenario)],
         log:
-            f"logs/video/{_scenario}.log",
+            res(f"logs/video/{_scenario}.log"),
         benchmark:
-            f"benchmarks/video/{_scenario}.tsv"
+            res(f"benchmarks/video/{_scenario}.tsv")
         conda:
             "../../envs/dpm.yaml"
         threads: 1
@@ -41,11 +41,11 @@ for _scenario in SCENARIOS:
 
 rule video_hri:
     input:
-        data=[f"results/hri/data/{sp}.npz" for sp in HRI_SPLITS],
-        labels=[f"results/hri/labels/{sp}.npz" for sp in HRI_SPLITS],
+        data=[res(f"hri/data/{sp}.npz") for sp in HRI_SPLITS],
+        labels=[res(f"hri/labels/{sp}.npz") for sp in HRI_SPLITS],
         # the validation subjects choose the model; the test subjects are drawn
         predictions=[
-            f"results/hri/predictions/{c}/{sp}.npz"
+            res(f"hri/predictions/{c}/{sp}.npz")
             for c in hri_configs()
             for sp in ("val", "test")
         ],
@@ -53,9 +53,9 @@ rule video_hri:
         videos=videos(hri_videos(), "../report/video_hri.rst", "HRI test subjects"),
         videos_prov=[f"{v}.prov.json" for v in hri_videos()],
     log:
-        "logs/video/hri.log",
+        res("logs/video/hri.log"),
     benchmark:
-        "benchmarks/video/hri.tsv"
+        res("benchmarks/video/hri.tsv")
     conda:
         "../../envs/dpm.yaml"
     threads: 1

@@ -7,12 +7,12 @@ def scenario_videos(scenario):
     episodes = range(
         split_episodes(SCENARIOS[scenario], config["simulate"]["episodes"], "test")
     )
-    return [f"results/videos/{scenario}/ep{e:02d}.mp4" for e in episodes]
+    return [res(f"videos/{scenario}/ep{e:02d}.mp4") for e in episodes]
 
 
 def hri_videos():
     """One video per HRI test subject."""
-    return [f"results/videos/hri/{s}.mp4" for s in HRI_FOLDS["test"]]
+    return [res(f"videos/hri/{s}.mp4") for s in HRI_FOLDS["test"]]
 
 
 def video_targets():

@@ -5,12 +5,18 @@ description: >
   (dpm/stages.py), and the scenario definitions it needs.
 type: object
 additionalProperties: false
-required: [seed, babble, simulate, scenarios, ddm, label, pam, evaluate, hri]
+required: [seed, results, babble, simulate, scenarios, ddm, label, pam, evaluate, hri]
 properties:
   seed:
     type: integer
     minimum: 0
     description: the only source of randomness; every stage derives its seeds from it
+  results:
+    type: string
+    pattern: "^[A-Za-z0-9][A-Za-z0-9_.-]*$"
+    description: >-
+      the profile's results folder, a folder name in the project root (results, results-tiny,
+      results-paper): every artifact, log and benchmark of the run lies in it
   threads:
     type: integer
     minimum: 1
