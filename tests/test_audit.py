@@ -90,6 +90,26 @@ def test_an_unreadable_artifact_names_its_rebuild_command(project):
         load_npz(raw)
 
 
+def test_a_profiles_own_folder_names_that_profile(project, capsys):
+    # configs/other.yaml writes results-other/: its files are rebuilt and audited with it
+    Path("configs/other.yaml").write_text(yaml.safe_dump({"results": "results-other"}))
+    raw = "results-other/data/raw.npz"
+    with Stage("babble", {"steps": 30}, inputs=[], outputs=[raw], seeds={"seed": 0}):
+        save_npz(raw, {"x": np.arange(3)})
+    Path(raw).write_bytes(b"not a zip")
+    with pytest.raises(InputError, match="rebuild it: .* --configfile configs/other.yaml$"):
+        load_npz(raw)
+    Path(raw).unlink()
+    with Stage("babble", {"steps": 30}, inputs=[], outputs=[raw], seeds={"seed": 0}):
+        save_npz(raw, {"x": np.arange(3)})
+    assert audit.main(audit_args(raw)) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first == (
+        "config: config.yaml + configs/other.yaml (the profile of that folder; "
+        "results folder results-other/)"
+    )
+
+
 def test_outside_a_project_the_error_has_no_hint(tmp_path):
     bad = tmp_path / "results" / "x.npz"
     bad.parent.mkdir()
