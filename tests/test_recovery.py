@@ -17,6 +17,7 @@ from dpm.io import sha256
 from dpm.stages import stage_params
 
 pytestmark = pytest.mark.slow
+JOB_RECORDS = ("logs", "benchmarks")  # Snakemake's, not artifacts: no sidecars, not in the crate
 
 
 def test_audit_reads_the_profile_of_the_folder_and_names_it(project):
@@ -158,7 +159,7 @@ def test_the_runs_crate_holds_every_artifact_and_validates(project, tmp_path):
 
     out = tmp_path / "crate"
     res = subprocess.run(
-        ["dpm", "crate", "results", str(out)],
+        ["dpm", "crate", RESULTS, str(out)],
         cwd=project,
         env=env_for(project),
         capture_output=True,
@@ -169,7 +170,7 @@ def test_the_runs_crate_holds_every_artifact_and_validates(project, tmp_path):
     assert back.root_dataset["license"].id == "https://spdx.org/licenses/MIT"
     files = {e.id: e for e in back.get_entities() if "File" in e.type}
     for path in (project / RESULTS).rglob("*"):
-        if path.is_file():
+        if path.is_file() and path.relative_to(project / RESULTS).parts[0] not in JOB_RECORDS:
             rel = str(path.relative_to(project))
             assert files[rel]["sha256"] == sha256(path), rel
     seed_cache(tmp_path / "http_cache")
