@@ -65,8 +65,10 @@ def _candidates(value: Any) -> list[Any]:
 def _trials(config: dict[str, Any], key: tuple[str, ...]) -> list[Any]:
     """New values for `key` that the config check accepts, in the order tried."""
     current = config[key[0]] if len(key) == 1 else config[key[0]][key[1]]
+    # the results folder: another folder holds another, whole run
+    candidates = [f"{current}-other"] if key == ("results",) else _candidates(current)
     out = []
-    for candidate in _candidates(current):
+    for candidate in candidates:
         trial = copy.deepcopy(config)
         if len(key) == 1:
             trial[key[0]] = candidate
@@ -112,7 +114,9 @@ def render(rows: list[tuple[str, str, dict[str, int]]]) -> str:
         "the overlay gave it, and the jobs (rule x count) of `snakemake -n` afterwards. "
         "`results_page` prints the whole config it ran with, so every key reruns that one page. "
         "`threads` is a Snakemake resource, not a stage param: beyond that page it reruns nothing "
-        "(the sidecars record the thread count each model was trained with). A key with no "
+        "(the sidecars record the thread count each model was trained with). `results` names the "
+        "profile's folder: another name plans the whole run there and leaves this one alone. "
+        "A key with no "
         "row of jobs had no other value the config check accepts on its own (an empty list, a "
         "key tied to another).",
         "",
