@@ -98,7 +98,7 @@ evaluate:
 
 hri:             # thesis §4.2: simulated subjects touch or feint the moving arm (dpm/hri)
   subjects: 8                            # thesis: 13 (configs/paper.yaml)
-  folds: {train: 5, val: 1, test: 2}     # leave-subjects-out; thesis 9/1/3
+  folds: {train: 4, val: 2, test: 2}     # leave-subjects-out; thesis 9/1/3
   rotate: 0                              # rotating folds: turn the subject order by r test folds
   steps: 500                             # 100 s at 5 Hz per subject; thesis ~3000 (10 min)
   resolution: 32
@@ -121,16 +121,19 @@ hri:             # thesis §4.2: simulated subjects touch or feint the moving ar
     sector_width: 30                     # deg
     right_handed: 0.85
     reach_s: [0.9, 1.6]                  # s
-    push_depth: [0.03, 0.06]             # m: how far a push presses into the arm
+    push_depth: [0.04, 0.07]             # m: how far a push presses into the arm
     grey: [0.15, 0.85]                   # clothing grey levels
     skin: [0.45, 0.80]
   timing:
     idle_s: [0.2, 0.6]                   # s
     walk_m: [0.6, 1.0]                   # m, in and out
-    hold_s: [0.3, 0.6]                   # s
+    hold_s: [0.1, 0.2]                   # s: a touch's contact lasts ~4 steps (docs/results.md)
     wait_s: [0.2, 0.6]                   # s
   heldout:                               # beyond the thesis: kinds of people outside the ranges
     child: {stature: [1.10, 1.30]}       # above, each one subject evaluated by every model, its
     clothing: {grey: [0.92, 1.0]}        # hri.people with these ranges replaced: children's
     sector: {sector: [-125, -110]}       # stature, white clothing, another approach sector
   heldout_steps: 300                     # control steps of each held-out session
+  label: {quantile: 0.98}                # the HRI labels' threshold (label.quantile: the bars')
+  pam: {epochs: 3}                       # HRI training (pam.epochs: the bars'); val loss is
+                                         # lowest in epochs 1-2 of 6 (docs/results.md)

@@ -29,6 +29,7 @@ hri:
   timing:                              # unhurried people; the quick profile's waits are shorter
     idle_s: [0.3, 1.5]
     walk_m: [1.0, 1.8]
-    hold_s: [0.3, 0.6]
+    hold_s: [0.1, 0.2]
     wait_s: [0.3, 1.5]
   heldout_steps: 1500                  # each held-out kind, ~5 min
+  pam: {epochs: 30}                    # as the bars' (the quick profile's 3: its HRI time)

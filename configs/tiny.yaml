@@ -27,5 +27,6 @@ hri:
   steps: 100
   resolution: 16
   grid: {cells: [ConvLSTM], conditioning: [SA], modalities: [D, F]}
-  timing: {idle_s: [0.2, 0.6], walk_m: [0.8, 1.2], hold_s: [0.3, 0.6], wait_s: [0.2, 0.6]}
+  timing: {idle_s: [0.2, 0.6], walk_m: [0.8, 1.2], hold_s: [0.1, 0.2], wait_s: [0.2, 0.6]}
   heldout_steps: 60
+  pam: {epochs: 1}

@@ -65,17 +65,29 @@ def test_an_evaluate_key_reruns_evaluation_onward(project):
 
 
 def test_a_label_key_reruns_labels_onward(project):
+    # the HRI labels take their quantile from hri.label: the bar experiment's alone reruns
     jobs = _plan(project, {"label": {"quantile": 0.99}})
-    assert set(jobs) == {"label_threshold", "label", "label_report"} | AFTER_LABELS | (
-        HRI_AFTER_LABELS | _videos(project)
+    assert set(jobs) == {"label_threshold", "label", "label_report"} | (
+        AFTER_LABELS - {"video_hri"}
+    ) | _videos(project)
+    jobs = _plan(project, {"label": {"mc_passes": 11}})
+    assert set(jobs) == {"label_threshold", "label", "label_report", "hri_label_threshold"} | (
+        AFTER_LABELS | HRI_AFTER_LABELS | _videos(project)
     )
+
+
+def test_an_hri_label_key_reruns_the_hri_from_its_labels(project):
+    # hri.* is read whole by the HRI simulation (dpm/stages.py), so it reruns from there
+    jobs = _plan(project, {"hri": {"label": {"quantile": 0.99}}})
+    assert {"hri_label_threshold", "video_hri"} | HRI_AFTER_LABELS <= set(jobs)
+    assert not {"label_threshold", "label", "train_pam", "evaluate", "tables"} & set(jobs)
 
 
 def test_a_ddm_key_reruns_the_ddm_onward(project):
     epochs = tiny_config(project)["ddm"]["epochs"]
     jobs = _plan(project, {"ddm": {"epochs": epochs + 1}})
     assert set(jobs) == {"train_ddm", "label_threshold", "label", "label_report"} | (
-        AFTER_LABELS | HRI_AFTER_LABELS | _videos(project)
+        {"hri_label_threshold"} | AFTER_LABELS | HRI_AFTER_LABELS | _videos(project)
     )
 
 

@@ -82,10 +82,37 @@ rule hri_split:
         " --subjects {input.subjects} --out {output.data} > {log} 2>&1"
 
 
+rule hri_label_threshold:
+    input:
+        ddm="results/models/ddm.safetensors",
+        babble="results/data/babble.npz",
+    output:
+        thresholds="results/hri/labels/thresholds.json",
+        thresholds_prov="results/hri/labels/thresholds.json.prov.json",
+    log:
+        "logs/hri/label_threshold.log",
+    benchmark:
+        "benchmarks/hri/label_threshold.tsv"
+    priority: PRIORITY["label"]
+    conda:
+        "../../envs/dpm.yaml"
+    threads: THREADS
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    params:
+        cfg=hri_params("label_threshold"),
+        seed=config["seed"],
+        code=code_hash("label_threshold"),
+    shell:
+        "dpm label-threshold --params {params.cfg:q} --seed {params.seed} --ddm {input.ddm}"
+        " --babble {input.babble} --out {output.thresholds} --threads {threads} > {log} 2>&1"
+
+
 rule hri_label:
     input:
         ddm="results/models/ddm.safetensors",
-        thresholds="results/labels/thresholds.json",
+        thresholds="results/hri/labels/thresholds.json",
         data="results/hri/data/{split}.npz",
     output:
         labels="results/hri/labels/{split}.npz",
@@ -104,7 +131,7 @@ rule hri_label:
         mem_mb=2000,
         runtime=20,
     params:
-        cfg=params_of("label"),
+        cfg=hri_params("label"),
         seed=config["seed"],
         code=code_hash("label"),
     shell:
@@ -136,7 +163,7 @@ rule hri_train_pam:
         mem_mb=4000,
         runtime=120,
     params:
-        cfg=params_of("train_pam"),
+        cfg=hri_params("train_pam"),
         seed=config["seed"],
         code=code_hash("train_pam"),
     shell:

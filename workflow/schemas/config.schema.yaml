@@ -364,4 +364,16 @@ properties:
             grey: *range
             skin: *range
       heldout_steps: {type: integer, minimum: 60, description: "control steps per held-out session"}
+      label:
+        type: object
+        additionalProperties: false
+        description: keys of `label` the HRI labels use instead of the bar experiment's
+        properties:
+          quantile: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
+      pam:
+        type: object
+        additionalProperties: false
+        description: keys of `pam` the HRI training uses instead of the bar experiment's
+        properties:
+          epochs: {type: integer, minimum: 1}
 
