@@ -135,5 +135,5 @@ hri:             # thesis §4.2: simulated subjects touch or feint the moving ar
     sector: {sector: [-125, -110]}       # stature, white clothing, another approach sector
   heldout_steps: 300                     # control steps of each held-out session
   label: {quantile: 0.98}                # the HRI labels' threshold (label.quantile: the bars')
-  pam: {epochs: 3}                       # HRI training (pam.epochs: the bars'); val loss is
-                                         # lowest in epochs 1-2 of 6 (docs/results.md)
+  pam: {epochs: 3}                       # HRI training (pam.epochs: the bars'); val loss was
+                                         # lowest in epochs 1-3 for 7 of 8 models (docs/results.md)
