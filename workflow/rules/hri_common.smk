@@ -7,7 +7,7 @@ from dpm.hri.folds import SPLITS as HRI_SPLITS
 from dpm.hri.folds import HELDOUT as HRI_HELDOUT
 from dpm.errors import InputError
 from dpm.hri.folds import assign as hri_assign
-from dpm.stages import STAGES, stage_params
+from dpm.hri.overrides import hri_stage_params
 
 try:  # fold sizes that do not add up: one line naming the key, as common.smk's check
     HRI_FOLDS = hri_assign(config["hri"], config["seed"])
@@ -38,12 +38,9 @@ HRI_FIGURES = (
 
 
 def hri_params(stage):
-    """params_of(stage) with the keys that the hri section sets for the stage's shared section
-    (`hri.label` for the HRI labels' threshold, `hri.pam` for the HRI training): the HRI runs
-    the shared CLIs with its own values, the bar experiment keeps its own."""
-    params = stage_params(config, stage)
-    params.update(config["hri"].get(STAGES[stage].section, {}))
-    return json.dumps(params, sort_keys=True)
+    """params_of(stage) as the HRI rules run the shared CLIs: with `hri.label` / `hri.pam` in
+    place of the bar experiment's keys (dpm/hri/overrides.py)."""
+    return json.dumps(hri_stage_params(config, stage), sort_keys=True)
 
 
 def hri_configs():
