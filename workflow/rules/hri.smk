@@ -82,10 +82,37 @@ rule hri_split:
         " --subjects {input.subjects} --out {output.data} > {log} 2>&1"
 
 
+rule hri_label_threshold:
+    input:
+        ddm=res("models/ddm.safetensors"),
+        babble=res("data/babble.npz"),
+    output:
+        thresholds=res("hri/labels/thresholds.json"),
+        thresholds_prov=res("hri/labels/thresholds.json.prov.json"),
+    log:
+        res("logs/hri/label_threshold.log"),
+    benchmark:
+        res("benchmarks/hri/label_threshold.tsv")
+    priority: PRIORITY["label"]
+    conda:
+        "../../envs/dpm.yaml"
+    threads: THREADS
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    params:
+        cfg=hri_params("label_threshold"),
+        seed=config["seed"],
+        code=code_hash("label_threshold"),
+    shell:
+        "dpm label-threshold --params {params.cfg:q} --seed {params.seed} --ddm {input.ddm}"
+        " --babble {input.babble} --out {output.thresholds} --threads {threads} > {log} 2>&1"
+
+
 rule hri_label:
     input:
         ddm=res("models/ddm.safetensors"),
-        thresholds=res("labels/thresholds.json"),
+        thresholds=res("hri/labels/thresholds.json"),
         data=res("hri/data/{split}.npz"),
     output:
         labels=res("hri/labels/{split}.npz"),
@@ -104,7 +131,7 @@ rule hri_label:
         mem_mb=2000,
         runtime=20,
     params:
-        cfg=params_of("label"),
+        cfg=hri_params("label"),
         seed=config["seed"],
         code=code_hash("label"),
     shell:
@@ -136,7 +163,7 @@ rule hri_train_pam:
         mem_mb=4000,
         runtime=120,
     params:
-        cfg=params_of("train_pam"),
+        cfg=hri_params("train_pam"),
         seed=config["seed"],
         code=code_hash("train_pam"),
     shell:
