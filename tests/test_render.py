@@ -112,6 +112,8 @@ def test_table_shapes_and_columns(synth: list[Path]) -> None:
     assert {"config", "scenario", *tables.RATE_COLUMNS, "MCC_set", "MCC_onset"} <= set(gen.columns)
     assert (gen["MCC_set"] >= gen["MCC"] - 1e-12).all()
     assert "1-Bar Anti-Clockwise" in set(gen["scenario"])
+    trained = {n for n, t in zip(gen["scenario"], gen["seen_in_training"], strict=True) if t}
+    assert trained == {"1-Bar Clockwise"}  # config.yaml trains on bar1_cw alone
 
 
 def test_horizons_rows_add_up_to_the_pooled_counts(synth: list[Path]) -> None:

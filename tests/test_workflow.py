@@ -65,6 +65,8 @@ def test_tables_have_the_thesis_shapes(project):
     gen = pd.read_csv(tables / "generalization.csv")
     assert gen["scenario"].nunique() == 6 and len(gen) == (n_models + 1) * 6
     _check_intervals(gen, ("precision", "recall", "MCC", "MCC_onset", "MCC_set"))
+    seen = gen.drop_duplicates("scenario").set_index("scenario")["seen_in_training"]
+    assert seen.to_dict() == {"1-Bar Clockwise": True} | {s: False for s in seen.index[1:]}
     lead = pd.read_csv(tables / "lead_times.csv")
     k = cfg["pam"]["horizons"]
     assert len(lead) == (n_models + 2) * 6 * (k + 1)

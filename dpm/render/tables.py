@@ -5,7 +5,8 @@ test.csv        Table 4.2: bar1_cw test, DDM labels; one row per config, then th
 train.csv       Table 4.1: likewise on bar1_cw train
 test_protocols.csv  every config x labels {ddm, contact} x threshold chosen on {val, set}
 horizons.csv    Table 4.3: the best config (by validation MCC), rows p_t+1 .. p_t+k and Overall
-generalization.csv  Tables 4.4-4.6: config x the six scenarios' test splits, both protocols
+generalization.csv  Tables 4.4-4.6: config x every scenario's test split, both protocols, and
+                    whether the scenario trained the models (seen_in_training)
 lead_times.csv  Fig. 4.11's events as a table: how far ahead each predictor fired per onset
 
 Headline columns (precision, recall, MCC) use the threshold chosen on bar1_cw val (the honest
@@ -146,6 +147,8 @@ def generalization_table(preds: Predictions) -> pd.DataFrame:
 
     precision/recall/MCC: the config's bar1_cw-val threshold applied unchanged (no tuning on
     the new scenario); *_set: threshold chosen on that test set (the thesis' protocol).
+    `seen_in_training`: the scenario has `train: true`, so its train split trained the model
+    (its test split is still unseen episodes); False marks a left-out scenario.
     """
     rows = []
     for config in ordered(preds):
@@ -159,6 +162,7 @@ def generalization_table(preds: Predictions) -> pd.DataFrame:
                 {
                     "config": config,
                     "scenario": name,
+                    "seen_in_training": bool(preds.scenarios[slug]["train"]),
                     **{c: v[c] for c in [*RATE_COLUMNS, "threshold", *ci("MCC_onset")]},
                     **_set_columns(s, names),
                     "positives": v["positives"],
