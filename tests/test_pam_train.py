@@ -282,3 +282,29 @@ def test_sa_only_baseline_trains_without_frames_and_predicts_from_sa(tmp_path) -
     np.testing.assert_array_equal(predict(model, header, blank)["prob"], base)
     moved = {**data, "states": data["states"][:, ::-1].copy()}
     assert np.abs(predict(model, header, moved)["prob"] - base).max() > 1e-4
+
+
+def test_splits_of_two_training_scenarios_stack_their_episodes(tmp_path) -> None:
+    """One bar and two bars (bar_speed [E, T, 1] and [E, T, 2]), each file with its scalars:
+    the episodes stack, the scalars both share stay, the scenario's name does not."""
+    from dpm.pam.stage import load_splits
+
+    rng = np.random.default_rng(0)
+    data, labels = [], []
+    for i, (slug, bars) in enumerate([("bar1_cw", 1), ("bar2_cw_cw", 2)]):
+        arrays = {
+            "states": rng.normal(size=(2 + i, 12, 28)).astype(np.float32),
+            "actions": rng.normal(size=(2 + i, 12, 7)).astype(np.float32),
+            "frame": rng.integers(0, 255, (2 + i, 12, 8, 8)).astype(np.uint8),
+            "bar_speed": np.ones((2 + i, 12, bars), np.float32),
+            "scenario": np.array(slug),
+            "camera_near": np.array(0.1),
+        }
+        data.append(str(tmp_path / f"{slug}.npz"))
+        labels.append(str(tmp_path / f"{slug}_labels.npz"))
+        save_npz(data[-1], arrays)
+        save_npz(labels[-1], {"label": rng.random((2 + i, 12)) < 0.2})
+    stacked, label = load_splits(data, labels, "F")
+    assert stacked["states"].shape == (5, 12, 28) and stacked["frame"].shape == (5, 12, 8, 8)
+    assert label.shape == (5, 12) and label.dtype == bool
+    assert float(stacked["camera_near"]) == 0.1 and "scenario" not in stacked

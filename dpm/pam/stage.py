@@ -50,7 +50,12 @@ def load_splits(
     shapes = {d["states"].shape[1:] for d, _ in parts}
     if len(shapes) != 1:
         raise InputError(f"{', '.join(data_paths)}: episodes of different shapes {shapes}")
-    data = {k: np.concatenate([d[k] for d, _ in parts]) for k in parts[0][0]}
+    # Stack what training reads; keep the scalars every split agrees on (camera_near/far, which
+    # normalisation reads). The rest differs by scenario (its name, bar_speed's bar count).
+    data = {k: np.concatenate([d[k] for d, _ in parts]) for k in episode_shapes(modality)}
+    for k, v in parts[0][0].items():
+        if v.ndim == 0 and all(np.array_equal(d.get(k), v) for d, _ in parts):
+            data[k] = v
     return data, np.concatenate([labels for _, labels in parts])
 
 
