@@ -19,21 +19,28 @@ Scenarios = Mapping[str, Mapping[str, Any]]
 
 
 def catalogue(scenarios: Scenarios) -> dict[str, dict[str, Any]]:
-    """slug -> {name, train}: what stages that print or select scenarios read (not the bars)."""
+    """slug -> {name, train, order}: what stages that print or select scenarios read (not the
+    bars). `order` is the config's position: --params JSON sorts keys, and the first training
+    scenario (`primary`) must stay bar1_cw when bar1_ccw trains too."""
     return {
-        s: {"name": d["name"], "train": bool(d.get("train", False))}
-        for s, d in scenarios.items()
+        s: {"name": d["name"], "train": bool(d.get("train", False)), "order": i}
+        for i, (s, d) in enumerate(scenarios.items())
     }
+
+
+def _in_order(scenarios: Scenarios) -> list[tuple[str, Mapping[str, Any]]]:
+    """The config's order: a catalogue's `order`, else the mapping's own (stable sort)."""
+    return sorted(scenarios.items(), key=lambda item: item[1].get("order", 0))
 
 
 def names(scenarios: Scenarios) -> dict[str, str]:
     """slug -> the name the tables print, in the config's order."""
-    return {s: d["name"] for s, d in scenarios.items()}
+    return {s: d["name"] for s, d in _in_order(scenarios)}
 
 
 def training(scenarios: Scenarios) -> list[str]:
     """The scenarios the PAMs train on (`train: true`), in the config's order."""
-    out = [s for s, d in scenarios.items() if d.get("train", False)]
+    out = [s for s, d in _in_order(scenarios) if d.get("train", False)]
     if not out:
         raise InputError("config key 'scenarios': no scenario has train: true")
     return out
