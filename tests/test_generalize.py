@@ -38,3 +38,8 @@ def test_the_generalize_layout_trains_both_directions_and_scores_the_mirrored_ba
     assert {s for s, t in seen.items() if t} == trained
     assert {"1-Bar Mirrored, Clockwise", "1-Bar Mirrored, Anti-Clockwise"} <= set(seen.index)
     assert len(seen) == 8 and gen["MCC"].between(-1, 1).all()
+    # bar1_cw, first in the config, stays the primary scenario although bar1_ccw sorts first
+    test = pd.read_csv(copy / "results" / "tables" / "test.csv").set_index("config")
+    primary = gen[gen["scenario"] == "1-Bar Clockwise"].set_index("config")
+    assert list(seen.index[:2]) == ["1-Bar Clockwise", "1-Bar Anti-Clockwise"]
+    assert (test.loc[primary.index, "MCC"] == primary["MCC"]).all()
