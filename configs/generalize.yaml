@@ -17,6 +17,10 @@ pam:
 evaluate:
   saliency_config: ConvGRU-SA-F   # must be a configuration of the cut grid
 scenarios:
+  # Snakemake puts an overlay's scenarios first, in its order: bar1_cw stays the first training
+  # scenario (the primary one: its val split chooses thresholds, its test split is test.csv's)
+  bar1_cw:
+    train: true
   bar1_ccw:
     train: true
   mirror_cw:       # post on the arm's other side; turns and strikes as bar1_cw does

@@ -6,6 +6,7 @@ each `dpm <stage>` validates its own section again, so a stage run by hand refus
 
 from __future__ import annotations
 
+import copy
 import difflib
 import functools
 import hashlib
@@ -116,17 +117,24 @@ def _reference_error(config: dict[str, Any]) -> str | None:
 
 def load_config(configfiles: list[str], root: Path | None = None) -> dict[str, Any] | None:
     """config.yaml of `root` (default: the current folder) overlaid with `configfiles`, merged
-    recursively as Snakemake merges --configfile; None when there is no config.yaml."""
+    recursively as Snakemake merges --configfile; None when there is no config.yaml.
+
+    In Snakemake's key order too: it starts from the overlays, merges config.yaml into them and
+    the overlays again on top, so a mapping's keys named by an overlay come first (the order of
+    `scenarios:` picks the primary training scenario, dpm/scenarios.py)."""
     root = Path.cwd() if root is None else Path(root)
     base = root / "config.yaml"
     if not base.is_file():
         return None
-    config: dict[str, Any] = _read_yaml(base)
+    overlays: dict[str, Any] = {}
     for extra in configfiles:
         path = Path(extra) if Path(extra).is_absolute() else root / extra
         if not path.is_file():
             raise InputError(f"{extra}: config file not found")
-        merge(config, _read_yaml(path))
+        merge(overlays, _read_yaml(path))
+    config = copy.deepcopy(overlays)
+    merge(config, _read_yaml(base))
+    merge(config, overlays)
     return config
 
 

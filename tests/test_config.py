@@ -154,3 +154,23 @@ def test_the_primary_scenario_survives_the_sorted_params_json() -> None:
     assert list(sent)[:2] == ["bar1_ccw", "bar1_cw"]  # what the stage receives
     assert primary(sent) == "bar1_cw" and training(sent) == ["bar1_cw", "bar1_ccw"]
     assert list(names(sent)) == list(scenarios)
+
+
+def test_overlays_merge_in_snakemakes_key_order(tmp_path) -> None:
+    """load_config orders keys as Snakemake's own merge does (its workflow starts from the
+    overlays, merges config.yaml in and the overlays again), so `dpm --configfile` and the
+    workflow send a stage the same scenarios catalogue."""
+    import copy
+
+    from snakemake.utils import update_config
+
+    from dpm.config import load_config
+
+    root = Path(__file__).resolve().parents[1]
+    overlay = "configs/generalize.yaml"
+    ours = load_config([overlay], root=root)
+    theirs = copy.deepcopy(yaml.safe_load((root / overlay).read_text()))
+    update_config(theirs, yaml.safe_load((root / "config.yaml").read_text()))
+    update_config(theirs, yaml.safe_load((root / overlay).read_text()))
+    assert ours == theirs and list(ours["scenarios"]) == list(theirs["scenarios"])
+    assert list(ours["scenarios"])[:2] == ["bar1_cw", "bar1_ccw"]
