@@ -6,10 +6,10 @@
 #    (python -m bench.approach prints the reflection and from which side each bar strikes);
 #  - the fix: the PAM trains on single bars of both directions (bar1_cw and bar1_ccw), so the
 #    four two-bar scenarios are left out of training (generalization.csv's seen_in_training).
-# Use:      snakemake -j2 results/tables/generalization.csv --configfile configs/generalize.yaml
+# Use:      snakemake -j2 results-generalize/tables/generalization.csv \
+#             --configfile configs/generalize.yaml
 # Control (trained on bar1_cw alone): add configs/generalize_cw_only.yaml after it.
-# When config.yaml gains the top-level `results:` key (the profile's results folder), this
-# overlay gets `results: results-generalize`.
+results: results-generalize   # its own folder: the quick results/ stay as they are
 pam:
   grid: {cells: [ConvGRU], conditioning: [SA], modalities: [F]}
   extra: []

@@ -9,7 +9,7 @@ import shutil
 import pandas as pd
 import pytest
 import yaml
-from workflow_helpers import ROOT, planned_jobs, snakemake
+from workflow_helpers import RESULTS, ROOT, planned_jobs, snakemake
 
 pytestmark = pytest.mark.slow
 
@@ -24,7 +24,7 @@ def test_the_generalize_layout_trains_both_directions_and_scores_the_mirrored_ba
     shutil.copytree(project, copy, symlinks=True)
     overlay = copy / "generalize_layout.yaml"
     overlay.write_text(yaml.safe_dump({"scenarios": scenarios}))
-    target = "results/tables/generalization.csv"
+    target = f"{RESULTS}/tables/generalization.csv"
     jobs = planned_jobs(copy, overlays=(str(overlay),))
     # bar1_ccw gains train and val splits (and its test split reruns: simulate reads the whole
     # definition, train flag included); the mirrored bars get a test split each; every PAM
@@ -39,7 +39,7 @@ def test_the_generalize_layout_trains_both_directions_and_scores_the_mirrored_ba
     assert {"1-Bar Mirrored, Clockwise", "1-Bar Mirrored, Anti-Clockwise"} <= set(seen.index)
     assert len(seen) == 8 and gen["MCC"].between(-1, 1).all()
     # bar1_cw, first in the config, stays the primary scenario although bar1_ccw sorts first
-    test = pd.read_csv(copy / "results" / "tables" / "test.csv").set_index("config")
+    test = pd.read_csv(copy / RESULTS / "tables" / "test.csv").set_index("config")
     primary = gen[gen["scenario"] == "1-Bar Clockwise"].set_index("config")
     assert list(seen.index[:2]) == ["1-Bar Clockwise", "1-Bar Anti-Clockwise"]
     assert (test.loc[primary.index, "MCC"] == primary["MCC"]).all()
