@@ -23,7 +23,8 @@ def test_the_generalize_layout_trains_both_directions_and_scores_the_mirrored_ba
     copy = tmp_path / "copy"
     shutil.copytree(project, copy, symlinks=True)
     overlay = copy / "generalize_layout.yaml"
-    overlay.write_text(yaml.safe_dump({"scenarios": scenarios}))
+    # unsorted: the order names the primary scenario
+    overlay.write_text(yaml.safe_dump({"scenarios": scenarios}, sort_keys=False))
     target = "results/tables/generalization.csv"
     jobs = planned_jobs(copy, overlays=(str(overlay),))
     # bar1_ccw gains train and val splits (and its test split reruns: simulate reads the whole
