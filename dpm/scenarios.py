@@ -19,36 +19,37 @@ Scenarios = Mapping[str, Mapping[str, Any]]
 
 
 def catalogue(scenarios: Scenarios) -> dict[str, dict[str, Any]]:
-    """slug -> {name, train, order}: what stages that print or select scenarios read (not the
-    bars). `order` is the config's position: --params JSON sorts keys, and the first training
-    scenario (`primary`) must stay bar1_cw when bar1_ccw trains too."""
+    """slug -> {name, train}: what stages that print or select scenarios read (not the bars).
+    The primary training scenario carries `primary: true`: --params JSON sorts the slugs, so
+    "the first training scenario" would otherwise become bar1_ccw when it trains beside
+    bar1_cw. Only the primary is marked, so editing another scenario changes nothing here."""
+    first = primary(scenarios)
     return {
-        s: {"name": d["name"], "train": bool(d.get("train", False)), "order": i}
-        for i, (s, d) in enumerate(scenarios.items())
+        s: {"name": d["name"], "train": bool(d.get("train", False))}
+        | ({"primary": True} if s == first else {})
+        for s, d in scenarios.items()
     }
 
 
-def _in_order(scenarios: Scenarios) -> list[tuple[str, Mapping[str, Any]]]:
-    """The config's order: a catalogue's `order`, else the mapping's own (stable sort)."""
-    return sorted(scenarios.items(), key=lambda item: item[1].get("order", 0))
-
-
 def names(scenarios: Scenarios) -> dict[str, str]:
-    """slug -> the name the tables print, in the config's order."""
-    return {s: d["name"] for s, d in _in_order(scenarios)}
+    """slug -> the name the tables print, in the mapping's order."""
+    return {s: d["name"] for s, d in scenarios.items()}
 
 
 def training(scenarios: Scenarios) -> list[str]:
-    """The scenarios the PAMs train on (`train: true`), in the config's order."""
-    out = [s for s, d in _in_order(scenarios) if d.get("train", False)]
+    """The scenarios the PAMs train on (`train: true`): the primary one first, then the others
+    in the mapping's order."""
+    out = [s for s, d in scenarios.items() if d.get("train", False)]
     if not out:
         raise InputError("config key 'scenarios': no scenario has train: true")
-    return out
+    marked = [s for s in out if scenarios[s].get("primary", False)]
+    return marked[:1] + [s for s in out if s not in marked[:1]]
 
 
 def primary(scenarios: Scenarios) -> str:
-    """The first training scenario: its test split is Tables 4.1-4.3's test set, its val split
-    selects configurations and thresholds."""
+    """The primary training scenario: a catalogue's marked one, else the first training
+    scenario of the merged config (Snakemake's order: an overlay's scenarios first). Its test
+    split is Tables 4.1-4.3's test set, its val split selects configurations and thresholds."""
     return training(scenarios)[0]
 
 

@@ -144,16 +144,16 @@ def test_params_without_a_seed_is_refused(capsys):
 
 def test_the_primary_scenario_survives_the_sorted_params_json() -> None:
     """With bar1_cw and bar1_ccw both training, bar1_cw (first in the config) stays primary
-    after the --params JSON sorts the slugs (bar1_ccw < bar1_cw), and tables keep its order."""
+    after the --params JSON sorts the slugs (bar1_ccw < bar1_cw); only it is marked."""
     from dpm.config import defaults
-    from dpm.scenarios import catalogue, names, primary, training
+    from dpm.scenarios import catalogue, primary, training
 
     scenarios = defaults()["scenarios"]
     merge(scenarios, {"bar1_ccw": {"train": True}})
     sent = json.loads(json.dumps(catalogue(scenarios), sort_keys=True))
     assert list(sent)[:2] == ["bar1_ccw", "bar1_cw"]  # what the stage receives
     assert primary(sent) == "bar1_cw" and training(sent) == ["bar1_cw", "bar1_ccw"]
-    assert list(names(sent)) == list(scenarios)
+    assert [s for s, d in sent.items() if "primary" in d] == ["bar1_cw"]
 
 
 def test_overlays_merge_in_snakemakes_key_order(tmp_path) -> None:

@@ -42,5 +42,4 @@ def test_the_generalize_layout_trains_both_directions_and_scores_the_mirrored_ba
     # bar1_cw, first in the config, stays the primary scenario although bar1_ccw sorts first
     test = pd.read_csv(copy / "results" / "tables" / "test.csv").set_index("config")
     primary = gen[gen["scenario"] == "1-Bar Clockwise"].set_index("config")
-    assert list(seen.index[:2]) == ["1-Bar Clockwise", "1-Bar Anti-Clockwise"]
     assert (test.loc[primary.index, "MCC"] == primary["MCC"]).all()

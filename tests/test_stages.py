@@ -106,7 +106,11 @@ def test_params_are_exactly_the_keys_read():
     config = _config()
     report = stage_params(config, "label_report")
     assert set(report) == {"score", "tolerance", "scenarios"}
-    assert report["scenarios"]["bar1_cw"] == {"name": "1-Bar Clockwise", "train": True, "order": 0}
+    assert report["scenarios"]["bar1_cw"] == {
+        "name": "1-Bar Clockwise",
+        "train": True,
+        "primary": True,
+    }
     assert parse_params(json.dumps(report), "label_report") == report
     # a whole section is accepted; the stage gets (and its sidecar records) what it reads
     whole = {**config["label"], "scenarios": report["scenarios"]}

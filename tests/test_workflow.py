@@ -66,7 +66,7 @@ def test_tables_have_the_thesis_shapes(project):
     assert gen["scenario"].nunique() == 6 and len(gen) == (n_models + 1) * 6
     _check_intervals(gen, ("precision", "recall", "MCC", "MCC_onset", "MCC_set"))
     seen = gen.drop_duplicates("scenario").set_index("scenario")["seen_in_training"]
-    assert seen.to_dict() == {"1-Bar Clockwise": True} | {s: False for s in seen.index[1:]}
+    assert len(seen) == 6 and {s for s, t in seen.items() if t} == {"1-Bar Clockwise"}
     lead = pd.read_csv(tables / "lead_times.csv")
     k = cfg["pam"]["horizons"]
     assert len(lead) == (n_models + 2) * 6 * (k + 1)
