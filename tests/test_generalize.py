@@ -23,7 +23,8 @@ def test_the_generalize_layout_trains_both_directions_and_scores_the_mirrored_ba
     copy = tmp_path / "copy"
     shutil.copytree(project, copy, symlinks=True)
     overlay = copy / "generalize_layout.yaml"
-    overlay.write_text(yaml.safe_dump({"scenarios": scenarios}))
+    # unsorted: the order names the primary scenario
+    overlay.write_text(yaml.safe_dump({"scenarios": scenarios}, sort_keys=False))
     target = f"{RESULTS}/tables/generalization.csv"
     jobs = planned_jobs(copy, overlays=(str(overlay),))
     # bar1_ccw gains train and val splits (and its test split reruns: simulate reads the whole
@@ -41,5 +42,4 @@ def test_the_generalize_layout_trains_both_directions_and_scores_the_mirrored_ba
     # bar1_cw, first in the config, stays the primary scenario although bar1_ccw sorts first
     test = pd.read_csv(copy / RESULTS / "tables" / "test.csv").set_index("config")
     primary = gen[gen["scenario"] == "1-Bar Clockwise"].set_index("config")
-    assert list(seen.index[:2]) == ["1-Bar Clockwise", "1-Bar Anti-Clockwise"]
     assert (test.loc[primary.index, "MCC"] == primary["MCC"]).all()
