@@ -1,4 +1,4 @@
-# Generalization overlay (issue 18, item 8; docs/results.md "Generalization: side or direction?",
+# Generalization overlay (docs/results.md "Generalization: side or direction?",
 # docs/scenarios.md "The generalization overlay"): the quick profile with
 #  - pam.grid cut to the quick profile's best configuration by validation MCC (ConvGRU-SA-F,
 #    docs/results.md), no SA-DF pair and no SA-only baseline: one model to train per run;

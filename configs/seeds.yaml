@@ -1,4 +1,4 @@
-# Seeds overlay (issue 18, item 3): every configuration trained once per seed, and
+# Seeds overlay: every configuration trained once per seed, and
 # results/tables/seeds.csv (mean and 95 % interval per configuration, paired differences).
 # The first seed's models are the plain results/models/pam/{config} ones (reused, not retrained);
 # each other seed s trains results/models/pam/seed{s}/{config}: 5x the training of a profile.

@@ -23,20 +23,16 @@ from dpm.scenarios import catalogue
 LABEL = {"mc_passes": 20, "score": "bound", "quantile": 0.995, "tolerance": 1}
 
 
+def _with_ddm(command: str, small_ddm: dict) -> list[str]:
+    """`dpm COMMAND` with LABEL's params, seed 0 and the small DDM: the label stages' args."""
+    return [command, "--params", json.dumps(LABEL), "--seed", "0", "--ddm", str(small_ddm["path"])]
+
+
 def _threshold_argv(small_ddm: dict, small_babble: dict, out) -> list[str]:
     """`dpm label-threshold` on the small DDM and babbling, writing `out`."""
     return [
-        "label-threshold",
-        "--params",
-        json.dumps(LABEL),
-        "--seed",
-        "0",
-        "--ddm",
-        str(small_ddm["path"]),
-        "--babble",
-        str(small_babble["path"]),
-        "--out",
-        str(out),
+        *_with_ddm("label-threshold", small_ddm),
+        *("--babble", str(small_babble["path"]), "--out", str(out)),
     ]
 
 
@@ -124,23 +120,8 @@ def test_label_cli_and_report(tmp_path, small_babble, small_ddm) -> None:
     thr = tmp_path / "labels" / "thresholds.json"
     rc = cli_main(_threshold_argv(small_ddm, small_babble, thr))
     assert rc == 0 and (tmp_path / "labels" / "thresholds.json.prov.json").is_file()
-    rc = cli_main(
-        [
-            "label",
-            "--params",
-            json.dumps(LABEL),
-            "--seed",
-            "0",
-            "--ddm",
-            str(small_ddm["path"]),
-            "--thresholds",
-            str(thr),
-            "--data",
-            str(data),
-            "--out",
-            str(out),
-        ]
-    )
+    labels = ("--thresholds", str(thr), "--data", str(data), "--out", str(out))
+    rc = cli_main([*_with_ddm("label", small_ddm), *labels])
     assert rc == 0
     lab = load_npz(
         out,

@@ -137,6 +137,9 @@ def test_every_table_has_its_caption_beside_it(project):
 
 
 def test_another_profile_plans_only_in_its_own_folder(project, tmp_path):
+    # The tiny run wrote nothing outside its folder: no results/, logs/ or benchmarks/ beside it
+    # (a rule path that bypasses res() would leave one).
+    assert not [n for n in ("results", "logs", "benchmarks") if (project / n).exists()]
     # The README's plain `snakemake -n` (the quick profile) in a finished tiny project: every
     # job it plans writes under results/, none touches the tiny run's folder.
     res = subprocess.run(

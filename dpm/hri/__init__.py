@@ -5,7 +5,7 @@ session (body, habits and interaction plan from the config's `hri` section and s
 bar experiment's arm, camera and contact truth; the same npz keys as a scenario split, so the
 shared stages (`dpm label`, `dpm train-pam`, `dpm evaluate`) read it unchanged.
 `--subject child` (a kind of `hri.heldout`): a held-out subject, drawn from `hri.people`
-with that kind's ranges replaced (beyond the thesis, item 6a), never in any fold.
+with that kind's ranges replaced (beyond the thesis), never in any fold.
 """
 
 from __future__ import annotations

@@ -23,7 +23,7 @@ from dpm.io import load_json, load_npz, save_json, save_npz
 from dpm.provenance import Stage
 
 SPLITS = ("train", "val", "test")
-HELDOUT = "heldout"  # beyond the thesis: kinds of people outside the training ranges (item 6a)
+HELDOUT = "heldout"  # beyond the thesis: kinds of people outside the training ranges
 
 
 def assign(params: dict[str, Any], seed: int) -> dict[str, list[str]]:

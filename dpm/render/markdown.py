@@ -96,9 +96,13 @@ def caption_text(path: Path) -> str:
 
 
 def render(
-    tables: list[Path], captions: list[Path], run_config: dict[str, Any], threads: int
+    tables: list[Path],
+    captions: list[Path],
+    records: list[dict[str, Any]],
+    run_config: dict[str, Any],
+    threads: int,
 ) -> str:
-    records = [checked_record(p) for p in tables]
+    """The page; `records`: the tables' checked sidecars (versions and commit from the first)."""
     first = records[0]
     git = first.get("git") or {}
     commit = git.get("commit") or "unknown (not a git checkout)"
@@ -162,10 +166,11 @@ def main(args: argparse.Namespace) -> int:
     captions = [Path(c) for c in args.captions]
     results = str(run_config.get("results", "results"))
     with Stage("results_page", params, inputs=args.tables, outputs=[args.out, *args.beside]):
-        text = render(tables, captions, run_config, args.threads)
+        records = [checked_record(p) for p in tables]
+        text = render(tables, captions, records, run_config, args.threads)
         with atomic_path(args.out) as tmp:
             Path(tmp).write_text(text)
-        for table, cap, out in zip(tables, captions, args.beside, strict=True):
+        for table, cap, rec, out in zip(tables, captions, records, args.beside, strict=True):
             with atomic_path(out) as tmp:
-                Path(tmp).write_text(beside_text(table, cap, checked_record(table), results))
+                Path(tmp).write_text(beside_text(table, cap, rec, results))
     return 0

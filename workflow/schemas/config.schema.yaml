@@ -219,7 +219,7 @@ properties:
       mode:
         enum: [window, sequence]
         description: window = the thesis' protocol (j+1 frames per sample); sequence = one pass
-          over chunks scores every step (state sees the whole chunk; issue 6)
+          over chunks scores every step (state sees the whole chunk)
       sequence_length: {type: integer, minimum: 2, description: chunk length in sequence mode}
       precision: {enum: [bf16, fp32], description: bf16 = CPU autocast for convs and linears}
       implementation:
