@@ -145,6 +145,27 @@ def test_peak_forces_in_the_configured_range() -> None:
     assert hi <= 50.0 and max(peaks) < 50.0  # soft: far below the bars' 60-430 N
 
 
+def test_no_planned_palm_sinks_deeper_than_its_push() -> None:
+    """Every touch of the quick profile's subjects (8 of 500 steps): from APPROACH_S before
+    contact until the palm hangs again, the planned palm is never deeper in the nominal arm
+    than its push depth (+ SINK_SLACK), so the push, not the arm sweeping through a reaching
+    hand, sets the peak force (a sweep once pressed 8.5 cm in and peaked at 92 N)."""
+    from dpm.hri.plan import APPROACH_S, SINK_SLACK, Person
+
+    params = yaml.safe_load((ROOT / "config.yaml").read_text())["hri"]
+    touches = 0
+    for i in range(params["subjects"]):
+        subject, plan = subject_plan(params, 0, i, nominal())
+        person = Person(subject, plan, nominal())
+        for it in plan:
+            if it.feint:
+                continue
+            t = np.arange(it.t_contact - APPROACH_S, it.t_back, 0.01)
+            assert nominal().clearance(person.hand(it, t), t).min() >= -(it.depth + SINK_SLACK)
+            touches += 1
+    assert touches >= 40
+
+
 def test_same_config_same_bytes_and_noise_is_configurable() -> None:
     params = copy.deepcopy(tiny_params())
     params["steps"] = 60

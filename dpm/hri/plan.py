@@ -39,6 +39,7 @@ APPROACH_S = 0.3  # a touch's palm is clear of the nominal arm until this long b
 REACH_FRACTION = 0.8  # the palm at contact is this fraction of the straight arm from the shoulder
 PHASE_TRIES = 40  # redraws of an interaction's geometry before its contact phase is redrawn
 PRESS_REST = 0.6  # share of the push depth the palm presses in on arrival and on leaving
+SINK_SLACK = 0.001  # m: rounding; the hold's deepest point is the push depth itself
 
 
 def minjerk(x: np.ndarray) -> np.ndarray:
@@ -289,9 +290,17 @@ def plan_interactions(
 
 def _clear(person: Person, it: Interaction) -> bool:
     """A touch's palm meets the nominal arm no earlier than APPROACH_S before t_c (so the two
-    meet at a walking hand's speed, not mid-reach); a feint's palm stays CLEARANCE away from
-    the reach to its return."""
+    meet at a walking hand's speed, not mid-reach) and never sinks deeper into it than its push
+    depth; a feint's palm stays CLEARANCE away from the reach to its return."""
+    nominal = person.nominal
     end = it.t_back if it.feint else it.t_contact - APPROACH_S
     margin = CLEARANCE if it.feint else 0.0
     t = np.arange(it.t_reach, end, 0.01)
-    return bool(person.nominal.clearance(person.hand(it, t), t).min() > margin)
+    if nominal.clearance(person.hand(it, t), t).min() <= margin:
+        return False
+    if it.feint:
+        return True
+    # Where the arm sweeps into a reaching palm, the blend from the hanging hand to the tracked
+    # point cuts through the link: 8-9 cm deep and ~2 m/s, a 70-92 N hit rather than a push.
+    t = np.arange(end, it.t_back, 0.01)
+    return bool(nominal.clearance(person.hand(it, t), t).min() >= -(it.depth + SINK_SLACK))
