@@ -382,4 +382,7 @@ properties:
         description: keys of `pam` the HRI training uses instead of the bar experiment's
         properties:
           epochs: {type: integer, minimum: 1}
+          lr: {type: number, exclusiveMinimum: 0}
+          patience: {type: integer, minimum: 1}
+          pos_weight: {type: number, exclusiveMinimum: 0}
 
