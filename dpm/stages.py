@@ -87,10 +87,28 @@ STAGES: dict[str, StageSpec] = {
     "seeds_table": StageSpec(("dpm.render.seeds",), "evaluate", ("bootstrap",), "all"),
     "video": StageSpec(("dpm.render.video",), "evaluate", ("video_fps",), "all"),
     "results_page": StageSpec(("dpm.render.markdown",), "evaluate"),
-    "simulate_hri": StageSpec(("dpm.hri.episode",), "hri", ("*",)),
-    "hri_folds": StageSpec(("dpm.hri.folds",), "hri", ("*",)),
-    "hri_split": StageSpec(("dpm.hri.folds",), "hri", ("*",)),
-    "hri_render": StageSpec(("dpm.hri.tables", "dpm.hri.figures"), "hri", ("*",)),
+    "simulate_hri": StageSpec(
+        ("dpm.hri.episode",),
+        "hri",
+        (
+            "subjects",
+            "steps",
+            "resolution",
+            "feint_fraction",
+            "divergence_steps",
+            "state_noise",
+            "force_range",
+            "contact",
+            "people",
+            "timing",
+            "heldout",
+            "heldout_steps",
+        ),
+    ),
+    "hri_folds": StageSpec(("dpm.hri.folds",), "hri", ("subjects", "folds", "rotate", "heldout")),
+    "hri_split": StageSpec(("dpm.hri.folds",), "hri", ("heldout",)),
+    # hri.label, hri.pam: the shared stages' keys (dpm/hri/overrides.py); hri.grid: the DAG
+    "hri_render": StageSpec(("dpm.hri.tables", "dpm.hri.figures"), "hri", ()),
 }
 
 

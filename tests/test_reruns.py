@@ -77,10 +77,17 @@ def test_a_label_key_reruns_labels_onward(project):
 
 
 def test_an_hri_label_key_reruns_the_hri_from_its_labels(project):
-    # hri.* is read whole by the HRI simulation (dpm/stages.py), so it reruns from there
     jobs = _plan(project, {"hri": {"label": {"quantile": 0.99}}})
     assert {"hri_label_threshold", "video_hri"} | HRI_AFTER_LABELS <= set(jobs)
     assert not {"label_threshold", "label", "train_pam", "evaluate", "tables"} & set(jobs)
+    assert not {"simulate_hri", "hri_folds", "hri_split"} & set(jobs)
+
+
+def test_an_hri_pam_key_reruns_the_hri_training_onward(project):
+    jobs = _plan(project, {"hri": {"pam": {"lr": 0.002}}})
+    assert {"hri_train_pam", "hri_evaluate", "hri_tables", "hri_figures"} <= set(jobs)
+    assert not {"simulate_hri", "hri_folds", "hri_split", "hri_label"} & set(jobs)
+    assert not {"train_pam", "evaluate", "tables"} & set(jobs)
 
 
 def test_a_ddm_key_reruns_the_ddm_onward(project):

@@ -16,7 +16,10 @@ from dpm.provenance import Stage, code_hash
 from dpm.stages import STAGES, sources, stage_params
 
 # Keys the workflow itself reads to shape the DAG (which jobs exist), not any stage's command.
+# keys the workflow reads: the DAG's shape, and hri.label / hri.pam, which the HRI rules put
+# into the shared stages' label / pam params (dpm/hri/overrides.py)
 WORKFLOW_KEYS = {"pam.grid", "pam.extra", "pam.baselines", "pam.seeds", "hri.grid"}
+WORKFLOW_KEYS |= {"hri.label", "hri.pam"}
 
 
 def _config():

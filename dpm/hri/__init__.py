@@ -77,9 +77,11 @@ def simulate_main(args: argparse.Namespace) -> int:
         save_npz(args.out, arrays)
     contact = arrays["contact"][0]
     peak = float(arrays["contact_force"][0].max())
+    high = params["force_range"][1]
     print(
         f"simulate-hri {args.subject}: {int(contact.sum())} contact steps of {contact.size},"
         f" {int((~arrays['plan_feint'][0] & (arrays['plan_t_contact'][0] > 0)).sum())} touches,"
         f" {int(arrays['plan_feint'][0].sum())} feints, peak force {peak:.1f} N"
+        f" ({'within' if peak <= high else 'ABOVE'} hri.force_range's {high:g} N)"
     )
     return 0
