@@ -136,5 +136,6 @@ hri:             # thesis §4.2: simulated subjects touch or feint the moving ar
     sector: {sector: [-125, -110]}       # stature, white clothing, another approach sector
   heldout_steps: 300                     # control steps of each held-out session
   label: {quantile: 0.98}                # the HRI labels' threshold (label.quantile: the bars')
-  pam: {epochs: 3}                       # HRI training (pam.epochs: the bars'); val loss was
-                                         # lowest in epochs 1-3 for 7 of 8 models (docs/results.md)
+  pam: {epochs: 6, lr: 0.003}            # HRI training (pam.*: the bars'); at 1e-3 and 3
+                                         # epochs the models stayed near the base rate; chosen
+                                         # on the validation subjects (docs/results.md)

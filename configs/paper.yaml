@@ -33,4 +33,4 @@ hri:
     hold_s: [0.1, 0.2]
     wait_s: [0.3, 1.5]
   heldout_steps: 1500                  # each held-out kind, ~5 min
-  pam: {epochs: 30}                    # as the bars' (the quick profile's 3: its HRI time)
+  pam: {epochs: 30, lr: 0.001}         # as the bars' (the quick profile's 6 at 3e-3: its HRI time)
