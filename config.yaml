@@ -15,7 +15,7 @@ babble:
 simulate:
   resolution: 32   # thesis: 64 (configs/paper.yaml)
   steps: 200       # 40 s at 5 Hz
-  episodes: {train: 8, val: 2, test: 20}   # 20 test episodes a scenario: the best MCC +-0.05
+  episodes: {train: 8, val: 2, test: 10}   # 10 test episodes a scenario (bar1_cw: 20, below)
   bar_speed: {mean: 1.2, std: 0.35, corr: 0.9}   # rad/s; AR(1) around the mean (§4.1)
 
 # The thesis' six scenarios (§4.1.4, Fig. 4.1 / 4.4). Bar 1 (nearer the robot) sweeps the wrist
@@ -25,6 +25,7 @@ scenarios:
   bar1_cw:
     name: 1-Bar Clockwise
     train: true
+    episodes: {test: 20}   # the headline's test split: the best MCC's 95 % interval within +-0.05
     bars: [{pivot: [1.4, -1.1], height: 1.2, length: 1.0, direction: cw}]
   bar1_ccw:
     name: 1-Bar Anti-Clockwise

@@ -31,3 +31,6 @@ hri:
   timing: {idle_s: [0.2, 0.6], walk_m: [0.8, 1.2], hold_s: [0.1, 0.2], wait_s: [0.2, 0.6]}
   heldout_steps: 60
   pam: {epochs: 1}
+scenarios:
+  bar1_cw:
+    episodes: {test: 2}   # config.yaml's 20 for the quick headline: tiny keeps simulate's 2
