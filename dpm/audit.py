@@ -25,9 +25,8 @@ from typing import Any
 
 from dpm.config import load_config
 from dpm.errors import InputError
-from dpm.hri.overrides import hri_stage_params, is_hri_artifact
 from dpm.io import load_json, sha256
-from dpm.provenance import code_hash, params_hash, sidecar_path
+from dpm.provenance import code_hash, sidecar_path
 from dpm.recover import (
     matching_profiles,
     params_match,
@@ -100,20 +99,12 @@ def _config_drift(record: dict[str, Any], config: dict[str, Any] | None) -> list
     if config is None:
         return problems
     section = STAGES[stage].section if stage in STAGES else None
-    if section and section in config and not _params_match(record, config):
+    if section and section in config and not params_match(record, config):
         problems.append(f"made with other '{section}' params than configured now")
     if not seed_match(record, config):
         seed = record["seeds"]["seed"]
         problems.append(f"made with seed {seed}, configured seed is {config.get('seed')}")
     return problems
-
-
-def _params_match(record: dict[str, Any], config: dict[str, Any]) -> bool:
-    """recover.params_match; an HRI artifact of a shared stage against the params the HRI
-    rules give it (hri.label / hri.pam in place of the bars' keys)."""
-    if not any(is_hri_artifact(out) for out in record.get("outputs") or {}):
-        return params_match(record, config)
-    return params_hash(hri_stage_params(config, record["stage"])) == record.get("params_hash")
 
 
 def render_tree(root: str, nodes: dict[str, Node]) -> list[str]:

@@ -52,14 +52,16 @@ def profiles(root: Path) -> dict[tuple[str, ...], dict[str, Any]]:
 
 
 def params_match(record: Mapping[str, Any], config: Mapping[str, Any]) -> bool:
-    """Whether a sidecar's params are the keys its stage reads of `config` (dpm/stages.py)."""
+    """Whether a sidecar's params are the keys its stage reads of `config` (dpm/stages.py); an
+    artifact of the HRI rules (in a `hri/` folder) with their `hri.label` / `hri.pam` keys."""
     stage = record.get("stage") or ""
     if stage not in STAGES or STAGES[stage].section not in config:
         return True
     scenario = ((record.get("params") or {}).get("scenario") or {}).get("slug")
     if STAGES[stage].scenarios == "one" and scenario not in config.get("scenarios", {}):
         return False
-    return params_hash(stage_params(config, stage, scenario)) == record.get("params_hash")
+    hri = any("hri" in Path(out).parts[:-1] for out in record.get("outputs") or [])
+    return params_hash(stage_params(config, stage, scenario, hri)) == record.get("params_hash")
 
 
 def seed_match(record: Mapping[str, Any], config: Mapping[str, Any]) -> bool:

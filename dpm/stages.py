@@ -107,17 +107,18 @@ STAGES: dict[str, StageSpec] = {
     ),
     "hri_folds": StageSpec(("dpm.hri.folds",), "hri", ("subjects", "folds", "rotate", "heldout")),
     "hri_split": StageSpec(("dpm.hri.folds",), "hri", ("heldout",)),
-    # hri.label, hri.pam: the shared stages' keys (dpm/hri/overrides.py); hri.grid: the DAG
+    # hri.label, hri.pam: the shared stages' keys (stage_params, hri=True); hri.grid: the DAG
     "hri_render": StageSpec(("dpm.hri.tables", "dpm.hri.figures"), "hri", ()),
 }
 
 
 def stage_params(
-    config: Mapping[str, Any], stage: str, scenario: str | None = None
+    config: Mapping[str, Any], stage: str, scenario: str | None = None, hri: bool = False
 ) -> dict[str, Any]:
     """The part of `config` that `stage` reads: its section's keys in STAGES[stage].reads that
     the config sets (an optional key left out stays out; `("*",)`: the whole section), plus the
-    scenario definitions it reads (`scenario`: the one it runs)."""
+    scenario definitions it reads (`scenario`: the one it runs). `hri`: a shared stage as the HRI
+    rules run it, with the keys `hri.label` / `hri.pam` set in place of its section's."""
     spec = STAGES[stage]
     if spec.section is None:
         return {}
@@ -126,6 +127,8 @@ def stage_params(
         out = dict(section)
     else:
         out = {k: section[k] for k in spec.reads if k in section}
+    if hri and spec.section != "hri":
+        out.update(config.get("hri", {}).get(spec.section, {}))
     if spec.scenarios == "one":
         if scenario not in config["scenarios"]:
             raise KeyError(f"{stage} runs one scenario: '{scenario}' is not in config scenarios")

@@ -17,7 +17,7 @@ from dpm.stages import STAGES, sources, stage_params
 
 # Keys the workflow itself reads to shape the DAG (which jobs exist), not any stage's command.
 # keys the workflow reads: the DAG's shape, and hri.label / hri.pam, which the HRI rules put
-# into the shared stages' label / pam params (dpm/hri/overrides.py)
+# into the shared stages' label / pam params (stage_params, hri=True)
 WORKFLOW_KEYS = {"pam.grid", "pam.extra", "pam.baselines", "pam.seeds", "hri.grid"}
 WORKFLOW_KEYS |= {"hri.label", "hri.pam"}
 
@@ -129,3 +129,22 @@ def test_params_are_exactly_the_keys_read():
     # simulate reads its own scenario's definition, not the others'
     one = stage_params(config, "simulate", "bar1_ccw")["scenario"]
     assert one == {"slug": "bar1_ccw", **config["scenarios"]["bar1_ccw"]}
+
+
+def test_an_hri_training_is_matched_against_the_hri_keys():
+    # the HRI rules train with hri.pam in place of pam's keys; a sidecar in a hri/ folder is
+    # checked (dpm audit, rebuild hints, profile match) against those, a bar model's against pam's
+    from dpm.provenance import params_hash
+    from dpm.recover import params_match
+
+    config = _config()
+    hri = stage_params(config, "train_pam", hri=True)
+    assert hri["lr"] == config["hri"]["pam"]["lr"] != config["pam"]["lr"]
+    assert stage_params(config, "hri_folds", hri=True) == stage_params(config, "hri_folds")
+    record = {"stage": "train_pam", "params_hash": params_hash(hri)}
+    assert params_match(
+        {**record, "outputs": ["results/hri/models/ConvGRU-SA-D.safetensors"]}, config
+    )
+    assert not params_match(
+        {**record, "outputs": ["results/models/pam/ConvGRU-SA-D.safetensors"]}, config
+    )

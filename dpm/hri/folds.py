@@ -6,7 +6,7 @@ train / val / test; `hri.rotate = r` turns the permutation by r test-fold sizes 
 folds). `dpm hri-split --split X` stacks exactly the fold's subject files into one episodes
 file (one episode per subject, plan arrays padded), refusing any other subject's file, so
 normalisation, thresholds, early stopping and model selection never see a test subject.
-`--split heldout` stacks the held-out kinds' sessions (`hri.heldout`), in no fold.
+`--split heldout` stacks the held-out kinds' recordings (`hri.heldout`), in no fold.
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ from dpm.hri.folds import SPLITS as HRI_SPLITS
 from dpm.hri.folds import HELDOUT as HRI_HELDOUT
 from dpm.errors import InputError
 from dpm.hri.folds import assign as hri_assign
-from dpm.hri.overrides import hri_stage_params
+from dpm.stages import stage_params
 
 try:  # fold sizes that do not add up: one line naming the key, as common.smk's check
     HRI_FOLDS = hri_assign(config["hri"], config["seed"])
@@ -39,8 +39,8 @@ HRI_FIGURES = (
 
 def hri_params(stage):
     """params_of(stage) as the HRI rules run the shared CLIs: with `hri.label` / `hri.pam` in
-    place of the bar experiment's keys (dpm/hri/overrides.py)."""
-    return json.dumps(hri_stage_params(config, stage), sort_keys=True)
+    place of the bar experiment's keys (dpm/stages.py)."""
+    return json.dumps(stage_params(config, stage, hri=True), sort_keys=True)
 
 
 def hri_configs():
