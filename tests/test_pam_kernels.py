@@ -277,7 +277,9 @@ def test_another_cpu_gets_the_portable_flags_and_a_failing_flag_falls_back(
     assert kernels.flags() == kernels.PORTABLE
     _, portable_key = kernels.build()
     monkeypatch.setattr(kernels.platform, "machine", lambda: "x86_64")
-    monkeypatch.setattr(kernels, "X86", [*kernels.PORTABLE, "-mno-such-flag"])
+    monkeypatch.setenv("DPM_NATIVE_ARCH", "x86-64-v3")  # the ISA cap's AVX2 build
+    assert "-march=x86-64-v3" in kernels.flags()
+    monkeypatch.setenv("DPM_NATIVE_ARCH", "no-such-arch")
     with caplog.at_level(logging.WARNING, logger=kernels.__name__):
         lib, key = kernels.build()
     assert key == portable_key and lib.exists()

@@ -36,7 +36,6 @@ HEADERS = (NATIVE / "bf16.h",)  # in the build key, not on the command line
 # reductions, and frames.c's dot products are explicit fused multiply-adds in tap order with the
 # taps as the outer loop, so it reorders no sum (frames.c's bits are tested).
 PORTABLE = ["-O3", "-ffast-math", "-fopenmp-simd"]
-X86 = [*PORTABLE, "-march=native", "-mprefer-vector-width=512"]
 
 _lib: Any = None
 _key: str | None = None
@@ -44,8 +43,12 @@ _tried = False
 
 
 def flags() -> list[str]:
-    """The compiler flags for this CPU (the first choice; build() falls back to PORTABLE)."""
-    return X86 if platform.machine().lower() in ("x86_64", "amd64") else PORTABLE
+    """The compiler flags for this CPU (the first choice; build() falls back to PORTABLE). On
+    x86 -march=native, or $DPM_NATIVE_ARCH (x86-64-v3: an AVX2 machine, dpm.hardware's ISA cap)."""
+    if platform.machine().lower() not in ("x86_64", "amd64"):
+        return PORTABLE
+    arch = os.environ.get("DPM_NATIVE_ARCH", "native")
+    return [*PORTABLE, f"-march={arch}", "-mprefer-vector-width=512"]
 
 
 def _cpu_key() -> str:
