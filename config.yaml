@@ -87,7 +87,7 @@ pam:
   patience: 3      # early stopping on bar1_cw val loss
   mode: window     # the thesis' protocol; `sequence` trains faster (docs/architecture.md)
   sequence_length: 20
-  precision: bf16  # CPU autocast for convs and linears (avx512_bf16/AMX), or fp32
+  precision: auto  # bf16 autocast where the hardware has it (avx512_bf16/AMX), else fp32
   implementation: fast   # fast (dpm/pam/fast/, CPU) | plain (dpm/pam/cells.py everywhere)
 
 evaluate:

@@ -160,14 +160,21 @@ def reproduce(path: str) -> list[str]:
 
 
 def _numerics_difference(recorded: dict, rerun: dict) -> str:
-    """', the backend differs: ...' when the two runs computed differently (train_pam's
-    implementation, native library, precision, threads), else ''."""
+    """', the backend differs: ...' when the two runs computed differently (a PAM's
+    implementation, native library, precision, threads), else ''. A precision change says why
+    the rerun chose its precision (dpm.hardware: bf16 only where it is native)."""
     before, after = recorded.get("numerics") or {}, rerun.get("numerics") or {}
-    keys = sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k))
+    keys = sorted(
+        k
+        for k in set(before) | set(after)
+        if before.get(k) != after.get(k) and k != "precision_reason"
+    )
     if not keys:
         return ""
     changes = ", ".join(f"{k} {before.get(k)} -> {after.get(k)}" for k in keys)
-    return f" (the backend differs: {changes}; the fast and plain paths round differently)"
+    if "precision" in keys:
+        changes += f" (here: {after.get('precision_reason', 'no reason recorded')})"
+    return f" (the backend differs: {changes}; implementations and precisions round differently)"
 
 
 def assumed_config(configfiles: list[str], config: dict[str, Any] | None, chosen: bool) -> str:

@@ -18,7 +18,8 @@ import numpy as np
 import torch
 
 from dpm.io import load_npz, save_npz
-from dpm.pam.inference import check_data, load_model, predict
+from dpm.pam.inference import check_data, load_model, predict, run_precision
+from dpm.pam.model import device
 from dpm.provenance import Stage
 
 
@@ -29,7 +30,7 @@ def main(args: argparse.Namespace) -> int:
     check_data(header, data, args.data)
     params = {"model": header["name"], "batch_size": args.batch_size}
     with Stage("predict", params, inputs=[args.model, args.data], outputs=[args.out]) as stage:
-        stage.numerics = model.numerics(header.get("precision", "fp32"))
+        stage.numerics = model.numerics(run_precision(header, device().type))
         out = predict(model, header, data, args.batch_size)
         out["horizons"] = np.arange(1, header["horizons"] + 1, dtype=np.int32)
         save_npz(args.out, out)

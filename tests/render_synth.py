@@ -13,6 +13,7 @@ import numpy as np
 
 from dpm.config import defaults
 from dpm.evaluate.targets import recent_targets, window_targets
+from dpm.hardware import choose
 from dpm.io import save_npz
 from dpm.scenarios import catalogue, splits
 
@@ -121,7 +122,8 @@ def write_model(path: Path, name: str, data: dict, window: int = 3, horizons: in
     torch.manual_seed(0)
     model = PAM(cfg)
     p = {"mode": "window", "precision": "fp32", "pos_weight": 3.0}
-    header = header_for(name, cfg, p, normalisation(data), {"numerics": model.numerics("fp32")})
+    record = {"numerics": model.numerics(choose("fp32"))}
+    header = header_for(name, cfg, p, normalisation(data), record)
     save_safetensors(path, model.state_dict(), header)
 
 

@@ -18,6 +18,7 @@ import resource, sys
 import numpy as np, torch
 from dpm.memory import keep_freed_memory
 from dpm.pam.data import Samples, normalisation
+from dpm.hardware import choose
 from dpm.pam.model import PAM, precision
 from dpm.pam.synthetic import synthetic_episodes
 from dpm.pam.loss import weighted_bce
@@ -34,7 +35,7 @@ opt = torch.optim.Adam(model.parameters(), 1e-3)
 rng = np.random.default_rng(0)
 def step():
     f, sa, y = (torch.from_numpy(a) for a in samples.batch(rng.choice(len(samples), 32)))
-    with precision("bf16"):
+    with precision(choose("auto").precision):  # as training runs here
         loss = weighted_bce(model(f, sa), y, 3.0)
     opt.zero_grad()
     loss.backward()

@@ -16,6 +16,7 @@ import sys
 import pytest
 import torch
 
+from dpm.hardware import choose
 from dpm.pam import cells
 from dpm.pam.fast import kernels, registry
 from dpm.pam.model import PAM, PAMConfig, parse_name
@@ -172,7 +173,7 @@ def test_a_cell_the_fast_path_does_not_know_runs_its_plain_step() -> None:
     )
     variant.load_state_dict(fast.state_dict())
     assert not variant.runs_fast()
-    assert variant.numerics("fp32")["implementation"] == "plain"
+    assert variant.numerics(choose("fp32"))["implementation"] == "plain"
     frames, sa = _inputs(fast)
     with torch.no_grad():
         got, base = variant(frames, sa), fast(frames, sa)
@@ -219,10 +220,12 @@ def test_without_a_compiler_a_fast_model_runs_plain(tmp_path) -> None:
     code = (
         "import torch\n"
         "from dpm.pam.fast import kernels\n"
+        "from dpm.hardware import choose\n"
         "from dpm.pam.model import PAM, PAMConfig\n"
         "assert kernels.library() is None\n"
         "m = PAM(PAMConfig('ConvGRU', 'none', 'D', 16, window=2, channels=[4]), 'fast')\n"
-        "print(m.numerics('fp32')['implementation'], tuple(m(torch.rand(2, 3, 1, 16, 16)).shape))\n"
+        "numerics = m.numerics(choose('fp32'))\n"
+        "print(numerics['implementation'], tuple(m(torch.rand(2, 3, 1, 16, 16)).shape))\n"
     )
     env = {"CC": str(tmp_path / "no-such-cc"), "DPM_CACHE": str(tmp_path), "PATH": "/usr/bin"}
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)

@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from dpm.errors import InputError
+from dpm.hardware import choose
 from dpm.io import save_safetensors
 from dpm.pam.data import normalisation
 from dpm.pam.inference import StreamingPAM, load_model, predict, saliency
@@ -176,7 +177,7 @@ def _saved(tmp_path, name: str, mode: str = "window", prec: str = "fp32"):
     torch.manual_seed(0)
     model = PAM(cfg).eval()
     path = tmp_path / f"{name}.safetensors"
-    record = {"numerics": model.numerics(prec)}
+    record = {"numerics": model.numerics(choose(prec))}
     save_safetensors(path, model.state_dict(), header_for(name, cfg, p, norm, record))
     return path, model, data
 

@@ -13,6 +13,7 @@ import pytest
 import torch
 
 from dpm.cli import main as cli_main
+from dpm.hardware import choose
 from dpm.io import load_safetensors, save_npz
 from dpm.pam.data import Samples, normalisation
 from dpm.pam.fast import kernels
@@ -214,12 +215,14 @@ def test_train_pam_cli_deterministic_with_provenance(tmp_path) -> None:
     tensors, _ = load_safetensors(a)
     assert any(k.startswith("sa.") for k in tensors)
     # the numerics, in the header and the sidecar: the fast path with this machine's library
+    chosen = choose("auto")  # the default: what this machine computes natively
     numerics = {"implementation": "fast", "native": kernels.key(), "device": "cpu",
-                "precision": PARAMS.get("precision", "bf16"), "threads": 1}
+                "precision": chosen.precision, "precision_reason": chosen.reason, "threads": 1}
     if kernels.key() is None:
         numerics.update(implementation="plain", native=None)
     assert header["numerics"] == prov["numerics"] == numerics
     assert header["implementation"] == numerics["implementation"]
+    assert header["precision"] == chosen.precision
 
 
 def test_train_pam_cli_plain_records_plain(tmp_path, monkeypatch) -> None:

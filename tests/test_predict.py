@@ -10,6 +10,7 @@ import torch
 
 from dpm.cli import main as cli_main
 from dpm.errors import InputError
+from dpm.hardware import choose
 from dpm.io import load_npz, save_npz, save_safetensors
 from dpm.pam.data import normalisation
 from dpm.pam.inference import StreamingPAM, check_data, load_model, predict
@@ -27,7 +28,8 @@ def _model(tmp_path, name: str = "ConvGRU-SA-F") -> str:
     model = PAM(cfg).eval()
     data, _ = synthetic_episodes(2, 30, R, seed=0)
     p = {"mode": "window", "precision": "fp32", "pos_weight": 3.0}
-    header = header_for(name, cfg, p, normalisation(data), {"numerics": model.numerics("fp32")})
+    record = {"numerics": model.numerics(choose("fp32"))}
+    header = header_for(name, cfg, p, normalisation(data), record)
     path = str(tmp_path / f"{name}.safetensors")
     save_safetensors(path, model.state_dict(), header)
     return path

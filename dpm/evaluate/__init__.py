@@ -61,7 +61,8 @@ def main(args: argparse.Namespace) -> int:
         raise InputError("--data, --labels and --out need the same number of files")
     import torch
 
-    from dpm.pam.inference import load_model, predict
+    from dpm.pam.inference import load_model, predict, run_precision
+    from dpm.pam.model import device
 
     torch.set_num_threads(max(1, int(args.threads)))
     model, header = load_model(args.model)
@@ -75,7 +76,8 @@ def main(args: argparse.Namespace) -> int:
             )
         argv = _one_split_argv(args, data_path, labels_path, out)
         inputs = [args.model, data_path, labels_path]
-        with Stage("evaluate", params, inputs=inputs, outputs=[out], argv=argv):
+        with Stage("evaluate", params, inputs=inputs, outputs=[out], argv=argv) as stage:
+            stage.numerics = model.numerics(run_precision(header, device().type))
             with torch.no_grad():
                 batch = params.get("batch_size", DEFAULT_BATCH)
                 pred = predict(model, header, data, batch_size=batch)

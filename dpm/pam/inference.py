@@ -16,12 +16,14 @@ state carried from its first frame (i.e. as `StreamingPAM` runs them).
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
+from dpm import hardware
 from dpm.errors import InputError
 from dpm.io import check_shapes, load_safetensors
 from dpm.pam.data import Samples, episode_shapes, scale_frames, scale_sa
@@ -39,9 +41,7 @@ from dpm.pam.model import (
 HEADER_KEYS = ("name", "cell", "conditioning", "modality", "window", "horizons", "channels")
 
 
-def load_model(
-    path: str | Path, implementation_: str | None = None
-) -> tuple[PAM, dict[str, Any]]:
+def load_model(path: str | Path, implementation_: str | None = None) -> tuple[PAM, dict[str, Any]]:
     """The model and its header; it computes as it was trained unless `implementation_` (fast |
     plain) says otherwise."""
     tensors, header = load_safetensors(path)
@@ -58,7 +58,16 @@ def load_model(
             f"{path}: weights do not match the header's architecture ({first})"
         ) from None
     model.to(device()).eval()
+    chosen = run_precision(header, device().type)
+    if chosen.precision != header.get("precision", "fp32"):
+        print(f"{path}: {chosen.reason}", file=sys.stderr)
     return model, header
+
+
+def run_precision(header: dict[str, Any], device_type: str = "cpu") -> hardware.Choice:
+    """The precision the model of `header` runs in on this machine: as trained, but a bf16
+    model runs in fp32 where bf16 is not native (dpm.hardware.for_inference)."""
+    return hardware.for_inference(header.get("precision", "fp32"), device_type)
 
 
 def check_data(header: dict[str, Any], data: dict[str, np.ndarray], where: str = "data") -> None:
@@ -125,7 +134,7 @@ def _window_logits(model: PAM, header: dict, samples: Samples, batch_size: int) 
     out = []
     use_sa = header["conditioning"] == "SA"
     dev = _device_of(model)
-    with torch.inference_mode(), precision(header.get("precision", "fp32"), dev.type):
+    with torch.inference_mode(), precision(run_precision(header, dev.type).precision, dev.type):
         for idx in _batches(samples, batch_size):
             frames, index, sa = samples.window_batch(idx)
             sa_t = torch.from_numpy(sa).to(dev) if use_sa else None
@@ -142,7 +151,7 @@ def _sequence_logits(model: PAM, header: dict, samples: Samples, batch_size: int
     per = max(1, batch_size // steps)
     out = []
     dev = _device_of(model)
-    with torch.inference_mode(), precision(header.get("precision", "fp32"), dev.type):
+    with torch.inference_mode(), precision(run_precision(header, dev.type).precision, dev.type):
         for e0 in range(0, samples.episodes, per):
             e = np.arange(e0, min(e0 + per, samples.episodes))[:, None]
             frames = torch.from_numpy(samples._frames(e, ts[None, :])).to(dev)
@@ -174,7 +183,7 @@ def val_loss(model: PAM, params: dict[str, Any], samples: Samples, batch_size: i
         "window": samples.window,
         "horizons": samples.horizons,
         "conditioning": model.cfg.conditioning,
-        "precision": params["precision"],
+        "precision": hardware.choose(params["precision"]).precision,  # as trained: auto resolved
         "mode": params["mode"],
     }
     logits = torch.from_numpy(_logits(model, header, samples, batch_size))
@@ -229,7 +238,8 @@ class StreamingPAM:
 
     def __init__(self, model: PAM, header: dict[str, Any]) -> None:
         self.model, self.header = model, header
-        self.net = model.for_streaming(header.get("precision", "fp32"))
+        self.precision = run_precision(header).precision  # the stream runs on the CPU
+        self.net = model.for_streaming(self.precision)
         self.reset()
 
     def reset(self) -> None:
@@ -268,7 +278,7 @@ class StreamingPAM:
         sa = None
         if h["conditioning"] == "SA":
             sa = torch.from_numpy(scale_sa(state[None], action[None], h["normalisation"]))
-        with torch.inference_mode(), precision(h.get("precision", "fp32")):
+        with torch.inference_mode(), precision(self.precision):
             logits = self.net.stream_step(torch.from_numpy(x), sa, self.state)
         self.steps += 1
         return (1.0 / (1.0 + np.exp(-logits[0].float().numpy().astype(np.float64)))).astype(

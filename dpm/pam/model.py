@@ -33,6 +33,7 @@ import torch
 from torch import Tensor, nn
 
 from dpm.errors import InputError
+from dpm.hardware import Choice
 from dpm.pam.cells import CELLS
 
 STATE_DIM, ACTION_DIM = 28, 7  # thesis §4: P = 28, Q = 7
@@ -183,15 +184,16 @@ class PAM(nn.Module):
         """Whether a forward of this model on its device takes the fast path."""
         return self._fast() is not None
 
-    def numerics(self, precision: str) -> dict[str, Any]:
-        """How a CPU forward of this model computes (the model header and provenance record it:
-        the two implementations round differently)."""
+    def numerics(self, precision: Choice) -> dict[str, Any]:
+        """How a forward of this model computes (the model header and provenance record it: the
+        two implementations and the two precisions round differently)."""
         fast = self._fast()
         return {
             "implementation": "plain" if fast is None else "fast",
             "native": None if fast is None else fast.native_key(),
             "device": next(self.head.parameters()).device.type,
-            "precision": precision,
+            "precision": precision.precision,
+            "precision_reason": precision.reason,
             "threads": torch.get_num_threads(),
         }
 
@@ -251,7 +253,8 @@ class PAM(nn.Module):
 
     def for_streaming(self, precision: str) -> PAM:
         """A frozen copy on the CPU for one frame at a time (the robot-side loop: one frame at 5
-        Hz does not pay a GPU transfer); the fast path's copy is laid out and cast once."""
+        Hz does not pay a GPU transfer); the fast path's copy is laid out and cast once for
+        `precision` (what runs: dpm.hardware.for_inference chooses it)."""
         net = copy.deepcopy(self).cpu().eval().requires_grad_(False)
         fast = net._fast()
         return net if fast is None else fast.stream_copy(net, precision)

@@ -75,7 +75,7 @@ def header_for(name: str, cfg: PAMConfig, p: dict[str, Any], norm: dict, record:
         "config": cfg.to_dict(),
         "normalisation": norm,
         "mode": p["mode"],
-        "precision": p["precision"],
+        "precision": record["numerics"]["precision"],  # what ran; the request is in params
         "implementation": record["numerics"]["implementation"],
         "numerics": record["numerics"],
         "pos_weight": p["pos_weight"],
@@ -108,7 +108,7 @@ def main(args: argparse.Namespace) -> int:
         cfg = model_config(p, cell, cond, modality, res)
         print(
             f"{args.name}: {len(train_set)} train / {len(val_set)} val samples, "
-            f"{res}x{res}, channels {cfg.channels}, mode {p['mode']}, {p['precision']}, "
+            f"{res}x{res}, channels {cfg.channels}, mode {p['mode']}, precision {p['precision']}, "
             f"{p['implementation']} implementation requested, {args.threads} thread(s)",
             file=sys.stderr,
         )

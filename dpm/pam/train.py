@@ -25,6 +25,7 @@ import torch
 from torch import Tensor
 from tqdm import tqdm
 
+from dpm import hardware
 from dpm.config import deterministic_torch
 from dpm.pam.data import Samples
 from dpm.pam.inference import val_loss
@@ -39,7 +40,7 @@ DEFAULTS: dict[str, Any] = {
     "patience": 5,
     "mode": "window",
     "sequence_length": 20,
-    "precision": "bf16",
+    "precision": "auto",
     "implementation": "fast",
 }
 
@@ -88,12 +89,18 @@ def train(
     log: Any = sys.stderr,
 ) -> tuple[PAM, dict[str, Any]]:
     """Train and select on val loss; returns the best model (eval mode) and the training record
-    (its `numerics`: how the model computed)."""
+    (its `numerics`: how the model computed, the precision chosen and why)."""
     p = settings(params)
     torch.manual_seed(seed)
     deterministic_torch()
     rng = np.random.default_rng(seed)
     dev = device()
+    chosen = hardware.choose(p["precision"], dev.type)
+    p["precision"] = chosen.precision  # what autocast and the validation passes run
+    print(
+        f"{'warning: ' if chosen.slow else ''}precision {chosen.precision}: {chosen.reason}",
+        file=log,
+    )
     model = PAM(cfg, p["implementation"]).to(dev)
     opt = adam(model, p["lr"])
     use_sa = cfg.conditioning == "SA"
@@ -104,7 +111,7 @@ def train(
     per_batch = max(1, round(p["batch_size"] / (length - cfg.window))) if seq else p["batch_size"]
 
     record: dict[str, Any] = {"train_loss": [], "val_loss": [], "best_epoch": -1}
-    record["numerics"] = model.numerics(p["precision"])
+    record["numerics"] = model.numerics(chosen)
     best, best_state, stale = float("inf"), None, 0
     scored, busy = 0, 0.0
     for epoch in range(p["epochs"]):

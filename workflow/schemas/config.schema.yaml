@@ -221,7 +221,12 @@ properties:
         description: window = the thesis' protocol (j+1 frames per sample); sequence = one pass
           over chunks scores every step (state sees the whole chunk)
       sequence_length: {type: integer, minimum: 2, description: chunk length in sequence mode}
-      precision: {enum: [bf16, fp32], description: bf16 = CPU autocast for convs and linears}
+      precision:
+        enum: [auto, bf16, fp32]
+        description: >-
+          auto = bf16 where the hardware computes it natively (avx512_bf16 / AMX, a bf16 GPU),
+          fp32 elsewhere; bf16 = autocast for convs and linears (emulated, 8-12x slower, on a
+          CPU without bf16); recorded in the model's numerics
       implementation:
         enum: [fast, plain]
         description: >-
