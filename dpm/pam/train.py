@@ -86,11 +86,12 @@ def train(
     train_set: Samples,
     val_set: Samples,
     seed: int,
-    log: Any = sys.stderr,
+    log: Any = None,
 ) -> tuple[PAM, dict[str, Any]]:
     """Train and select on val loss; returns the best model (eval mode) and the training record
     (its `numerics`: how the model computed, the precision chosen and why)."""
     p = settings(params)
+    log = log or sys.stderr  # looked up at the call: a redirected stderr gets the lines
     torch.manual_seed(seed)
     deterministic_torch()
     rng = np.random.default_rng(seed)
