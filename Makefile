@@ -1,4 +1,5 @@
-# dpm: make install | make check-system | make run | make test | make test-slurm | make bench | make lint
+# dpm: make install | make check-system | make run | make test | make test-slurm | make bench
+# [ISA=avx2] | make lint
 SHELL := /bin/bash
 VENV ?= .venv
 PYTHON ?= python3
@@ -36,7 +37,7 @@ test-slurm: install
 	. $(VENV)/bin/activate && python -m pytest -q -o addopts= -rP tests/test_slurm.py
 
 bench: install
-	. $(VENV)/bin/activate && python -m bench.run
+	. $(VENV)/bin/activate && python -m bench.run $(if $(ISA),--isa $(ISA))
 
 lint: install
 	. $(VENV)/bin/activate && ruff check dpm tests bench envs && snakefmt --check Snakefile workflow/rules && snakemake --lint

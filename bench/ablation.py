@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from bench import isa
 from bench.speed import Variant, measure, pieces_off
 from bench.streaming import measure as stream_measure
 from bench.train import QUICK, THESIS, speed_args
@@ -94,7 +95,10 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3, help="per variant (x5 at the quick scale)")
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS), help="training variants")
     ap.add_argument("--no-inference", action="store_true", help="training steps only")
+    isa.add_argument(ap)
     args = ap.parse_args()
+    isa.apply(args.isa, "bench.ablation")
+    print(isa.banner(), flush=True)
     for scale in args.scales:
         for cell in args.cells:
             rates = training(scale, cell, args.rounds, args.variants)

@@ -9,7 +9,7 @@ def header(m: dict[str, Any]) -> str:
     return (
         f"Machine: {m['cpu']}, {m['cores']} cores (amx_bf16 {m['amx_bf16']}), torch "
         f"{m['torch']}, load average at start {m['load_avg_at_start'][0]:.1f}; {m['date']}; "
-        f"`{m['command']}`\n\n"
+        f"`{m['command']}`\n\n{m.get('isa', 'ISA: not recorded')}\n\n"
     )
 
 
@@ -36,6 +36,7 @@ def simulate(res: dict[str, Any]) -> str:
 
 def train_speed(res: dict[str, Any]) -> str:
     variants = ("plain fp32", "fast fp32", "fast bf16", "fast bf16 sequence")
+    variants += ("fast auto (the default)",)
     rows = []
     for r in res["runs"]:
         a, s, x = r["architecture"], r["samples_per_s"], r["speedup_cpu"]
@@ -46,7 +47,7 @@ def train_speed(res: dict[str, Any]) -> str:
     return _table(
         "train_pam samples/s (batch 32, one thread; CPU time, wall in parentheses)",
         ["architecture", "cell", "plain fp32", "fast fp32", "fast bf16 window"]
-        + ["fast bf16 sequence L=20"],
+        + ["fast bf16 sequence L=20", "fast auto window (the default)"],
         rows,
     )
 

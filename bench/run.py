@@ -6,6 +6,7 @@
     python -m bench.run --e2e-from RUN         # a finished run's RUN/benchmarks/*.tsv only
     python -m bench.run --mcc-from A.json B.json  # merge MCC runs (e.g. reference and fast
                                                # run apart), with the paired differences
+    python -m bench.run --isa avx2 ...         # as an AVX2-only CPU would (bench/isa.py)
 
 Every benchmark writes bench/results/<name>.json (machine, date, command, numbers; ignored by
 git) and a Markdown summary table to stdout and bench/results/summary.md; docs/performance.md
@@ -30,7 +31,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import torch  # noqa: E402
 
-from bench import report  # noqa: E402
+from bench import isa, report  # noqa: E402
 from dpm.memory import keep_freed_memory  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
@@ -53,6 +54,7 @@ def machine() -> dict[str, Any]:
         "cores": os.cpu_count(),
         "amx_bf16": "amx_bf16" in flags,
         "avx512_bf16": "avx512_bf16" in flags,
+        "isa": isa.banner(),
         "load_avg_at_start": os.getloadavg(),
         "python": platform.python_version(),
         "torch": torch.__version__,
@@ -116,7 +118,9 @@ def main(argv: list[str] | None = None) -> int:
         "--mcc-from", type=Path, nargs="+", help="merge saved MCC runs (JSON); run nothing"
     )
     ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds per measurement")
+    isa.add_argument(ap)
     args = ap.parse_args(argv)
+    isa.apply(args.isa, "bench.run")
     torch.set_num_threads(1)
     keep_freed_memory()  # as every dpm stage runs (dpm/memory.py)
     meta = machine()

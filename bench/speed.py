@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from bench import isa
+from dpm import hardware
 from dpm.config import deterministic_torch
 from dpm.memory import keep_freed_memory
 from dpm.pam.data import Samples, normalisation
@@ -35,7 +37,7 @@ from dpm.pam.train import model_config, settings
 @dataclass(frozen=True)
 class Variant:
     implementation: str  # fast | plain
-    precision: str  # fp32 | bf16
+    precision: str  # fp32 | bf16 | auto (what dpm.hardware picks here: the default)
     mode: str = "window"
     off: tuple[str, ...] = ()  # fast-path pieces switched off (dpm/pam/fast/pieces.py)
     fused_adam: bool | None = None  # None: as training does (fused on the fast path)
@@ -46,6 +48,7 @@ VARIANTS = {
     "fast fp32": Variant("fast", "fp32"),
     "fast bf16": Variant("fast", "bf16"),
     "fast bf16 sequence": Variant("fast", "bf16", "sequence"),
+    "fast auto (the default)": Variant("fast", "auto"),
 }
 
 
@@ -95,7 +98,7 @@ def measure(
     def one(name: str) -> int:
         net, opt, v = nets[name]
         with pieces_off(v.off):
-            return step(net, opt, v.precision, v.mode)
+            return step(net, opt, hardware.choose(v.precision).precision, v.mode)
 
     def step(net: PAM, opt: torch.optim.Optimizer, prec: str, mode: str) -> int:
         if mode == "sequence":
@@ -144,7 +147,10 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--threads", type=int, default=1)
+    isa.add_argument(ap)
     args = ap.parse_args()
+    isa.apply(args.isa, "bench.speed")
+    print(isa.banner(), flush=True)
     rates = measure(args)
     ref = rates["plain fp32"]
     print(

@@ -74,7 +74,7 @@ def isa_level() -> str:
     """One line for a log or a benchmark header: ATen's vector level, oneDNN's cap, the bf16
     instructions the CPU has."""
     cap = onednn_cap()
-    bf16 = sorted(BF16_FLAGS & cpu_flags()) or ["no bf16 instructions"]
+    bf16 = sorted(set(BF16_FLAGS) & cpu_flags()) or ["no bf16 instructions"]
     capped = f"capped: oneDNN {cap}" if cap else "not capped"
     return f"ATen {torch.backends.cpu.get_cpu_capability()}, {capped}, CPU {', '.join(bf16)}"
 
