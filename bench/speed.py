@@ -44,6 +44,7 @@ class Variant:
 VARIANTS = {
     "plain fp32": Variant("plain", "fp32"),
     "fast fp32": Variant("fast", "fp32"),
+    "fast fp32, winograd off": Variant("fast", "fp32", off=("winograd_hidden",)),
     "fast bf16": Variant("fast", "bf16"),
     "fast bf16 sequence": Variant("fast", "bf16", "sequence"),
 }

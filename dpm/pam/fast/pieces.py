@@ -13,6 +13,7 @@ class Pieces:
     frames_kernel: bool = True  # native/frames.c: that conv's bf16 forward from the frames
     small_map_grad: bool = True  # hidden.conv_weight_grad: small maps' weight gradient as a GEMM
     sliding_windows: bool = True  # inference: consecutive windows share the first layer's conv
+    winograd_hidden: bool = True  # winograd.py: fp32 training's hidden convs as F(4x4, 5x5)
     packed_stream: bool = True  # stream.py: the stream's conv weights packed for oneDNN once
 
 

@@ -18,13 +18,14 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from dpm.pam.cells import KERNEL, PAD, ConvGRUCell, ConvLSTMCell
-from dpm.pam.fast import fused
+from dpm.pam.fast import fused, winograd
 from dpm.pam.fast.buffers import SequenceGrad, Slot, StepOutputs
 from dpm.pam.fast.frames import fp32_conv, patches_conv
 from dpm.pam.fast.hidden import HiddenPath, SmallMapConv, small_map
 from dpm.pam.fast.pieces import PIECES
 
 Cell = ConvLSTMCell | ConvGRUCell
+
 
 def _first_layer(conv: nn.Conv2d, x: Tensor, n: int, s: int, ho: int, wo: int) -> Tensor:
     """The 1-2 channel frames' conv (frames.py): patches + one GEMM, in fp32 even under
@@ -73,9 +74,12 @@ def _small_map_conv(conv: nn.Conv2d, x: Tensor, s: int) -> Tensor:
     return SmallMapConv.apply(x.to(dtype), w, b, s)
 
 
-def _hidden_conv(conv: nn.Conv2d, dtype: torch.dtype) -> Any:
-    """W_h * H for a sequence's steps: in training with the weight gradient taken once for all
-    steps (hidden.HiddenPath); otherwise cell_conv."""
+def _hidden_conv(conv: nn.Conv2d, dtype: torch.dtype, like: Tensor) -> Any:
+    """W_h * H for a sequence's steps (H shaped like `like`): in fp32 training as Winograd
+    F(4x4, 5x5) GEMMs (winograd.WinogradPath), else with the weight gradient taken once for
+    all steps (hidden.HiddenPath); otherwise cell_conv."""
+    if torch.is_grad_enabled() and PIECES.winograd_hidden and winograd.usable(like, conv.weight):
+        return winograd.WinogradPath(conv)
     if torch.is_grad_enabled() and PIECES.hidden_weight_grad:
         return HiddenPath(conv, dtype)
     return lambda h: cell_conv(conv, h)
@@ -126,7 +130,7 @@ def run_gates(
 
     hs = []
     if isinstance(cell, ConvLSTMCell):
-        h2h = _hidden_conv(cell.h2h, low)
+        h2h = _hidden_conv(cell.h2h, low, gx0)
         for t in range(steps):
             gh = None if state is None else h2h(state[0].to(low))
             c = None if state is None else state[1]
@@ -135,7 +139,7 @@ def run_gates(
             hs.append(h)
     else:
         h_low = None if state is None else state.to(low)
-        h2zr, h2n = (_hidden_conv(conv, low) for conv in (cell.h2zr, cell.h2n))
+        h2zr, h2n = (_hidden_conv(conv, low, gx0) for conv in (cell.h2zr, cell.h2n))
         # in training the steps' R ⊙ H_t-1 (h2n's inputs) go into one buffer too, for h2n's
         # one weight gradient to read as a view (hidden.HiddenPath)
         rhs = StepOutputs(steps, gx0, cell.channels, low) if torch.is_grad_enabled() else None
