@@ -145,8 +145,10 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--variants", nargs="+", choices=list(VARIANTS), help="default: all")
     args = ap.parse_args()
-    rates = measure(args)
+    names = ["plain fp32", *(n for n in args.variants or VARIANTS if n != "plain fp32")]
+    rates = measure(args, {n: VARIANTS[n] for n in names})
     ref = rates["plain fp32"]
     print(
         f"{args.cell} {args.resolution}x{args.resolution} channels {args.channels}, "
