@@ -42,6 +42,8 @@ VARIANTS: dict[str, Variant] = {
     "fast bf16": Variant("fast", "bf16"),
     **{f"fast bf16, {p} off": Variant("fast", "bf16", off=(p,)) for p in TRAINING_PIECES},
     "fast bf16, Adam unfused": Variant("fast", "bf16", fused_adam=False),
+    # fp32 only (the Winograd hidden convs never run under bf16 autocast)
+    "fast fp32, winograd_hidden off": Variant("fast", "fp32", off=("winograd_hidden",)),
 }
 SCALES = {"quick": QUICK, "thesis": THESIS}
 
