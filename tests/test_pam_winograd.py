@@ -4,8 +4,9 @@ Reference: conv2d(h, w, padding=2). In fp64 the two agree to rounding (the trans
 exact), so the construction and the adjoint backward are right; in fp32 the Winograd form's
 error against fp64 is bounded (a few 1e-6 measured here); and the whole model with the piece
 on still equals the plain model (the fp32 grid of tests/test_pam_fast.py runs with it on, since
-every map there is a multiple of 4). The piece runs only in fp32 training, never under bf16
-autocast (the bf16 path's bits stay those of the direct conv).
+every map there is a multiple of 4). The piece runs only in fp32 training on an AVX2 machine
+(winograd.helps_here, forced on here so that an AVX-512 test machine tests it too), never under
+bf16 autocast (the bf16 path's bits stay those of the direct conv).
 """
 
 from __future__ import annotations
@@ -13,10 +14,18 @@ from __future__ import annotations
 import pytest
 import torch
 import torch.nn.functional as F
+from test_pam_fast import FP32_ATOL, FP32_RTOL, _grads, _inputs, _pair
 
 from dpm.pam.fast import kernels, winograd
 from dpm.pam.fast.pieces import PIECES
 from dpm.pam.model import PAM, PAMConfig
+
+
+@pytest.fixture
+def avx2(monkeypatch):
+    """The Winograd piece on whatever this machine's ISA (it runs only on AVX2 ones)."""
+    monkeypatch.setattr(winograd, "helps_here", lambda: True)
+
 
 SHAPES = [(3, 4, 8, 8), (2, 16, 64, 16), (2, 32, 128, 4), (2, 8, 24, 12)]  # N, Cin, Cout, R
 
@@ -66,7 +75,7 @@ def test_winograd_fp32_error_is_float_rounding(shape) -> None:
     assert got[0].is_contiguous(memory_format=torch.channels_last)
 
 
-def test_usable_only_for_fp32_maps_of_multiples_of_4() -> None:
+def test_usable_only_for_fp32_maps_of_multiples_of_4(avx2) -> None:
     w = torch.zeros(8, 4, 5, 5)
     assert winograd.usable(torch.zeros(2, 4, 8, 8), w)
     assert not winograd.usable(torch.zeros(2, 4, 6, 6), w)
@@ -97,7 +106,31 @@ def _calls(monkeypatch, bf16: bool, on: bool = True) -> int:
 
 
 @pytest.mark.skipif(kernels.library() is None, reason="no C compiler")
-def test_the_piece_runs_in_fp32_training_only(monkeypatch) -> None:
+def test_the_piece_runs_in_fp32_training_only(monkeypatch, avx2) -> None:
     assert _calls(monkeypatch, bf16=False) == 2 * 3  # 2 layers x the 3 steps after the first
     assert _calls(monkeypatch, bf16=True) == 0
     assert _calls(monkeypatch, bf16=False, on=False) == 0
+
+
+@pytest.mark.skipif(kernels.library() is None, reason="no C compiler")
+def test_the_piece_runs_on_avx2_machines_only(monkeypatch) -> None:
+    monkeypatch.setattr(winograd, "helps_here", lambda: False)
+    assert _calls(monkeypatch, bf16=False) == 0
+
+
+@pytest.mark.skipif(kernels.library() is None, reason="no C compiler")
+@pytest.mark.parametrize("name", ["ConvLSTM-SA-D", "ConvLSTM-DF", "ConvGRU-SA-F", "ConvGRU-D"])
+def test_fast_with_winograd_equals_plain_fp32(name: str, avx2) -> None:
+    """The fast model with the Winograd hidden convs against the plain model: logits and every
+    gradient, at tests/test_pam_fast.py's fp32 tolerance."""
+    fast, plain = _pair(name)
+    frames, sa = _inputs(fast)
+    out_f, grad_f = _grads(fast, frames, sa, bf16=False)
+    out_p, grad_p = _grads(plain, frames, sa, bf16=False)
+    torch.testing.assert_close(out_f, out_p, rtol=FP32_RTOL, atol=FP32_ATOL)
+    assert grad_f.keys() == grad_p.keys()
+    for key, g in grad_p.items():
+        scale = g.abs().max().item()
+        torch.testing.assert_close(
+            grad_f[key], g, rtol=FP32_RTOL, atol=FP32_ATOL * max(scale, 1.0), msg=key
+        )

@@ -12,7 +12,10 @@ conv's is a few 1e-7; tests/test_pam_winograd.py holds both to fp64).
 The backward is the exact adjoint of the forward: dM = A dY A^T, dV = dM U^T (a bmm), dH = the
 overlap-add of B dV B^T; dU = V^T dM (a bmm), and autograd takes dU through the weight
 transform to dW. Maps whose sides are not multiples of 4 (none at the thesis' or the quick
-scale) and every other dtype use the direct conv (`usable`).
+scale), every other dtype, and machines whose torch runs AVX-512 kernels use the direct conv
+(`usable`): there oneDNN's AVX-512 direct conv is faster and the Winograd form was measured
+no faster (quick ConvLSTM, fp32: 69.1 vs 67.9 samples/s, within noise), so those machines
+keep the direct conv's fp32 bits; bf16 never takes this path.
 
 Reference (what this computes): `torch.nn.functional.conv2d(h, w, padding=2)`.
 """
@@ -59,12 +62,19 @@ def matrices(dtype: torch.dtype = torch.float32) -> tuple[Tensor, Tensor, Tensor
     return tuple(torch.tensor(m, dtype=dtype) for m in _matrices_f64())  # type: ignore[return-value]
 
 
+def helps_here() -> bool:
+    """Whether this machine is one the Winograd form was measured to pay on: torch's CPU
+    kernels AVX2 (an AVX2-only CPU, or ATEN_CPU_CAPABILITY=avx2, the ISA cap)."""
+    return torch.backends.cpu.get_cpu_capability() == "AVX2"
+
+
 def usable(h: Tensor, weight: Tensor) -> bool:
-    """Whether wino_conv computes conv2d(h, weight, padding=2) for this input: fp32 (no
-    autocast), a 5x5 kernel, map sides multiples of 4."""
+    """Whether the fast path runs conv2d(h, weight, padding=2) as wino_conv: fp32 (no
+    autocast), a 5x5 kernel, map sides multiples of 4, an AVX2 machine (helps_here)."""
     dev = h.device.type
     return (
-        h.dtype == torch.float32
+        helps_here()
+        and h.dtype == torch.float32
         and weight.dtype == torch.float32
         and dev == "cpu"
         and not torch.is_autocast_enabled(dev)
