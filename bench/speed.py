@@ -46,6 +46,7 @@ class Variant:
 VARIANTS = {
     "plain fp32": Variant("plain", "fp32"),
     "fast fp32": Variant("fast", "fp32"),
+    "fast fp32, winograd off": Variant("fast", "fp32", off=("winograd_hidden",)),
     "fast bf16": Variant("fast", "bf16"),
     "fast bf16 sequence": Variant("fast", "bf16", "sequence"),
     "fast auto (the default)": Variant("fast", "auto"),
@@ -147,11 +148,13 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--variants", nargs="+", choices=list(VARIANTS), help="default: all")
     isa.add_argument(ap)
     args = ap.parse_args()
     isa.apply(args.isa, "bench.speed")
     print(isa.banner(), flush=True)
-    rates = measure(args)
+    names = ["plain fp32", *(n for n in args.variants or VARIANTS if n != "plain fp32")]
+    rates = measure(args, {n: VARIANTS[n] for n in names})
     ref = rates["plain fp32"]
     print(
         f"{args.cell} {args.resolution}x{args.resolution} channels {args.channels}, "
