@@ -1,15 +1,16 @@
 """What the machine computes natively, and the precision a PAM runs in because of it.
 
-Why: bf16 autocast is 1.9x faster than fp32 for a PAM training step where the CPU has bf16
+Why: bf16 autocast is 1.9-4.6x faster than fp32 for a PAM training step where the CPU has bf16
 instructions (avx512_bf16, AMX) and 8-12x slower where it has not, because oneDNN and ATen then
 emulate every bf16 product in fp32 with conversions around it (docs/performance.md). So
 `pam.precision: auto`, the default, picks bf16 only where the hardware has it, and training,
 evaluation, `dpm predict` and the stream all follow the same rule.
 
 The ISA cap (`cap_env("avx2")`) makes a machine with AVX-512 / AMX compute as an AVX2 one:
-oneDNN (ONEDNN_MAX_CPU_ISA), ATen's kernels (ATEN_CPU_CAPABILITY) and dpm's native kernels
-(DPM_NATIVE_ARCH) alike, so that one machine measures both kinds (`python -m bench.run --isa
-avx2`). The choice below reads the cap: under it, bf16 is not native.
+oneDNN (ONEDNN_MAX_CPU_ISA), ATen's kernels (ATEN_CPU_CAPABILITY), MKL's GEMMs
+(MKL_ENABLE_INSTRUCTIONS) and dpm's native kernels (DPM_NATIVE_ARCH) alike, so that one
+machine measures both kinds (`python -m bench.run --isa avx2`). The choice below reads the
+cap: under it, bf16 is not native.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ CAPS = {
     "avx2": {
         "ONEDNN_MAX_CPU_ISA": "AVX2",
         "ATEN_CPU_CAPABILITY": "avx2",
+        "MKL_ENABLE_INSTRUCTIONS": "AVX2",  # MKL's sgemm (torch.mm / bmm) too
         "DPM_NATIVE_ARCH": "x86-64-v3",
     }
 }
