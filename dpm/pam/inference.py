@@ -183,7 +183,8 @@ def val_loss(model: PAM, params: dict[str, Any], samples: Samples, batch_size: i
         "window": samples.window,
         "horizons": samples.horizons,
         "conditioning": model.cfg.conditioning,
-        "precision": hardware.choose(params["precision"]).precision,  # as trained: auto resolved
+        # as trained: auto resolved
+        "precision": hardware.choose(params["precision"], _device_of(model).type).precision,
         "mode": params["mode"],
     }
     logits = torch.from_numpy(_logits(model, header, samples, batch_size))
