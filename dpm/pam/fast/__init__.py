@@ -9,7 +9,8 @@ else it runs plain. What makes it fast, layer by layer (recurrence.py):
 - one batched input-path conv for all time steps, time-major, channels_last memory;
 - each step's gate arithmetic in one native kernel, per-step gradients written into one buffer
   (fused.py, buffers.py, native/gates.c);
-- the hidden convs' weight gradient once per sequence (hidden.py);
+- the hidden convs' weight gradient once per sequence (hidden.py); on an AVX2 machine, fp32
+  training's hidden convs as Winograd F(4x4, 5x5) GEMMs instead (winograd.py);
 - the frames' conv as patches + GEMM in fp32 under bf16 autocast (frames.py, native/frames.c);
 - in inference, consecutive windows share the first layer's conv; the stream runs a bf16,
   oneDNN-packed copy (stream.py, onednn.py).
