@@ -83,6 +83,11 @@ def _inputs(model: PAM, batch: int = 8):
 
 @pytest.mark.parametrize("name", GRID)
 def test_fast_equals_plain_outputs_and_every_gradient_fp32(name: str) -> None:
+    check_fast_equals_plain_fp32(name)
+
+
+def check_fast_equals_plain_fp32(name: str) -> None:
+    """The fast and the plain model with the same weights: logits and every gradient, fp32."""
     fast, plain = _pair(name)
     frames, sa = _inputs(fast)
     out_f, grad_f = _grads(fast, frames, sa, bf16=False)

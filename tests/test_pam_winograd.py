@@ -14,7 +14,7 @@ from __future__ import annotations
 import pytest
 import torch
 import torch.nn.functional as F
-from test_pam_fast import FP32_ATOL, FP32_RTOL, _grads, _inputs, _pair
+from test_pam_fast import check_fast_equals_plain_fp32
 
 from dpm.pam.fast import kernels, winograd
 from dpm.pam.fast.pieces import PIECES
@@ -123,14 +123,4 @@ def test_the_piece_runs_on_avx2_machines_only(monkeypatch) -> None:
 def test_fast_with_winograd_equals_plain_fp32(name: str, avx2) -> None:
     """The fast model with the Winograd hidden convs against the plain model: logits and every
     gradient, at tests/test_pam_fast.py's fp32 tolerance."""
-    fast, plain = _pair(name)
-    frames, sa = _inputs(fast)
-    out_f, grad_f = _grads(fast, frames, sa, bf16=False)
-    out_p, grad_p = _grads(plain, frames, sa, bf16=False)
-    torch.testing.assert_close(out_f, out_p, rtol=FP32_RTOL, atol=FP32_ATOL)
-    assert grad_f.keys() == grad_p.keys()
-    for key, g in grad_p.items():
-        scale = g.abs().max().item()
-        torch.testing.assert_close(
-            grad_f[key], g, rtol=FP32_RTOL, atol=FP32_ATOL * max(scale, 1.0), msg=key
-        )
+    check_fast_equals_plain_fp32(name)
