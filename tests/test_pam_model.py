@@ -14,7 +14,7 @@ from dpm.errors import InputError
 from dpm.hardware import choose
 from dpm.io import save_safetensors
 from dpm.pam.data import normalisation
-from dpm.pam.inference import StreamingPAM, load_model, predict, saliency
+from dpm.pam.inference import StreamingPAM, load_model, predict, run_precision, saliency
 from dpm.pam.model import PAM, PAMConfig, parse_name, precision
 from dpm.pam.stage import header_for
 from dpm.pam.synthetic import synthetic_episodes
@@ -245,7 +245,8 @@ def test_streaming_equals_window_after_reset(tmp_path, name: str, prec: str) -> 
     # bf16: the stream's pre-cast weights are autocast's casts; only accumulation order differs
     tol = {"fp32": (1e-4, 1e-6), "bf16": (1e-3, 1e-4)}[prec]
     np.testing.assert_allclose(prob, window["prob"][row], rtol=tol[0], atol=tol[1])
-    low = torch.bfloat16 if prec == "bf16" else torch.float32
+    # a bf16 model streams in bf16 where the CPU computes it natively, else in fp32
+    low = torch.bfloat16 if run_precision(header).precision == "bf16" else torch.float32
     assert stream.net is not model and stream.net.cells[-1].x2h.weight.dtype == low
     assert stream.net.cells[0].x2h.weight.dtype == torch.float32  # the frames' conv: fp32
     # carrying on: the state has now seen more than j+1 frames -> (in general) not the window
