@@ -4,9 +4,9 @@
     python -m bench.speed --isa avx2 ...
 
 `--isa avx2` makes a machine with AVX-512 / AMX / bf16 compute as an AVX2 one (dpm.hardware's
-cap: oneDNN, ATen and dpm's native kernels), so that one machine measures both kinds of CPU.
-oneDNN and ATen read their variables once, when torch loads them, so the benchmark re-executes
-itself with the cap's environment instead of setting it half-way.
+cap: oneDNN, ATen, MKL and dpm's native kernels), so that one machine measures both kinds of
+CPU. The libraries read their variables once, when torch loads them, so the benchmark
+re-executes itself with the cap's environment instead of setting it half-way.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ def add_argument(ap: argparse.ArgumentParser) -> None:
     ap.add_argument(
         "--isa",
         choices=sorted(hardware.CAPS),
-        help="compute as this ISA (oneDNN, ATen and the native kernels capped)",
+        help="compute as this ISA (oneDNN, ATen, MKL and the native kernels capped)",
     )
 
 

@@ -32,6 +32,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import torch  # noqa: E402
 
 from bench import isa, report  # noqa: E402
+from dpm import hardware  # noqa: E402
 from dpm.memory import keep_freed_memory  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
@@ -46,9 +47,9 @@ def machine() -> dict[str, Any]:
             (ln.split(":", 1)[1].strip() for ln in out.splitlines() if ln.startswith("Model name")),
             model,
         )
-        flags = next((ln for ln in out.splitlines() if ln.startswith("Flags")), "")
     except OSError:
-        flags = ""
+        pass
+    flags = hardware.cpu_flags()
     return {
         "cpu": model,
         "cores": os.cpu_count(),

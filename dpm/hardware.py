@@ -47,8 +47,8 @@ Flags = AbstractSet[str]  # CPU feature flags; tests inject their own
 
 
 def cap_env(isa: str) -> dict[str, str]:
-    """The environment that caps oneDNN, ATen and the native kernels at `isa` (set it before
-    torch is imported: both read it once)."""
+    """The environment that caps oneDNN, ATen, MKL and the native kernels at `isa` (set it
+    before torch is imported: the libraries read it once)."""
     if isa not in CAPS:
         raise ValueError(f"ISA cap {isa!r}: one of {sorted(CAPS)}")
     return dict(CAPS[isa])
