@@ -136,6 +136,13 @@ hri:             # thesis §4.2: simulated subjects touch or feint the moving ar
     clothing: {grey: [0.92, 1.0]}        # hri.people with these ranges replaced: children's
     sector: {sector: [-125, -110]}       # stature, white clothing, another approach sector
   heldout_steps: 300                     # control steps of each held-out session
+  curve:                                 # learning curve, on request: tables/hri_curve.csv
+    configs: [ConvGRU-SA-D, SA-only, ConvGRU-F]   # best by validation MCC, baseline, grayscale
+    subjects: [2, 4, 8, 16]              # training subjects at `steps` (beyond the train fold:
+    steps: 500                           # extra subjects, simulated for the curve alone)
+    long: {subjects: 4, steps: [250, 500]}   # the train fold's first 4, sessions cut
+    samples: 12000                       # training samples a model sees: epochs = samples / set
+    max_epochs: 30
   label: {quantile: 0.98}                # the HRI labels' threshold (label.quantile: the bars')
   pam: {epochs: 6, lr: 0.003}            # HRI training (pam.*: the bars'); at 1e-3 and 3
                                          # epochs the models stayed near the base rate; chosen

@@ -31,6 +31,8 @@ hri:
   timing: {idle_s: [0.2, 0.6], walk_m: [0.8, 1.2], hold_s: [0.1, 0.2], wait_s: [0.2, 0.6]}
   heldout_steps: 60
   pam: {epochs: 1}
+  curve: {configs: [ConvLSTM-SA-D, SA-only], subjects: [1, 2], steps: 100,
+          long: {subjects: 1, steps: [60, 100]}, samples: 100, max_epochs: 2}
 scenarios:
   bar1_cw:
     episodes: {test: 2}   # config.yaml's 20 for the quick headline: tiny keeps simulate's 2

@@ -260,6 +260,32 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             _req("--out-dir", "folder for the PNG figures"),
         ],
     ),
+    "hri-curve-split": (
+        "dpm.hri",
+        "one learning-curve point's training sessions, cut to --steps, stacked",
+        [
+            _PARAMS,
+            _req("--folds", "folds .json of dpm hri-folds"),
+            (("--steps",), {"type": int, "required": True, "help": "steps kept of each session"}),
+            _req("--subjects", "training session .npz files, in the pool's order", nargs="+"),
+            _req("--out", "episodes .npz"),
+        ],
+    ),
+    "hri-curve": (
+        "dpm.hri",
+        "the HRI learning curve over people and minutes: table and figure",
+        [
+            _PARAMS,
+            _SEED,
+            (("--bootstrap",), {"default": "{}", "help": "evaluate.bootstrap as JSON"}),
+            _req("--data", "val and test episodes .npz of dpm hri-split", nargs="+"),
+            _req("--labels", "their labels .npz, in the same order", nargs="+"),
+            _req("--models", "the points' models, .../{configuration}/n{n}_s{s}.safetensors", "+"),
+            _req("--predictions", "their predictions, .../{config}/n{n}_s{s}/{split}.npz", "+"),
+            _req("--out-table", "hri_curve.csv"),
+            _req("--out-figure", "hri_curve.png"),
+        ],
+    ),
     "audit": (
         "dpm.audit",
         "walk an artifact's provenance back to the simulator and re-hash every file",

@@ -71,6 +71,7 @@ STAGES: dict[str, StageSpec] = {
             "sequence_length",
             "precision",
             "implementation",
+            "augment",
         ),
     ),
     "predict": StageSpec(("dpm.predict",), None),
@@ -109,6 +110,9 @@ STAGES: dict[str, StageSpec] = {
     "hri_split": StageSpec(("dpm.hri.folds",), "hri", ("heldout",)),
     # hri.label, hri.pam: the shared stages' keys (stage_params, hri=True); hri.grid: the DAG
     "hri_render": StageSpec(("dpm.hri.tables", "dpm.hri.figures"), "hri", ()),
+    # the learning curve (hri.curve names its points: the DAG); the split reads only its files
+    "hri_curve_split": StageSpec(("dpm.hri.curve",), "hri", ()),
+    "hri_curve": StageSpec(("dpm.hri.curve",), "hri", ("curve",)),
 }
 
 

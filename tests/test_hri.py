@@ -234,7 +234,9 @@ def test_bar_experiment_untouched() -> None:
 
 # --- the HRI part of the workflow on the tiny profile, in a throwaway copy of the project ---
 
-HRI_TABLE_NAMES = ("train", "test", "horizons_D", "horizons_F", "subjects", "labels", "heldout")
+HRI_TABLE_NAMES = (
+    "train", "test", "horizons_D", "horizons_F", "subjects", "labels", "heldout", "feints"
+)  # fmt: skip
 HRI_FIGURE_NAMES = ("approach", "ddm_score", "predictions", "ahead", "feint_alarms", "feint_curve")
 HRI_TARGETS = [
     *(f"{RESULTS}/tables/hri_{t}.csv" for t in HRI_TABLE_NAMES),
@@ -242,12 +244,15 @@ HRI_TARGETS = [
 ]
 
 
+CURVE_TARGETS = [f"{RESULTS}/tables/hri_curve.csv", f"{RESULTS}/figures/hri_curve.png"]
+
+
 @pytest.fixture(scope="module")
 def hri_project(tmp_path_factory: pytest.TempPathFactory) -> Path:
     from workflow_helpers import copy_project, snakemake
 
     proj = copy_project(tmp_path_factory.mktemp("hri"))
-    snakemake(proj, *HRI_TARGETS)
+    snakemake(proj, *HRI_TARGETS, *CURVE_TARGETS)
     return proj
 
 
@@ -275,6 +280,19 @@ def test_hri_tables_have_the_thesis_shapes(hri_project: Path) -> None:
     folds = json.loads((hri_project / RESULTS / "hri" / "folds.json").read_text())
     assert sorted(set(subjects["subject"])) == folds["test"]
     assert {"MCC", "all_ahead", "feint_alarm", "label_F1"} <= set(subjects.columns)
+    feints = pd.read_csv(tables / "hri_feints.csv")  # per horizon, then the near horizons
+    for mod in ("D", "F"):
+        rows = feints[feints["modality"] == mod]
+        assert list(rows["horizon"]) == [*(f"p_t+{h}" for h in range(1, k + 1)), "p_t+1..p_t+3"]
+        assert (
+            rows["config"].iloc[0]
+            == pd.read_csv(tables / f"hri_horizons_{mod}.csv")["config"].iloc[0]
+        )
+        shares = rows[["feints_alarmed", "touches_anticipated"]].to_numpy()
+        assert np.all(np.isnan(shares) | ((shares >= 0) & (shares <= 1)))
+        near = rows.iloc[-1]  # any near predictor alarms: at least the most alarmed of them
+        assert near["feints_alarmed"] >= rows["feints_alarmed"].iloc[:3].max() - 1e-12
+        assert near["touches_anticipated"] <= rows["touches_anticipated"].iloc[:3].min() + 1e-12
     labels = pd.read_csv(tables / "hri_labels.csv")
     assert set(labels["split"]) == {*SPLITS, "heldout"}
     assert set(labels["score"]) == {"thesis", "bound"}
@@ -326,6 +344,32 @@ def test_heldout_kinds_in_their_own_table(hri_project: Path) -> None:
     assert child["states"].shape[1] == params["heldout_steps"]
 
 
+@pytest.mark.slow
+def test_test_subjects_never_reach_a_choice(hri_project: Path) -> None:
+    """Every selection of the HRI tables (best configuration of a modality, the validation
+    threshold) reads the validation subjects only: scrambling the test subjects' predictions
+    changes none of them, scrambling the validation subjects' changes the thresholds."""
+    from dpm.hri.scores import load
+
+    base = hri_project / RESULTS / "hri"
+    splits = (*SPLITS, "heldout")
+    files = ([str(base / "data" / f"{s}.npz") for s in splits],
+             [str(base / "labels" / f"{s}.npz") for s in splits])  # fmt: skip
+    preds = [str(p) for p in sorted((base / "predictions").glob("*/*.npz"))]
+
+    def choices(scramble: str | None) -> tuple:
+        hri = load(*files, preds)
+        rng = np.random.default_rng(1)
+        for (_, split), run in hri.runs.items():
+            if split == scramble:
+                run["prob"] = rng.permutation(run["prob"].ravel()).reshape(run["prob"].shape)
+        best = tuple(hri.best(m) for m in ("D", "F"))
+        return best, tuple(hri.threshold(c) for c in hri.configs)
+
+    assert choices("test") == choices(None)
+    assert choices("val")[1] != choices(None)[1]
+
+
 def test_heldout_subjects_drawn_outside_the_training_ranges() -> None:
     from dpm.hri import session_params, subject_index
     from dpm.hri.subjects import draw_subject
@@ -367,6 +411,78 @@ def test_no_test_subject_among_a_models_inputs(hri_project: Path) -> None:
         assert sessions == set(folds["train"]) | set(folds["val"]), model.name
         assert not sessions & set(folds["test"])
         assert f"{RESULTS}/hri/folds.json" in lineage
+
+
+@pytest.mark.slow
+def test_learning_curve_table_and_its_models_never_see_a_test_subject(hri_project: Path) -> None:
+    """The curve overlay's rules build: one row per configuration x point with the columns the
+    reading needs; every point's model trained on the pool's first n subjects (extras beyond
+    the train fold simulated for the curve alone), cut to its steps, and on no test subject."""
+    import subprocess
+
+    import pandas as pd
+    from workflow_helpers import TINY, env_for
+
+    from dpm.hri.curve import COLUMNS, point_name, points
+
+    curve = tiny_params()["curve"]
+    table = pd.read_csv(hri_project / CURVE_TARGETS[0])
+    assert list(table.columns) == COLUMNS
+    want = {(c, n, s) for c in curve["configs"] for n, s in points(curve)}
+    assert set(zip(table["configuration"], table["subjects"], table["steps"], strict=True)) == want
+    ok = table["MCC_test"].isna() | (
+        (table["MCC_test_lo"] <= table["MCC_test"] + 1e-4)
+        & (table["MCC_test"] <= table["MCC_test_hi"] + 1e-4)
+    )
+    assert ok.all()
+    assert (hri_project / CURVE_TARGETS[1]).stat().st_size > 1000
+    folds = json.loads((hri_project / RESULTS / "hri" / "folds.json").read_text())
+    base = hri_project / RESULTS / "hri" / "curve"
+    for n, s in points(curve):
+        data = np.load(base / "data" / f"{point_name(n, s)}.npz")
+        assert data["states"].shape[:2] == (n, s)
+        assert not set(data["subject"].astype(str)) & {*folds["test"], *folds["val"]}
+    model = (
+        base
+        / "models"
+        / curve["configs"][0]
+        / f"{point_name(max(curve['subjects']), curve['steps'])}.safetensors"
+    )
+    res = subprocess.run(
+        ["dpm", "audit", str(model.relative_to(hri_project)), "--json", "--configfile", TINY],
+        cwd=hri_project, env=env_for(hri_project), capture_output=True, text=True,
+    )  # fmt: skip
+    report = json.loads(res.stdout)
+    assert res.returncode == 0 and report["ok"], report["problems"]
+    sessions = {Path(p).stem for p in report["artifacts"] if "subjects/S" in p}
+    assert folds["train"][0] in sessions and not sessions & set(folds["test"])
+    assert any(p.startswith(f"{RESULTS}/hri/curve/subjects/") for p in report["artifacts"])
+
+
+@pytest.mark.slow
+def test_curve_split_refuses_a_test_subject(hri_project: Path, capsys) -> None:
+    from dpm.cli import main
+
+    folds_path = hri_project / RESULTS / "hri" / "folds.json"
+    test_subject = json.loads(folds_path.read_text())["test"][0]
+    session = hri_project / RESULTS / "hri" / "subjects" / f"{test_subject}.npz"
+    out = hri_project / "refused.npz"
+    argv = ["hri-curve-split", "--params", "{}", "--folds", str(folds_path), "--steps", "60",
+            "--subjects", str(session), "--out", str(out)]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and test_subject in err[0] and not out.exists()
+
+
+def test_curve_epochs_show_every_model_about_the_same_samples() -> None:
+    from dpm.hri.curve import epochs_for, points
+
+    curve = {"subjects": [4, 36], "steps": 500, "long": {"subjects": 9, "steps": [500, 3000]},
+             "samples": 27000, "max_epochs": 30}  # fmt: skip
+    assert points(curve) == [(4, 500), (9, 500), (9, 3000), (36, 500)]
+    seen = {p: epochs_for(curve, *p, 9, 10) * p[0] * (p[1] - 19) for p in points(curve)}
+    assert all(27000 <= v < 27000 + p[0] * (p[1] - 19) for p, v in seen.items())
+    assert epochs_for({**curve, "max_epochs": 5}, 4, 500, 9, 10) == 5
 
 
 def test_touch_times_spread_over_the_arms_phase() -> None:

@@ -49,8 +49,8 @@ def session_params(params: dict[str, Any], name: str) -> dict[str, Any]:
 
 
 def main(args: argparse.Namespace) -> int:
-    """cli.py dispatches `dpm simulate-hri`, `hri-folds`, `hri-split`, `hri-tables` and
-    `hri-figures` here."""
+    """cli.py dispatches `dpm simulate-hri`, `hri-folds`, `hri-split`, `hri-tables`,
+    `hri-figures`, `hri-curve-split` and `hri-curve` here."""
     if args.command in ("hri-folds", "hri-split"):
         from dpm.hri import folds
 
@@ -59,6 +59,10 @@ def main(args: argparse.Namespace) -> int:
         from dpm.hri.tables import main as tables_main
 
         return tables_main(args)
+    if args.command in ("hri-curve-split", "hri-curve"):
+        from dpm.hri import curve
+
+        return curve.split_main(args) if args.command == "hri-curve-split" else curve.main(args)
     if args.command == "hri-figures":
         from dpm.hri.figures import main as figures_main
 

@@ -179,32 +179,43 @@ def anticipation(
     early in the session for every predictor's window are left out. feint_alarm: the share of
     feints during whose reach (t_reach .. t_back) any predictor fired.
     """
+    fired = touches_ahead(hri, config, split, e, threshold)
+    run = hri.run(config, split)
+    contact = hri.data[split]["contact"][e].astype(bool)
+    grid = np.nan_to_num(prob_grid(run, contact.size)[e], nan=-1.0) >= threshold
+    alarms, feints = 0, 0
+    for it in interactions(hri.data[split], e):
+        if it["feint"]:
+            lo, hi = step(it["t_reach"]), min(step(it["t_back"]) + 2, contact.size)
+            feints += 1
+            alarms += bool(grid[lo:hi].any())
+    return {
+        "touches": len(fired),
+        "feints": feints,
+        "all_ahead": float(fired.all(axis=1).mean()) if len(fired) else float("nan"),
+        "feint_alarm": alarms / feints if feints else float("nan"),
+    }
+
+
+def touches_ahead(hri: HRI, config: str, split: str, e: int, threshold: float) -> np.ndarray:
+    """[touches, k] bool: for each scoreable touch of episode e (`anticipation`), whether p_t+h
+    fired (prob >= threshold) at some t in [c - h - 1, c - 1] before its contact onset c."""
     run = hri.run(config, split)
     contact = hri.data[split]["contact"][e].astype(bool)
     grid = prob_grid(run, contact.size)[e]  # [T, k], NaN where no sample
     fired = np.nan_to_num(grid, nan=-1.0) >= threshold
     k = grid.shape[1]
-    ahead, scoreable, alarms, feints = 0, 0, 0, 0
+    rows = []
     for it in interactions(hri.data[split], e):
         lo, hi = step(it["t_reach"]), min(step(it["t_back"]) + 2, contact.size)
-        if it["feint"]:
-            feints += 1
-            alarms += bool(fired[lo:hi].any())
-            continue
         hits = np.flatnonzero(contact[lo:hi])
-        if not hits.size:
+        if it["feint"] or not hits.size:
             continue
         c = lo + int(hits[0])
         if c - k - 1 < 0 or np.isnan(grid[c - k - 1 : c]).all():
             continue
-        scoreable += 1
-        ahead += all(fired[max(c - h - 1, 0) : c, h - 1].any() for h in range(1, k + 1))
-    return {
-        "touches": scoreable,
-        "feints": feints,
-        "all_ahead": ahead / scoreable if scoreable else float("nan"),
-        "feint_alarm": alarms / feints if feints else float("nan"),
-    }
+        rows.append([fired[max(c - h - 1, 0) : c, h - 1].any() for h in range(1, k + 1)])
+    return np.array(rows, bool).reshape(-1, k)
 
 
 def feint_alarms(hri: HRI, config: str, split: str, threshold: float) -> list[tuple[int, list]]:

@@ -7,6 +7,7 @@ hri_horizons_F.csv  Table 4.10: likewise for grayscale frames
 hri_subjects.csv    per test subject and modality: MCC, Fig. 4.11's share, feint false alarms
 hri_labels.csv      the DDM labels against the simulator's contact truth, per split and subject
 hri_heldout.csv     beyond the thesis: held-out kinds of people, depth against grayscale
+hri_feints.csv      beyond the thesis: per horizon, test feints alarmed and touches anticipated
 
 Every precision, recall and MCC carries its 95 % bootstrap interval (`_lo`, `_hi`; resampled
 interactions, dpm/hri/scores.py); thresholds are written as the float's repr.
@@ -24,17 +25,20 @@ import pandas as pd
 from dpm.config import parse_params
 from dpm.errors import InputError
 from dpm.hri.folds import read_folds
-from dpm.hri.scores import HELDOUT, HRI, anticipation, load
+from dpm.hri.scores import HELDOUT, HRI, anticipation, feint_alarms, load, touches_ahead
 from dpm.io import save_csv
 from dpm.label.report import match_counts, prf
 from dpm.label.score import VARIANTS
 from dpm.provenance import Stage
 from dpm.render.common import bootstrap_from
 
-TABLES = ("train", "test", "horizons_D", "horizons_F", "subjects", "labels", "heldout")
+TABLES = (
+    "train", "test", "horizons_D", "horizons_F", "subjects", "labels", "heldout", "feints"
+)  # fmt: skip
 COLUMNS = ["config", "true+", "pred+", "precision", "recall", "MCC", "threshold", "AUC"]
 RATES = ("precision", "recall", "MCC")
 TOLERANCE = 1  # steps: a label within +-1 step of a contact counts (as label.tolerance)
+NEAR = 3  # p_t+1 .. p_t+3: the near horizons, where a feint has already left its touch's plan
 
 
 def ci(name: str) -> list[str]:
@@ -143,6 +147,41 @@ def heldout_table(hri: HRI) -> pd.DataFrame:
     return frame.sort_values(["modality"], kind="stable")
 
 
+def feints_table(hri: HRI) -> pd.DataFrame:
+    """Beyond the thesis: per modality (its best config by validation MCC) and horizon, at the
+    validation threshold, the share of the test subjects' feints during whose reach p_t+h fired
+    (scores.feint_alarms) and of their touches p_t+h saw coming (scores.touches_ahead); the
+    row `p_t+1..p_t+3` counts a feint (a touch) when any (every) near predictor fired."""
+    rows = []
+    for modality in ("D", "F", "DF"):
+        config = hri.best(modality)
+        if config is None:
+            continue
+        threshold = hri.threshold(config)
+        feints = np.array([f for _, f in feint_alarms(hri, config, "test", threshold)], bool)
+        episodes = range(len(hri.data["test"]["subject"]))
+        touches = np.concatenate(
+            [touches_ahead(hri, config, "test", e, threshold) for e in episodes]
+        )
+        k = touches.shape[1]
+        feints = feints.reshape(-1, k)
+        columns = [(f"p_t+{h + 1}", feints[:, h], touches[:, h]) for h in range(k)]
+        near = (feints[:, :NEAR].any(axis=1), touches[:, :NEAR].all(axis=1))
+        for name, alarmed, ahead in [*columns, (f"p_t+1..p_t+{NEAR}", *near)]:
+            rows.append(
+                {"config": config, "modality": modality, "horizon": name,
+                 "feints": len(alarmed), "feints_alarmed": _share(alarmed),
+                 "touches": len(ahead), "touches_anticipated": _share(ahead),
+                 "threshold_val": threshold}
+            )  # fmt: skip
+    cols = ["config", "modality", "horizon", "feints", "feints_alarmed", "touches"]
+    return pd.DataFrame(rows, columns=[*cols, "touches_anticipated", "threshold_val"])
+
+
+def _share(flags: np.ndarray) -> float:
+    return float(flags.mean()) if len(flags) else float("nan")
+
+
 def labels_table(hri: HRI) -> pd.DataFrame:
     """DDM labels vs contact truth (±TOLERANCE steps; dpm/label/report.py's matching) per split
     and per test subject, for both score variants of Eq. 3.4."""
@@ -179,6 +218,7 @@ def build_tables(hri: HRI, folds: dict[str, list[str]]) -> dict[str, pd.DataFram
         "subjects": subjects_table(hri),
         "labels": labels_table(hri),
         "heldout": heldout_table(hri),
+        "feints": feints_table(hri),
     }
 
 

@@ -9,6 +9,8 @@ Modes: `window` (default, the thesis' protocol): each sample re-runs its own j+1
 `sequence`: chunks of `pam.sequence_length` consecutive steps, one pass scores every
 step after j warm-up frames; the recurrent state then sees up to the whole chunk, not j+1 frames.
 
+Augmentation (`pam.augment`, augment.py): the training batches' frames only, never validation.
+
 Determinism: torch and numpy seeded from `derive_seed(seed, "train_pam", name)`, deterministic
 algorithms on; same config and thread count -> same weights, byte for byte.
 """
@@ -27,6 +29,7 @@ from tqdm import tqdm
 
 from dpm import hardware
 from dpm.config import deterministic_torch
+from dpm.pam.augment import augment
 from dpm.pam.data import Samples
 from dpm.pam.inference import val_loss
 from dpm.pam.loss import weighted_bce
@@ -42,6 +45,7 @@ DEFAULTS: dict[str, Any] = {
     "sequence_length": 20,
     "precision": "auto",
     "implementation": "fast",
+    "augment": {},
 }
 
 
@@ -95,6 +99,8 @@ def train(
     torch.manual_seed(seed)
     deterministic_torch()
     rng = np.random.default_rng(seed)
+    # its own stream: without pam.augment nothing is drawn and the order above is unchanged
+    augment_rng = np.random.default_rng([seed, 1])
     dev = device()
     chosen = hardware.choose(p["precision"], dev.type)
     p["precision"] = chosen.precision  # what autocast and the validation passes run
@@ -129,13 +135,17 @@ def train(
         for i in bar:
             sel = units[order[i : i + per_batch]]
             if seq:
-                frames, sa, y, mask = _tensors(dev, *train_set.chunk_batch(sel, length))
+                frames, sa, y, mask = train_set.chunk_batch(sel, length)
+                frames = augment(frames, p["augment"], cfg.modality, train_set.norm, augment_rng)
+                frames, sa, y, mask = _tensors(dev, frames, sa, y, mask)
                 with precision(p["precision"], dev.type):
                     logits = model(frames, sa if use_sa else None, all_steps=True)
                 loss = weighted_bce(logits, y, p["pos_weight"], mask)
                 scored += int(mask.sum())
             else:
-                frames, sa, y = _tensors(dev, *train_set.batch(sel))
+                frames, sa, y = train_set.batch(sel)
+                frames = augment(frames, p["augment"], cfg.modality, train_set.norm, augment_rng)
+                frames, sa, y = _tensors(dev, frames, sa, y)
                 with precision(p["precision"], dev.type):
                     logits = model(frames, sa if use_sa else None)
                 loss = weighted_bce(logits, y, p["pos_weight"])

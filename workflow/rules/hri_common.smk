@@ -26,6 +26,7 @@ HRI_TABLES = (
     "subjects",
     "labels",
     "heldout",
+    "feints",
 )
 HRI_FIGURES = (
     "approach",

@@ -211,6 +211,14 @@ properties:
         items: {type: integer, minimum: 1}
         description: widths of the dense layers between the fused features and the k logits
       sa_encoder: {enum: [gru, lstm, dense], description: encoder of the window's states/actions}
+      augment:
+        type: object
+        additionalProperties: false
+        description: training-time augmentation of the frames (dpm/pam/augment.py); absent = none
+        properties:
+          shift: {type: integer, minimum: 0, description: "pixels: each window moved by up to +-s"}
+          brightness: {type: number, minimum: 0, maximum: 1, description: grayscale gain and offset}
+          depth_noise: {type: number, minimum: 0, description: "std on the depth's [0, 1] scale"}
       sa_hidden: {type: integer, minimum: 1, description: width of the SA encoder's features}
       patience:
         type: integer
@@ -375,6 +383,36 @@ properties:
             grey: *range
             skin: *range
       heldout_steps: {type: integer, minimum: 60, description: "control steps per held-out session"}
+      curve:
+        type: object
+        additionalProperties: false
+        description: the learning curve over people and minutes (dpm/hri/curve.py), built on
+          request (tables/hri_curve.csv, figures/hri_curve.png)
+        required: [configs, subjects, steps, long, samples, max_epochs]
+        properties:
+          configs:
+            type: array
+            minItems: 1
+            uniqueItems: true
+            items: {type: string, pattern: "^(Conv(LSTM|GRU)(-SA)?-(D|F|DF)|SA-only)$"}
+          subjects:
+            type: array
+            minItems: 1
+            uniqueItems: true
+            items: {type: integer, minimum: 1}
+            description: training subjects at `steps` a session (beyond the train fold, extra
+              subjects simulated for the curve alone)
+          steps: {type: integer, minimum: 30, description: "control steps a session on that axis"}
+          long:
+            type: object
+            additionalProperties: false
+            required: [subjects, steps]
+            description: the first `subjects` of the train fold, each session cut to each of `steps`
+            properties:
+              subjects: {type: integer, minimum: 1}
+              steps: {type: array, minItems: 1, uniqueItems: true, items: {type: integer, minimum: 30}}
+          samples: {type: integer, minimum: 1, description: "training samples each model sees"}
+          max_epochs: {type: integer, minimum: 1}
       label:
         type: object
         additionalProperties: false
@@ -390,4 +428,12 @@ properties:
           lr: {type: number, exclusiveMinimum: 0}
           patience: {type: integer, minimum: 1}
           pos_weight: {type: number, exclusiveMinimum: 0}
+          augment:
+            type: object
+            additionalProperties: false
+            description: training-time augmentation of the frames (dpm/pam/augment.py); absent = none
+            properties:
+              shift: {type: integer, minimum: 0, description: "pixels: each window moved by up to +-s"}
+              brightness: {type: number, minimum: 0, maximum: 1, description: grayscale gain and offset}
+              depth_noise: {type: number, minimum: 0, description: "std on the depth's [0, 1] scale"}
 
