@@ -18,7 +18,7 @@ from typing import Any
 
 from dpm.config import load_config
 from dpm.provenance import params_hash, sidecar_path
-from dpm.stages import STAGES, stage_params
+from dpm.stages import CURVE_POINT, STAGES, curve_stage_params, stage_params
 
 
 def project_of(path: str | Path) -> tuple[Path, Path] | None:
@@ -60,8 +60,15 @@ def params_match(record: Mapping[str, Any], config: Mapping[str, Any]) -> bool:
     scenario = ((record.get("params") or {}).get("scenario") or {}).get("slug")
     if STAGES[stage].scenarios == "one" and scenario not in config.get("scenarios", {}):
         return False
-    hri = any("hri" in Path(out).parts[:-1] for out in record.get("outputs") or [])
-    return params_hash(stage_params(config, stage, scenario, hri)) == record.get("params_hash")
+    outputs = [Path(out) for out in record.get("outputs") or []]
+    hri = any("hri" in out.parts[:-1] for out in outputs)
+    if hri and any("curve" in out.parts[:-1] for out in outputs) and "curve" in config["hri"]:
+        point = CURVE_POINT.match(outputs[0].stem) if outputs else None
+        n_s = (int(point[1]), int(point[2])) if point else None
+        expected = curve_stage_params(config, stage, n_s)
+    else:
+        expected = stage_params(config, stage, scenario, hri)
+    return params_hash(expected) == record.get("params_hash")
 
 
 def seed_match(record: Mapping[str, Any], config: Mapping[str, Any]) -> bool:

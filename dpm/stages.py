@@ -10,6 +10,7 @@ it cannot drift from the code: editing dpm/label/report.py reruns label_report, 
 from __future__ import annotations
 
 import ast
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
@@ -140,6 +141,32 @@ def stage_params(
     elif spec.scenarios == "all":
         out["scenarios"] = catalogue(config["scenarios"])
     return out
+
+
+CURVE_POINT = re.compile(r"^n(\d+)_s(\d+)$")  # a learning-curve point's name: n{subjects}_s{steps}
+
+
+def curve_epochs(curve: Mapping[str, Any], n: int, s: int, window: int, horizons: int) -> int:
+    """Epochs that show a learning-curve model (n subjects of s steps) about `hri.curve.samples`
+    training samples, within [1, max_epochs] (dpm/hri/curve.py)."""
+    per_epoch = n * max(s - window - horizons, 1)
+    return int(min(curve["max_epochs"], max(1, -(-curve["samples"] // per_epoch))))
+
+
+def curve_stage_params(
+    config: Mapping[str, Any], stage: str, point: tuple[int, int] | None = None
+) -> dict[str, Any]:
+    """What a learning-curve rule (hri_curve.smk) passes where it differs from the HRI rules':
+    simulate_hri with the curve's extra subjects counted and its session length; train_pam
+    with the epochs of `point` (n subjects, s steps). Other stages: stage_params(hri=True)."""
+    hri, curve = config["hri"], config["hri"]["curve"]
+    params = stage_params(config, stage, hri=stage != "simulate_hri")
+    if stage == "simulate_hri":
+        extra = max(0, max(curve["subjects"]) - hri["folds"]["train"])
+        params.update(subjects=hri["subjects"] + extra, steps=curve["steps"])
+    elif stage == "train_pam" and point is not None:
+        params["epochs"] = curve_epochs(curve, *point, params["window"], params["horizons"])
+    return params
 
 
 def _module_file(name: str, root: Path) -> Path | None:

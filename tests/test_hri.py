@@ -291,8 +291,11 @@ def test_hri_tables_have_the_thesis_shapes(hri_project: Path) -> None:
         shares = rows[["feints_alarmed", "touches_anticipated"]].to_numpy()
         assert np.all(np.isnan(shares) | ((shares >= 0) & (shares <= 1)))
         near = rows.iloc[-1]  # any near predictor alarms: at least the most alarmed of them
-        assert near["feints_alarmed"] >= rows["feints_alarmed"].iloc[:3].max() - 1e-12
-        assert near["touches_anticipated"] <= rows["touches_anticipated"].iloc[:3].min() + 1e-12
+        if rows["feints"].iloc[0] > 0:
+            assert near["feints_alarmed"] >= rows["feints_alarmed"].iloc[:3].max() - 1e-12
+        if rows["touches"].iloc[0] > 0:
+            assert near["touches_anticipated"] <= rows["touches_anticipated"].iloc[:3].min() + 1e-12
+        assert rows["feints"].nunique() == 1 and rows["touches"].nunique() == 1
     labels = pd.read_csv(tables / "hri_labels.csv")
     assert set(labels["split"]) == {*SPLITS, "heldout"}
     assert set(labels["score"]) == {"thesis", "bound"}
@@ -357,17 +360,17 @@ def test_test_subjects_never_reach_a_choice(hri_project: Path) -> None:
              [str(base / "labels" / f"{s}.npz") for s in splits])  # fmt: skip
     preds = [str(p) for p in sorted((base / "predictions").glob("*/*.npz"))]
 
-    def choices(scramble: str | None) -> tuple:
+    def choices(split_changed: str | None) -> tuple:
+        """The selections with one split's predictions replaced by a perfect predictor's."""
         hri = load(*files, preds)
-        rng = np.random.default_rng(1)
         for (_, split), run in hri.runs.items():
-            if split == scramble:
-                run["prob"] = rng.permutation(run["prob"].ravel()).reshape(run["prob"].shape)
+            if split == split_changed:
+                run["prob"] = run["label"].astype(np.float32)
         best = tuple(hri.best(m) for m in ("D", "F"))
         return best, tuple(hri.threshold(c) for c in hri.configs)
 
     assert choices("test") == choices(None)
-    assert choices("val")[1] != choices(None)[1]
+    assert choices("val")[1] != choices(None)[1]  # the thresholds do read the val subjects
 
 
 def test_heldout_subjects_drawn_outside_the_training_ranges() -> None:
@@ -475,7 +478,8 @@ def test_curve_split_refuses_a_test_subject(hri_project: Path, capsys) -> None:
 
 
 def test_curve_epochs_show_every_model_about_the_same_samples() -> None:
-    from dpm.hri.curve import epochs_for, points
+    from dpm.hri.curve import points
+    from dpm.stages import curve_epochs as epochs_for
 
     curve = {"subjects": [4, 36], "steps": 500, "long": {"subjects": 9, "steps": [500, 3000]},
              "samples": 27000, "max_epochs": 30}  # fmt: skip

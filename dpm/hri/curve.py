@@ -7,9 +7,10 @@ same for every point, and never train:
   at `steps` steps (a subject is the same whatever the number of subjects: subjects.py).
 - `long: {subjects: 9, steps: [500, 1500, 3000]}`: the first 9 of the train fold, each session
   cut to its first s steps (a shorter recording of the same people).
-Every model sees about `samples` training samples (epochs = ceil(samples / the set's samples),
-within [1, max_epochs]), so a bigger set does not also mean more gradient steps; each stops
-early on the validation subjects as the grid's models do.
+Every model sees about `samples` training samples (dpm.stages.curve_epochs: ceil(samples / the
+set's samples) epochs, within [1, max_epochs]), so a bigger set does not also mean more gradient
+steps; each stops early on the validation subjects as the grid's models do. The rules' params
+come from dpm.stages.curve_stage_params, which `dpm audit` checks the sidecars against.
 
 `dpm hri-curve-split` stacks one point's training sessions (cut to --steps), refusing a
 validation or test subject; `dpm hri-curve` writes tables/hri_curve.csv and
@@ -19,8 +20,6 @@ figures/hri_curve.png from the points' predictions on the validation and test su
 from __future__ import annotations
 
 import argparse
-import math
-import re
 from pathlib import Path
 from typing import Any
 
@@ -31,12 +30,13 @@ from dpm.config import parse_params
 from dpm.errors import InputError
 from dpm.hri.folds import read_folds, stack
 from dpm.hri.scores import HRI, anticipation, feint_alarms
+from dpm.hri.tables import exact_thresholds
 from dpm.io import load_npz, load_safetensors, save_csv, save_figure, save_npz
 from dpm.provenance import Stage
 from dpm.render.common import SHAPES, bootstrap_from
 from dpm.robot import CONTROL_DT
+from dpm.stages import CURVE_POINT as POINT
 
-POINT = re.compile(r"^n(\d+)_s(\d+)$")
 COLUMNS = [
     "subjects", "steps", "train_minutes", "configuration", "samples", "epochs", "MCC_test",
     "MCC_test_lo", "MCC_test_hi", "AUC_test", "MCC_val", "threshold_val", "feint_alarms",
@@ -76,12 +76,6 @@ def check(curve: dict[str, Any], hri: dict[str, Any], train_fold: list[str]) -> 
             raise InputError(
                 f"config key 'hri.curve.{key}': {max(steps)} exceeds hri.steps ({hri['steps']})"
             )
-
-
-def epochs_for(curve: dict[str, Any], n: int, s: int, window: int, horizons: int) -> int:
-    """Epochs that show a point's model about `samples` training samples."""
-    per_epoch = n * max(s - window - horizons, 1)
-    return int(min(curve["max_epochs"], max(1, math.ceil(curve["samples"] / per_epoch))))
 
 
 def split_main(args: argparse.Namespace) -> int:
@@ -221,7 +215,7 @@ def main(args: argparse.Namespace) -> int:
         if missing:
             raise InputError(f"--models: no model file for {missing}")
         table = build_table(hri, headers)
-        save_csv(args.out_table, table)
+        save_csv(args.out_table, exact_thresholds(table))
         save_figure(args.out_figure, figure(table, curve))
     best = table.sort_values("MCC_val", ascending=False).iloc[0]
     print(

@@ -3,8 +3,8 @@
 # own validation and test subjects. Built on request: tables/hri_curve.csv, figures/hri_curve.png
 # (configs/hri_thesis.yaml: at the thesis' size).
 from dpm.hri.curve import check as curve_check
-from dpm.hri.curve import epochs_for as curve_epochs
 from dpm.hri.curve import point_name, points as curve_points, pool as curve_pool
+from dpm.stages import curve_stage_params
 
 HRI_CURVE = config["hri"]["curve"]
 try:  # a point this config cannot build: one line naming the key
@@ -29,18 +29,13 @@ def curve_sessions(wildcards):
 
 def curve_simulate_params():
     """simulate_hri's keys with the extras counted and the curve's session length."""
-    params = stage_params(config, "simulate_hri")
-    params.update(subjects=config["hri"]["subjects"] + len(HRI_CURVE_EXTRA))
-    params.update(steps=HRI_CURVE["steps"])
-    return json.dumps(params, sort_keys=True)
+    return json.dumps(curve_stage_params(config, "simulate_hri"), sort_keys=True)
 
 
 def curve_train_params(wildcards):
     """The HRI training's keys, with the epochs that show the model hri.curve.samples."""
-    params = stage_params(config, "train_pam", hri=True)
-    n, s = HRI_CURVE_POINTS[wildcards.point]
-    epochs = curve_epochs(HRI_CURVE, n, s, params["window"], params["horizons"])
-    return json.dumps({**params, "epochs": epochs}, sort_keys=True)
+    point = HRI_CURVE_POINTS[wildcards.point]
+    return json.dumps(curve_stage_params(config, "train_pam", point), sort_keys=True)
 
 
 def curve_predictions():
