@@ -361,11 +361,14 @@ def test_test_subjects_never_reach_a_choice(hri_project: Path) -> None:
     preds = [str(p) for p in sorted((base / "predictions").glob("*/*.npz"))]
 
     def choices(split_changed: str | None) -> tuple:
-        """The selections with one split's predictions replaced by a perfect predictor's."""
+        """The selections with one split's labels and predictions replaced: every tenth sample
+        positive, foreseen by a perfect predictor (tiny's splits may hold no positive)."""
         hri = load(*files, preds)
         for (_, split), run in hri.runs.items():
             if split == split_changed:
-                run["prob"] = run["label"].astype(np.float32)
+                run["label"] = np.zeros_like(run["label"])
+                run["label"][::10] = 1
+                run["prob"] = np.where(run["label"] > 0, 0.9, 0.1).astype(np.float32)
         best = tuple(hri.best(m) for m in ("D", "F"))
         return best, tuple(hri.threshold(c) for c in hri.configs)
 
