@@ -17,6 +17,10 @@ simulate:
   steps: 200       # 40 s at 5 Hz
   episodes: {train: 8, val: 2, test: 10}   # 10 test episodes a scenario (bar1_cw: 20, below)
   bar_speed: {mean: 1.2, std: 0.35, corr: 0.9}   # rad/s; AR(1) around the mean (§4.1)
+  # policy: constant  # the periodic policy (absent: the same). `varied` interrupts it with
+  #                   # random maneuvers and needs `maneuvers` (configs/varied.yaml):
+  # maneuvers: {kinds: [hold, retract, reverse], rate: 0.03, duration: [3, 12]}
+  #   rate: probability a task step starts one; duration: [lo, hi] steps (dpm/simulate/maneuvers.py)
 
 # The thesis' six scenarios (§4.1.4, Fig. 4.1 / 4.4). Bar 1 (nearer the robot) sweeps the wrist
 # and hand at 1.2 m; bar 2 stands further out with a longer rod at 1.0 m. A new scenario is one

@@ -36,8 +36,12 @@ STAGES: dict[str, StageSpec] = {
     "babble": StageSpec(
         ("dpm.babble",), "babble", ("steps", "mu", "sigma", "sampler", "val_fraction", "range")
     ),
+    # policy, maneuvers: optional (absent = the constant policy, the params of before)
     "simulate": StageSpec(
-        ("dpm.simulate",), "simulate", ("resolution", "steps", "episodes", "bar_speed"), "one"
+        ("dpm.simulate",),
+        "simulate",
+        ("resolution", "steps", "episodes", "bar_speed", "policy", "maneuvers"),
+        "one",
     ),
     "train_ddm": StageSpec(
         ("dpm.ddm.train",),

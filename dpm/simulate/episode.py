@@ -4,6 +4,14 @@ Bar speed (§4.1: "the rod is not moving in constant angular velocity"): each ba
 mean * clip(1 + x_t, 0.3, 2) with x_t an AR(1) (Ornstein-Uhlenbeck) process per control step,
 x_t+1 = rho x_t + sqrt(1 - rho^2) std eps; its sign is the bar's direction. Seeds come from
 derive_seed(seed, "simulate", scenario, split, episode), so every episode is reproducible alone.
+
+Policy (`simulate.policy`): `constant` (the default, the key left out) runs the periodic policy
+in every episode; `varied` interrupts it with random hold / retract / reverse maneuvers
+(maneuvers.py), drawn from derive_seed(seed, "simulate", scenario, split, episode, "maneuvers")
+so an episode's bars are the same under both policies. Varied episodes also record `maneuver`
+[E, T] int8 (maneuvers.CODES: what produces a_t) and `task_phase` [E, T] float32 (the task's
+clock at s_t, in control steps: t under the constant policy; task progress is its share of
+that).
 """
 
 from __future__ import annotations
@@ -19,6 +27,7 @@ from dpm.config import derive_seed
 from dpm.robot import CONTROL_DT, Arm
 from dpm.robot.mjcf import CAMERA_FAR, CAMERA_NEAR
 from dpm.scenarios import episodes as split_episodes
+from dpm.simulate.maneuvers import spec_from_params, varied_plan
 from dpm.simulate.policy import policy_actions
 from dpm.simulate.scene import scenario_arm
 
@@ -78,13 +87,21 @@ def _start_angles(arm: Arm, rng: np.random.Generator) -> np.ndarray:
 
 
 def run_episode(
-    arm: Arm, camera: Camera | None, dirs: list[int], steps: int, speeds: list[dict], seed: int
+    arm: Arm,
+    camera: Camera | None,
+    dirs: list[int],
+    steps: int,
+    speeds: list[dict],
+    seed: int,
+    actions: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
+    """One episode; `actions` [steps, 7] (default: the periodic policy's) from HOME."""
     rng = np.random.default_rng(seed)
     omega = bar_speeds(rng, steps, dirs, speeds)
     angles = _start_angles(arm, rng)
     state = arm.reset(bar_angles=angles, bar_speeds=omega[0])  # at speed: no spin-up
-    actions = policy_actions(steps)
+    if actions is None:
+        actions = policy_actions(steps)
     out: dict[str, list[Any]] = {k: [] for k in ("states", "depth", "frame", "contact", "force")}
     for t in range(steps):
         out["states"].append(state)
@@ -117,6 +134,8 @@ def simulate(
     definition = params["scenario"]
     n_episodes = split_episodes(definition, params["episodes"], split)
     speeds = [b.get("speed", params["bar_speed"]) for b in definition["bars"]]
+    varied = params.get("policy", "constant") == "varied"
+    spec = spec_from_params(params) if varied else None  # its errors before any episode runs
     arm, dirs = scenario_arm(definition)
     camera = Camera(arm, params["resolution"]) if render else None
     episodes = []
@@ -126,9 +145,14 @@ def simulate(
     try:
         for e in bar:
             ep_seed = derive_seed(seed, "simulate", scenario, split, e)
-            episodes.append(
-                run_episode(arm, camera, dirs, params["steps"], speeds, ep_seed)
-            )
+            if spec is None:
+                episodes.append(run_episode(arm, camera, dirs, params["steps"], speeds, ep_seed))
+                continue
+            m_seed = derive_seed(seed, "simulate", scenario, split, e, "maneuvers")
+            rng = np.random.default_rng(m_seed)
+            actions, codes, phases = varied_plan(rng, params["steps"], spec)
+            ep = run_episode(arm, camera, dirs, params["steps"], speeds, ep_seed, actions)
+            episodes.append({**ep, "maneuver": codes, "task_phase": phases.astype(np.float32)})
     finally:
         if camera is not None:
             camera.close()

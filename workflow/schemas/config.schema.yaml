@@ -64,6 +64,38 @@ properties:
           mean: {type: number, exclusiveMinimum: 0, maximum: 10, description: rad/s}
           std: {type: number, minimum: 0, maximum: 2, description: stationary std of x_t}
           corr: {type: number, minimum: 0, exclusiveMaximum: 1, description: lag-1 corr of x_t}
+      policy:
+        enum: [constant, varied]
+        description: >-
+          constant (absent: the default) runs the periodic policy; varied interrupts it with the
+          maneuvers of simulate.maneuvers (dpm/simulate/maneuvers.py), needed then
+      maneuvers:
+        type: object
+        additionalProperties: false
+        required: [kinds, rate, duration]
+        description: varied's interruptions of the task (read only under policy varied)
+        properties:
+          kinds:
+            type: array
+            minItems: 1
+            uniqueItems: true
+            items: {enum: [hold, retract, reverse]}
+            description: drawn uniformly when one starts
+          rate:
+            type: number
+            minimum: 0
+            maximum: 1
+            description: probability that a task step starts a maneuver
+          duration:
+            type: array
+            minItems: 2
+            maxItems: 2
+            items: {type: integer, minimum: 1, maximum: 1000}
+            description: >-
+              [lo, hi] control steps, drawn uniformly, lo <= hi (a retract's steps held at its
+              pose; its legs come on top)
+    if: {required: [policy], properties: {policy: {const: varied}}}
+    then: {required: [maneuvers]}
 
   scenarios:
     type: object
