@@ -92,9 +92,9 @@ def _train(params: dict) -> dict[str, torch.Tensor]:
     return model.state_dict()
 
 
-def test_training_without_augment_is_the_same_bytes_and_with_it_differs() -> None:
-    plain, empty = _train(PARAMS), _train({**PARAMS, "augment": {}})
+def test_augmentation_reaches_the_training_batches() -> None:
+    """With pam.augment set the trained weights change (the batches were augmented); that a run
+    without it draws nothing is test_no_augmentation_returns_the_batch_and_draws_nothing."""
+    plain = _train(PARAMS)
     shifted = _train({**PARAMS, "augment": {"shift": 1, "brightness": 0.2}})
-    for name, value in plain.items():
-        assert torch.equal(value, empty[name]), name
     assert any(not torch.equal(v, shifted[k]) for k, v in plain.items())
