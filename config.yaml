@@ -151,3 +151,19 @@ hri:             # thesis §4.2: simulated subjects touch or feint the moving ar
   pam: {epochs: 6, lr: 0.003}            # HRI training (pam.*: the bars'); at 1e-3 and 3
                                          # epochs the models stayed near the base rate; chosen
                                          # on the validation subjects (docs/results.md)
+
+avoid:           # thesis ch. 5 (future work): the arm moves out of the way of what it anticipates
+  scenario: bar1_cw                      # its PAMs train on varied episodes of this scenario
+  maneuvers: {kinds: [hold, retract, reverse], rate: 0.03, duration: [3, 12]}   # simulate.maneuvers
+  plan_steps: 10                         # m: the plan model reads a_t .. a_t+m-1 (pam.plan_steps)
+  models: {vision: ConvLSTM-D, sa: ConvLSTM-SA-D, plan: ConvLSTM-SA-D}   # each role's PAM
+  controllers: [none, reactive, random, vision, sa, plan, oracle]
+  steps: 200                             # control steps of a closed-loop episode (40 s)
+  episodes: {val: 4, test: {bar1_cw: 10, bar2_cw_cw: 4, bar2_cw_ccw: 4, bar2_ccw_cw: 4, bar2_ccw_ccw: 4}}
+  horizon: 6                             # h: a plan's risk = max(p_t+1 .. p_t+h)
+  taus: [0.2, 0.35, 0.5, 0.65, 0.8]      # swept on the validation episodes
+  max_cost: 0.10                         # tau: most contacts avoided at <= this task cost (val)
+  random_rates: [0.01, 0.03, 0.08]       # random's sweep on validation (maneuvers a task step)
+  candidates: {hold: 3, retract: 2, reverse: 3}   # the maneuvers offered, their durations (steps)
+  fixed: {kind: retract, duration: 3}    # reactive's and vision's one maneuver
+  bootstrap: {samples: 1000, level: 0.95}   # intervals: episodes resampled (paired)

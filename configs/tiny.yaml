@@ -31,8 +31,15 @@ hri:
   timing: {idle_s: [0.2, 0.6], walk_m: [0.8, 1.2], hold_s: [0.1, 0.2], wait_s: [0.2, 0.6]}
   heldout_steps: 60
   pam: {epochs: 1}
-  curve: {configs: [ConvLSTM-SA-D, SA-only], subjects: [1, 2], steps: 100,
-          long: {subjects: 1, steps: [60, 100]}, samples: 100, max_epochs: 2}
+  curve: {configs: [SA-only], subjects: [1, 2], steps: 100,   # the rules, not the study: the
+          long: {subjects: 1, steps: [60, 100]}, samples: 100, max_epochs: 2}   # fastest model
 scenarios:
   bar1_cw:
     episodes: {test: 2}   # config.yaml's 20 for the quick headline: tiny keeps simulate's 2
+avoid:   # every controller runs; episodes short and few (a test checks behaviour, not rates)
+  steps: 40
+  episodes: {val: 1, test: {bar1_cw: 2, bar2_cw_cw: 1}}
+  plan_steps: 3
+  taus: [0.5, 1.0]
+  random_rates: [0.05, 0.2]
+  bootstrap: {samples: 50, level: 0.95}

@@ -182,10 +182,17 @@ def parse_params(text: str, stage: str) -> dict[str, Any]:
     if not isinstance(params, dict):
         raise InputError(f"--params: expected a JSON object for section '{section}'")
     scenarios = {k: params.pop(k) for k in ("scenario", "scenarios") if k in params}
+    borrowed = {k: params.pop(k) for k in spec.borrows if k in params}
     sub = dict(schema()["properties"][section])
     if spec.reads != ("*",):
         sub["required"] = [k for k in sub.get("required", []) if k in spec.reads]
     msg = _first_error(params, sub, section) or _scenarios_error(scenarios)
+    for dotted in spec.borrows:  # other sections' keys, each checked by its own schema
+        other, key = dotted.split(".")
+        if msg is None and dotted not in borrowed:
+            msg = f"--params: {stage} needs '{dotted}' (config key {other}.{key})"
+        elif msg is None:
+            msg = _first_error(borrowed[dotted], schema()["properties"][other]["properties"][key], dotted)
     if msg:
         raise InputError(msg)
     if spec.scenarios and not scenarios:
@@ -193,7 +200,7 @@ def parse_params(text: str, stage: str) -> dict[str, Any]:
         raise InputError(f"--params: {stage} needs '{key}' (the config's scenario definitions)")
     if spec.reads != ("*",):
         params = {k: v for k, v in params.items() if k in spec.reads}
-    return {**params, **scenarios}
+    return {**params, **scenarios, **borrowed}
 
 
 def _scenarios_error(given: dict[str, Any]) -> str | None:

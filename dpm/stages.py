@@ -31,6 +31,8 @@ class StageSpec:
     # "one": the definition of the scenario it runs (params["scenario"], its slug included);
     # "all": every scenario's name and training flag (params["scenarios"], scenarios.catalogue)
     scenarios: str | None = None
+    # keys of other sections it reads too, "section.key" (params["section.key"])
+    borrows: tuple[str, ...] = ()
 
 
 STAGES: dict[str, StageSpec] = {
@@ -118,6 +120,17 @@ STAGES: dict[str, StageSpec] = {
     # the learning curve (hri.curve names its points: the DAG); the split reads only its files
     "hri_curve_split": StageSpec(("dpm.hri.curve",), "hri", ()),
     "hri_curve": StageSpec(("dpm.hri.curve",), "hri", ("curve",)),
+    # the closed loop (ch. 5): its episodes' bars as simulate's, its reactive DDM as label's
+    "avoid": StageSpec(
+        ("dpm.avoid.stage",),
+        "avoid",
+        ("steps", "episodes", "horizon", "taus", "random_rates", "candidates", "fixed"),
+        "one",
+        ("simulate.bar_speed", "label.mc_passes", "label.quantile", "label.score"),
+    ),
+    "avoid_tau": StageSpec(("dpm.avoid.report",), "avoid", ("max_cost",)),
+    "avoid_report": StageSpec(("dpm.avoid.report",), "avoid", ("bootstrap", "max_cost"), "all"),
+    "avoid_video": StageSpec(("dpm.avoid.video",), "avoid", ("horizon",)),
 }
 
 
@@ -144,7 +157,28 @@ def stage_params(
         out["scenario"] = {"slug": scenario, **config["scenarios"][scenario]}
     elif spec.scenarios == "all":
         out["scenarios"] = catalogue(config["scenarios"])
+    for dotted in spec.borrows:
+        section_name, key = dotted.split(".")
+        out[dotted] = config[section_name][key]
     return out
+
+
+AVOID_ROLES = ("vision", "sa", "plan")  # the closed loop's PAMs (dpm/avoid/controllers.py)
+
+
+def avoid_stage_params(
+    config: Mapping[str, Any], stage: str, scenario: str | None = None, role: str | None = None
+) -> dict[str, Any]:
+    """What a closed-loop rule (avoid.smk) passes where it differs from the bar experiment's:
+    simulate under the varied policy with `avoid.maneuvers`; train_pam of the `plan` role with
+    `avoid.plan_steps`. Other stages: stage_params."""
+    params = stage_params(config, stage, scenario)
+    avoid = config["avoid"]
+    if stage == "simulate":
+        params.update(policy="varied", maneuvers=avoid["maneuvers"])
+    elif stage == "train_pam" and role == "plan" and avoid["plan_steps"] > 1:
+        params["plan_steps"] = avoid["plan_steps"]
+    return params
 
 
 CURVE_POINT = re.compile(r"^n(\d+)_s(\d+)$")  # a learning-curve point's name: n{subjects}_s{steps}

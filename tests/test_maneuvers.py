@@ -16,7 +16,7 @@ from dpm.config import defaults, derive_seed
 from dpm.errors import InputError
 from dpm.robot import HOME, TARGET_HIGH, TARGET_LOW, Arm
 from dpm.simulate import policy_actions, simulate
-from dpm.simulate.episode import Camera, _start_angles, bar_speeds
+from dpm.simulate.episode import Camera, bar_speeds, start_angles
 from dpm.simulate.maneuvers import (
     CODES,
     MAX_STEP,
@@ -56,7 +56,7 @@ def old_run_episode(arm, camera, dirs, steps, speeds, seed) -> dict[str, np.ndar
     """run_episode as it was before simulate.policy existed (the constant policy's reference)."""
     rng = np.random.default_rng(seed)
     omega = bar_speeds(rng, steps, dirs, speeds)
-    angles = _start_angles(arm, rng)
+    angles = start_angles(arm, rng)
     state = arm.reset(bar_angles=angles, bar_speeds=omega[0])
     actions = policy_actions(steps)
     out: dict[str, list[Any]] = {k: [] for k in ("states", "depth", "frame", "contact", "force")}

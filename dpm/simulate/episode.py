@@ -76,7 +76,7 @@ def bar_speeds(
     return out
 
 
-def _start_angles(arm: Arm, rng: np.random.Generator) -> np.ndarray:
+def start_angles(arm: Arm, rng: np.random.Generator) -> np.ndarray:
     """Random bar angles that do not start inside the arm."""
     for _ in range(100):
         angles = rng.uniform(-np.pi, np.pi, len(arm.bars))
@@ -98,7 +98,7 @@ def run_episode(
     """One episode; `actions` [steps, 7] (default: the periodic policy's) from HOME."""
     rng = np.random.default_rng(seed)
     omega = bar_speeds(rng, steps, dirs, speeds)
-    angles = _start_angles(arm, rng)
+    angles = start_angles(arm, rng)
     state = arm.reset(bar_angles=angles, bar_speeds=omega[0])  # at speed: no spin-up
     if actions is None:
         actions = policy_actions(steps)

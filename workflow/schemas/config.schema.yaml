@@ -5,7 +5,7 @@ description: >
   (dpm/stages.py), and the scenario definitions it needs.
 type: object
 additionalProperties: false
-required: [seed, results, babble, simulate, scenarios, ddm, label, pam, evaluate, hri]
+required: [seed, results, babble, simulate, scenarios, ddm, label, pam, evaluate, hri, avoid]
 properties:
   seed:
     type: integer
@@ -469,3 +469,75 @@ properties:
               brightness: {type: number, minimum: 0, maximum: 1, description: grayscale gain and offset}
               depth_noise: {type: number, minimum: 0, description: "std on the depth's [0, 1] scale"}
 
+  avoid:
+    type: object
+    additionalProperties: false
+    description: the closed loop (thesis ch. 5, dpm/avoid); controllers compared on paired episodes
+    required: [scenario, maneuvers, plan_steps, models, controllers, steps, episodes, horizon,
+               taus, max_cost, random_rates, candidates, fixed, bootstrap]
+    properties:
+      scenario: {type: string, description: "the scenario whose varied episodes train its PAMs"}
+      maneuvers:
+        type: object
+        description: simulate.maneuvers of its varied training episodes (same keys)
+      plan_steps: {type: integer, minimum: 1, maximum: 50, description: "m of the plan model"}
+      models:
+        type: object
+        additionalProperties: false
+        required: [vision, sa, plan]
+        description: the PAM configuration of each learned controller (vision one without SA)
+        properties:
+          vision: {type: string, pattern: "^Conv(LSTM|GRU)-(D|F|DF)$"}
+          sa: {type: string, pattern: "^Conv(LSTM|GRU)-SA-(D|F|DF)$|^SA-only$"}
+          plan: {type: string, pattern: "^Conv(LSTM|GRU)-SA-(D|F|DF)$|^SA-only$"}
+      controllers:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items: {enum: [none, reactive, random, vision, sa, plan, oracle]}
+      steps: {type: integer, minimum: 20, description: control steps of a closed-loop episode}
+      episodes:
+        type: object
+        additionalProperties: false
+        required: [val, test]
+        properties:
+          val: {type: integer, minimum: 1, description: "validation episodes (avoid.scenario)"}
+          test:
+            type: object
+            minProperties: 1
+            additionalProperties: {type: integer, minimum: 1}
+            description: scenario -> test episodes
+      horizon: {type: integer, minimum: 1, description: "h: risk = max(p_t+1 .. p_t+h)"}
+      taus:
+        type: array
+        minItems: 1
+        items: {type: number, minimum: 0, maximum: 1}
+        description: risk thresholds swept on validation
+      max_cost: {type: number, minimum: 0, maximum: 1, description: "task cost allowed when tau is chosen"}
+      random_rates:
+        type: array
+        minItems: 1
+        items: {type: number, minimum: 0, maximum: 1}
+      candidates:
+        type: object
+        additionalProperties: false
+        minProperties: 1
+        description: maneuver kind -> duration (control steps) of the candidates offered
+        properties:
+          hold: {type: integer, minimum: 1}
+          retract: {type: integer, minimum: 0}
+          reverse: {type: integer, minimum: 1}
+      fixed:
+        type: object
+        additionalProperties: false
+        required: [kind, duration]
+        properties:
+          kind: {enum: [hold, retract, reverse]}
+          duration: {type: integer, minimum: 0}
+      bootstrap:
+        type: object
+        additionalProperties: false
+        required: [samples, level]
+        properties:
+          samples: {type: integer, minimum: 1}
+          level: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}

@@ -1,0 +1,173 @@
+"""The closed loop's controllers, compared on the same episodes (thesis ch. 5, future work).
+
+- none:     the task, whatever happens (the arm of chapters 3-4);
+- reactive: after the DDM detects a perturbation (Eq. 3.2-3.4 on s_t, a_t, s_t+1, online), one
+            fixed maneuver: the post-contact strategy of the thesis' related work;
+- random:   the candidate maneuvers at random task steps, at a rate (matched to the learned
+            controller's task cost on validation episodes);
+- vision:   a vision-only PAM (no states or actions): one fixed maneuver when its risk fires;
+- sa:       the thesis' PAM (states and the next action): every step, every candidate's next
+            action through the streaming model at once;
+- plan:     the plan-conditioned PAM (`pam.plan_steps` m): every candidate's next m actions;
+- oracle:   MuJoCo rollouts of every candidate from a copy of the state (the perfect predictor:
+            this controller family's ceiling).
+
+Learned and oracle controllers choose by one rule every step (receding horizon): carry on with
+the task while its risk (the largest p over the first h horizons) is at most tau, else take the
+candidate with the lowest risk (ties: task, hold, reverse, retract); so the task resumes as soon
+as carrying on is safe again. Before the window is full (t < j) they carry on.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import torch
+
+from dpm.avoid.episode import Decision, Observation, World
+from dpm.avoid.plans import Plan, Progress, plan
+from dpm.config import derive_seed
+from dpm.errors import InputError
+
+CONTROLLERS: tuple[str, ...] = ("none", "reactive", "random", "vision", "sa", "plan", "oracle")
+LEARNED: dict[str, str] = {"vision": "none", "sa": "SA", "plan": "SA"}  # role -> conditioning
+
+
+def check_tau(tau: float) -> float:
+    if not 0.0 <= tau <= 1.0:
+        raise InputError(f"--tau / config key 'avoid.taus': {tau} is outside [0, 1]")
+    return float(tau)
+
+
+def choose(options: list[Plan], risk: np.ndarray, tau: float) -> int:
+    """The rule of the learned and oracle controllers: the task (options[0]) while its risk is
+    at most tau, else the lowest risk (the first of equals: KINDS order)."""
+    if options[0].kind == "task" and risk[0] <= tau:
+        return 0
+    return int(np.argmin(risk))  # argmin takes the first of equal values
+
+
+class Task:
+    """`none`: the task, every step."""
+
+    needs_frames = False
+
+    def reset(self, episode: int, world: World) -> None:
+        pass
+
+    def decide(self, obs: Observation, options: list[Plan], running: bool) -> Decision:
+        return Decision(options[0])
+
+    def after(self, state: np.ndarray, action: np.ndarray, next_state: np.ndarray) -> None:
+        pass
+
+
+class Fixed(Task):
+    """Base of the controllers that run one whole maneuver when something fires."""
+
+    def __init__(self, fixed: Mapping[str, Any], length: int) -> None:
+        self.kind, self.duration, self.length = fixed["kind"], int(fixed["duration"]), length
+
+    def maneuver(self, at: Progress, options: list[Plan]) -> Decision:
+        """The fixed maneuver from `at` (the task where it is not offered there)."""
+        chosen = plan(self.kind, self.duration, at, self.length)
+        return Decision(chosen, keep=True) if chosen is not None else Decision(options[0])
+
+
+class Reactive(Fixed):
+    """The fixed maneuver as soon as the DDM labels the last step a perturbation."""
+
+    def __init__(self, fixed: Mapping[str, Any], length: int, ddm: Any, seed: int) -> None:
+        super().__init__(fixed, length)
+        self.ddm, self.seed = ddm, seed  # ddm: (model, norm, threshold, mc_passes, score fn)
+        self.fired = False
+
+    def reset(self, episode: int, world: World) -> None:
+        self.episode, self.step_no, self.fired = episode, 0, False
+
+    def after(self, state: np.ndarray, action: np.ndarray, next_state: np.ndarray) -> None:
+        from dpm.label.score import prediction_error  # the DDM's Eq. 3.2-3.3, as `dpm label`
+
+        model, norm, threshold, passes, score = self.ddm
+        seed = derive_seed(self.seed, "reactive", self.episode, self.step_no)
+        delta, var, _ = prediction_error(
+            model, norm, state[None], action[None], next_state[None], passes, seed
+        )
+        self.fired = bool(score(delta, var)[0] > threshold)
+        self.step_no += 1
+
+    def decide(self, obs: Observation, options: list[Plan], running: bool) -> Decision:
+        if self.fired and not running:
+            return self.maneuver(obs.progress, options)
+        return Decision(options[0])
+
+
+class Random(Task):
+    """A candidate maneuver (uniform over the kinds offered) on a task step with probability
+    `rate`, run to its end."""
+
+    def __init__(self, rate: float, seed: int) -> None:
+        if not 0.0 <= rate <= 1.0:
+            raise InputError(f"random controller: rate {rate} is outside [0, 1]")
+        self.rate, self.seed = rate, seed
+
+    def reset(self, episode: int, world: World) -> None:
+        self.rng = np.random.default_rng(derive_seed(self.seed, "random", episode))
+
+    def decide(self, obs: Observation, options: list[Plan], running: bool) -> Decision:
+        if running or self.rng.random() >= self.rate or len(options) < 2:
+            return Decision(options[0])
+        return Decision(options[1 + int(self.rng.integers(len(options) - 1))], keep=True)
+
+
+class Oracle(Task):
+    """Risk 1 for a candidate whose first h + 1 steps touch a bar in MuJoCo, else 0."""
+
+    def __init__(self, horizon: int) -> None:
+        self.horizon = horizon
+
+    def reset(self, episode: int, world: World) -> None:
+        self.world = world
+
+    def decide(self, obs: Observation, options: list[Plan], running: bool) -> Decision:
+        risk = np.array(
+            [float(self.world.rollout_contact(p.actions(self.horizon + 1))) for p in options]
+        )
+        return Decision(options[choose(options, risk, 0.5)], risk=risk)
+
+
+class Learned(Task):
+    """A streaming PAM scores the candidates every step (dpm.pam.inference.StreamingPAM):
+    `sa` / `plan` choose by the rule, `vision` runs the fixed maneuver when its risk fires."""
+
+    needs_frames = True
+
+    def __init__(
+        self, role: str, stream: Any, tau: float, horizon: int, fixed: Mapping[str, Any]
+    ) -> None:
+        self.role, self.stream, self.tau, self.horizon = role, stream, check_tau(tau), horizon
+        self.m = int(stream.m)
+        self.fixed = Fixed(fixed, self.m)
+        self.window = int(stream.header["window"])
+
+    def reset(self, episode: int, world: World) -> None:
+        self.stream.reset()
+
+    def decide(self, obs: Observation, options: list[Plan], running: bool) -> Decision:
+        scored = options if self.role != "vision" else options[:1]  # vision: actions unseen
+        plans = np.stack([p.actions(self.m) for p in scored])
+        with torch.inference_mode():
+            prob = self.stream.candidates(obs.state, plans, obs.depth, obs.frame)
+        risk = prob[:, : self.horizon].max(axis=1).astype(np.float64)
+        warm = obs.t >= self.window
+        if self.role == "vision":
+            self.stream.commit(0)
+            if warm and not running and risk[0] > self.tau:
+                fired = self.fixed.maneuver(obs.progress, options)
+                return Decision(fired.plan, keep=fired.keep, risk=risk)
+            return Decision(options[0], risk=risk)
+        index = choose(options, risk, self.tau) if warm and not running else 0
+        self.stream.commit(index)
+        return Decision(options[index], risk=risk)

@@ -1,0 +1,167 @@
+"""`dpm avoid`: closed-loop episodes of one controller on one scenario split (thesis ch. 5).
+
+    dpm avoid --params P --seed S --controller plan --scenario bar1_cw --split val \\
+        --model results/avoid/models/plan.safetensors --out results/avoid/runs/plan/bar1_cw/val.npz
+
+On the validation split a learned controller runs once per tau of `avoid.taus` (random: per
+rate of `avoid.random_rates`); on a test split once, at the tau (rate) `dpm avoid-tau` chose on
+validation (--choice). The file holds every setting's episodes: arrays [S, E, T, ...] with
+`setting` [S] (tau or rate; NaN for controllers without one). Decision latency is printed to the
+log, not stored: timings differ from run to run and artifacts do not.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+import numpy as np
+import torch
+
+from dpm.avoid.controllers import (
+    CONTROLLERS,
+    LEARNED,
+    Learned,
+    Oracle,
+    Random,
+    Reactive,
+    Task,
+    check_tau,
+)
+from dpm.avoid.episode import World, run
+from dpm.config import derive_seed, parse_params
+from dpm.errors import InputError
+from dpm.io import load_json, save_npz
+from dpm.provenance import Stage
+
+
+def settings(controller: str, split: str, params: dict[str, Any], choice: dict | None) -> list:
+    """The taus (learned), rates (random) or [NaN] this run sweeps."""
+    if controller not in ("random", *LEARNED):
+        return [float("nan")]
+    if split != "val":
+        if choice is None or controller not in choice:
+            raise InputError(
+                f"--choice: a {split} run of '{controller}' needs its validation choice"
+            )
+        return [float(choice[controller])]
+    values = params["random_rates"] if controller == "random" else params["taus"]
+    return [check_tau(v) for v in values] if controller != "random" else [float(v) for v in values]
+
+
+def load_stream(path: str | None, controller: str, plan_steps_needed: bool) -> Any:
+    """The learned controller's StreamingPAM, checked against its role."""
+    from dpm.pam.inference import StreamingPAM, load_model, plan_steps
+
+    if path is None:
+        raise InputError(f"--model: the '{controller}' controller needs a PAM model file")
+    model, header = load_model(path)
+    want = LEARNED[controller]
+    if header["conditioning"] != want:
+        raise InputError(
+            f"{path}: the '{controller}' controller needs conditioning {want}, "
+            f"the model has {header['conditioning']}"
+        )
+    if plan_steps_needed and plan_steps(header) < 2:
+        raise InputError(
+            f"{path}: the 'plan' controller needs a plan-conditioned model (pam.plan_steps >= 2); "
+            f"{header.get('name', 'this model')} reads the next action only"
+        )
+    stream = StreamingPAM(model, header)
+    stream.m = plan_steps(header)  # the plan length the candidates are cut to
+    return stream
+
+
+def controller_for(
+    name: str, setting: float, params: dict[str, Any], args: argparse.Namespace, stream: Any
+) -> Any:
+    if name == "none":
+        return Task()
+    if name == "oracle":
+        return Oracle(params["horizon"])
+    if name == "random":
+        return Random(setting, derive_seed(args.seed, "avoid", "random", args.scenario, args.split))
+    if name == "reactive":
+        return Reactive(params["fixed"], 1, load_detector(args, params), args.seed)
+    return Learned(name, stream, setting, params["horizon"], params["fixed"])
+
+
+def load_detector(args: argparse.Namespace, params: dict[str, Any]) -> tuple:
+    """The DDM as `dpm label` uses it: model, normalisation, threshold, MC passes, score."""
+    from dpm.ddm.model import load_ddm
+    from dpm.label.score import score_bound, score_thesis
+    from dpm.label.stage import load_thresholds
+
+    if args.ddm is None or args.thresholds is None:
+        raise InputError("--ddm / --thresholds: the 'reactive' controller needs the DDM")
+    label = {k: params[f"label.{k}"] for k in ("mc_passes", "quantile", "score")}
+    thresholds = load_thresholds(args.thresholds, label)
+    model, norm, _ = load_ddm(args.ddm)
+    score = score_bound if label["score"] == "bound" else score_thesis
+    return model, norm, thresholds[label["score"]], label["mc_passes"], score
+
+
+def main(args: argparse.Namespace) -> int:
+    params = parse_params(args.params, "avoid")
+    if args.controller not in CONTROLLERS:
+        raise InputError(
+            f"--controller: '{args.controller}' is not one of {', '.join(CONTROLLERS)}"
+        )
+    torch.set_num_threads(getattr(args, "threads", 1))
+    definition = params["scenario"]
+    n_episodes = episodes_of(params, args.scenario, args.split)
+    choice = load_json(args.choice) if getattr(args, "choice", None) else None
+    values = settings(args.controller, args.split, params, choice)
+    stream = None
+    if args.controller in LEARNED:
+        stream = load_stream(args.model, args.controller, args.controller == "plan")
+    resolution = stream.header["config"]["resolution"] if stream is not None else None
+    speeds = [b.get("speed", params["simulate.bar_speed"]) for b in definition["bars"]]
+    length = max(stream.m if stream is not None else 1, params["horizon"] + 1)
+    inputs = [p for p in (args.model, args.ddm, args.thresholds, args.choice) if p]
+    with Stage("avoid", params, inputs=inputs, outputs=[args.out], seeds={"seed": args.seed}):
+        world = World(definition, resolution)
+        runs, latency = [], []
+        try:
+            for value in values:
+                ctrl = controller_for(args.controller, value, params, args, stream)
+                eps = []
+                for e in range(n_episodes):
+                    seed = derive_seed(args.seed, "avoid", args.scenario, args.split, e)
+                    ep, lat = run(
+                        world, ctrl, e, params["steps"], speeds, seed, params["candidates"], length
+                    )
+                    eps.append(ep)
+                    latency += lat
+                runs.append({k: np.stack([ep[k] for ep in eps]) for k in eps[0]})
+        finally:
+            world.close()
+        arrays = {k: np.stack([r[k] for r in runs]) for k in runs[0]}
+        arrays.update(
+            setting=np.asarray(values, np.float64),
+            controller=np.array(args.controller),
+            scenario=np.array(args.scenario),
+            split=np.array(args.split),
+        )
+        save_npz(args.out, arrays)
+    ms = 1000 * np.asarray(latency)
+    print(
+        f"avoid {args.controller} {args.scenario}/{args.split}: {len(values)} setting(s) x "
+        f"{n_episodes} episodes; decision latency median {np.median(ms):.2f} ms, "
+        f"95th percentile {np.percentile(ms, 95):.2f} ms",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def episodes_of(params: dict[str, Any], scenario: str, split: str) -> int:
+    if split == "val":
+        return int(params["episodes"]["val"])
+    test = params["episodes"]["test"]
+    if split != "test" or scenario not in test:
+        raise InputError(
+            f"--scenario/--split: {scenario}/{split} is not a closed-loop split "
+            f"(avoid.episodes: val, or test of {', '.join(test)})"
+        )
+    return int(test[scenario])

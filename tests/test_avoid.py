@@ -1,0 +1,130 @@
+"""The closed loop (dpm/avoid): candidate plans, the decision rule, paired bars, the oracle, and
+the refusals of bad input. The workflow's controllers on the tiny profile: test_avoid_workflow.py.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from dpm.avoid.controllers import Oracle, Random, Task, check_tau, choose
+from dpm.avoid.episode import World, run
+from dpm.avoid.plans import KINDS, Progress, candidates, plan
+from dpm.config import load_config
+from dpm.errors import InputError
+from dpm.robot import TARGET_HIGH
+from dpm.simulate.maneuvers import task_target
+from dpm.stages import stage_params
+
+DURATIONS = {"hold": 3, "retract": 2, "reverse": 3}
+CONFIG = load_config(["config.yaml"])
+BAR1 = CONFIG["scenarios"]["bar1_cw"]
+SPEEDS = [CONFIG["simulate"]["bar_speed"]]
+
+
+def test_candidates_on_the_task_come_in_tie_order_and_start_where_the_arm_is() -> None:
+    at = Progress(7.0, task_target(7.0))
+    opts = candidates(DURATIONS, at, 5)
+    assert [p.kind for p in opts] == list(KINDS)
+    for p in opts:  # every plan's first action leaves from the targets now
+        assert np.allclose(p.steps[0].target - p.steps[0].action, at.target)
+    task = opts[0]
+    assert [s.phase for s in task.steps] == [8.0, 9.0, 10.0, 11.0, 12.0]
+    assert (opts[1].actions(5) == 0).all()  # hold: zero actions, padded past its end too
+
+
+def test_off_the_loop_the_task_plan_first_goes_back_and_reverse_is_not_offered() -> None:
+    at = Progress(4.0, task_target(4.0) + np.array([0.0, -0.3, 0, 0, 0, 0, 0]))
+    opts = candidates(DURATIONS, at, 4)
+    assert "reverse" not in [p.kind for p in opts]
+    task = opts[0]
+    back = [s for s in task.steps if s.phase == 4.0]
+    assert back and np.allclose(back[-1].target, task_target(4.0))  # the leg ends on the loop
+    assert task.steps[len(back)].phase == 5.0  # then the task runs on
+
+
+def test_a_candidate_that_leaves_the_joint_limits_is_refused_naming_it() -> None:
+    near = task_target(0.0).copy()
+    near[1] = TARGET_HIGH[1] + 0.5  # a target past joint s1's range
+    with pytest.raises(InputError, match="maneuver 'retract'"):
+        plan("retract", 2, Progress(0.0, near), 3)
+
+
+def test_the_rule_carries_on_below_tau_and_else_takes_the_least_risk_first_of_equals() -> None:
+    opts = candidates(DURATIONS, Progress(0.0, task_target(0.0)), 4)
+    assert choose(opts, np.array([0.4, 0.1, 0.1, 0.0]), 0.5) == 0
+    assert choose(opts, np.array([0.6, 0.1, 0.1, 0.3]), 0.5) == 1  # hold before reverse
+    assert choose(opts, np.array([0.6, 0.2, 0.1, 0.1]), 0.5) == 2
+    assert choose(opts, np.array([1.0, 1.0, 1.0, 1.0]), 1.0) == 0  # tau 1: never deviates
+
+
+@pytest.mark.parametrize("tau", [-0.1, 1.5])
+def test_tau_outside_0_1_is_refused(tau: float) -> None:
+    with pytest.raises(InputError, match=r"outside \[0, 1\]"):
+        check_tau(tau)
+    with pytest.raises(InputError, match=r"outside \[0, 1\]"):
+        Random(tau, 0)
+
+
+def _episode(controller, steps: int = 40, seed: int = 5) -> dict[str, np.ndarray]:
+    """Seed 5: the bar hits the uncontrolled arm at steps 31-37."""
+    world = World(BAR1, None)
+    try:
+        ep, _ = run(world, controller, 0, steps, SPEEDS, seed, DURATIONS, 7)
+    finally:
+        world.close()
+    return ep
+
+
+@pytest.fixture(scope="module")
+def none_and_oracle() -> tuple[dict, dict]:
+    return _episode(Task()), _episode(Oracle(6))
+
+
+def test_the_bars_move_the_same_whatever_the_arm_does(none_and_oracle) -> None:
+    plain, oracle = none_and_oracle
+    assert plain["contact"].any(), "the comparison means little without a contact"
+    assert not np.array_equal(plain["states"], oracle["states"])  # the arm did differ
+    assert np.array_equal(plain["bar_angle"], oracle["bar_angle"])
+    assert np.array_equal(plain["bar_speed"], oracle["bar_speed"])
+
+
+def test_the_oracle_avoids_every_contact_its_rollouts_see(none_and_oracle) -> None:
+    plain, oracle = none_and_oracle
+    risk = oracle["risk"][np.arange(len(oracle["chosen"])), oracle["chosen"]]
+    assert np.isfinite(risk).all()
+    assert not oracle["contact"][risk == 0].any()  # a step it saw free was free
+    assert plain["contact"].sum() == 7 and oracle["contact"].sum() == 0
+
+
+def test_the_uncontrolled_arm_runs_the_periodic_task(none_and_oracle) -> None:
+    plain, _ = none_and_oracle
+    assert (plain["maneuver"] == 0).all()
+    assert float(plain["final_phase"]) == 40.0
+    assert np.array_equal(plain["task_phase"], np.arange(40, dtype=np.float32))
+
+
+def test_unknown_controller_is_refused_with_one_line(capsys) -> None:
+    from dpm.cli import main
+
+    params = json.dumps(stage_params(CONFIG, "avoid", "bar1_cw"))
+    argv = [
+        "avoid",
+        "--params",
+        params,
+        "--seed",
+        "0",
+        "--controller",
+        "psychic",
+        "--scenario",
+        "bar1_cw",
+        "--split",
+        "val",
+        "--out",
+        "/tmp/never.npz",
+    ]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--controller: 'psychic'" in err[0]

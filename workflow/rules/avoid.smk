@@ -1,0 +1,227 @@
+# The closed loop (thesis ch. 5, future work; dpm/avoid): varied episodes of avoid.scenario
+# (the task interrupted by the controller's maneuvers) labelled by the bars' DDM train the
+# closed loop's PAMs (vision, sa, plan: pam.plan_steps = avoid.plan_steps); each controller then
+# runs closed-loop episodes, tau swept on validation, and is scored on the test scenarios
+# against the uncontrolled arm on the same bars: tables/avoid.csv, figures/avoid_tradeoff.png.
+
+
+include: "avoid_common.smk"
+
+
+rule avoid_simulate:
+    output:
+        data=res("avoid/data/{scenario}/{split}.npz"),
+        data_prov=res("avoid/data/{scenario}/{split}.npz.prov.json"),
+    log:
+        res("logs/avoid/simulate/{scenario}_{split}.log"),
+    benchmark:
+        res("benchmarks/avoid/simulate/{scenario}_{split}.tsv")
+    wildcard_constraints:
+        scenario=AVOID_SCENARIO,
+        split="train|val|test",
+    conda:
+        "../../envs/dpm.yaml"
+    threads: 1
+    resources:
+        mem_mb=1500,
+        runtime=60,
+    params:
+        cfg=lambda wildcards: avoid_params("simulate", wildcards.scenario),
+        seed=config["seed"],
+        code=code_hash("simulate"),
+    shell:
+        "LP_NUM_THREADS={threads} dpm simulate --params {params.cfg:q} --seed {params.seed}"
+        " --scenario {wildcards.scenario} --split {wildcards.split} --out {output.data} > {log} 2>&1"
+
+
+rule avoid_label:
+    input:
+        ddm=res("models/ddm.safetensors"),
+        thresholds=res("labels/thresholds.json"),
+        data=res("avoid/data/{scenario}/{split}.npz"),
+    output:
+        labels=res("avoid/labels/{scenario}/{split}.npz"),
+        labels_prov=res("avoid/labels/{scenario}/{split}.npz.prov.json"),
+    log:
+        res("logs/avoid/label/{scenario}_{split}.log"),
+    benchmark:
+        res("benchmarks/avoid/label/{scenario}_{split}.tsv")
+    priority: PRIORITY["label"]
+    conda:
+        "../../envs/dpm.yaml"
+    threads: THREADS
+    resources:
+        mem_mb=2000,
+        runtime=20,
+    params:
+        cfg=avoid_params("label"),
+        seed=config["seed"],
+        code=code_hash("label"),
+    shell:
+        "dpm label --params {params.cfg:q} --seed {params.seed} --ddm {input.ddm}"
+        " --thresholds {input.thresholds} --data {input.data} --out {output.labels}"
+        " --threads {threads} > {log} 2>&1"
+
+
+rule avoid_train_pam:
+    input:
+        train_data=res(f"avoid/data/{AVOID_SCENARIO}/train.npz"),
+        train_labels=res(f"avoid/labels/{AVOID_SCENARIO}/train.npz"),
+        val_data=res(f"avoid/data/{AVOID_SCENARIO}/val.npz"),
+        val_labels=res(f"avoid/labels/{AVOID_SCENARIO}/val.npz"),
+    output:
+        model=res("avoid/models/{role}.safetensors"),
+        model_prov=res("avoid/models/{role}.safetensors.prov.json"),
+    log:
+        res("logs/avoid/train_pam/{role}.log"),
+    benchmark:
+        res("benchmarks/avoid/train_pam/{role}.tsv")
+    wildcard_constraints:
+        role="|".join(AVOID_ROLES),
+    priority: PRIORITY["train_pam"]
+    conda:
+        "../../envs/dpm.yaml"
+    threads: THREADS
+    resources:
+        mem_mb=4000,
+        runtime=120,
+    params:
+        cfg=lambda wildcards: avoid_params("train_pam", role=wildcards.role),
+        name=lambda wildcards: AVOID["models"][wildcards.role],
+        seed=config["seed"],
+        code=code_hash("train_pam"),
+    shell:
+        "dpm train-pam --params {params.cfg:q} --seed {params.seed} --name {params.name}"
+        " --train-data {input.train_data} --train-labels {input.train_labels}"
+        " --val-data {input.val_data} --val-labels {input.val_labels}"
+        " --out {output.model} --threads {threads} > {log} 2>&1"
+
+
+rule avoid_val:
+    input:
+        unpack(avoid_inputs),
+    output:
+        run=res("avoid/runs/{controller}/{scenario}/val.npz"),
+        run_prov=res("avoid/runs/{controller}/{scenario}/val.npz.prov.json"),
+    log:
+        res("logs/avoid/run/{controller}_{scenario}_val.log"),
+    benchmark:
+        res("benchmarks/avoid/run/{controller}_{scenario}_val.tsv")
+    wildcard_constraints:
+        controller="|".join(AVOID_CONTROLLERS),
+        scenario=AVOID_SCENARIO,
+    conda:
+        "../../envs/dpm.yaml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=60,
+    params:
+        cfg=lambda wildcards: avoid_params("avoid", wildcards.scenario),
+        seed=config["seed"],
+        flags=avoid_flags,
+        code=code_hash("avoid"),
+    shell:
+        "LP_NUM_THREADS={threads} dpm avoid --params {params.cfg:q} --seed {params.seed}"
+        " --controller {wildcards.controller} --scenario {wildcards.scenario} --split val"
+        " {params.flags} --out {output.run} --threads {threads} > {log} 2>&1"
+
+
+rule avoid_tau:
+    input:
+        runs=avoid_runs("val"),
+    output:
+        choice=res("avoid/choice.json"),
+        choice_prov=res("avoid/choice.json.prov.json"),
+        sweep=report(
+            res("tables/avoid_sweep.csv"),
+            caption="../report/avoid_sweep.rst",
+            category="Closed loop",
+        ),
+        sweep_prov=res("tables/avoid_sweep.csv.prov.json"),
+    log:
+        res("logs/avoid/tau.log"),
+    benchmark:
+        res("benchmarks/avoid/tau.tsv")
+    conda:
+        "../../envs/dpm.yaml"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    params:
+        cfg=params_of("avoid_tau"),
+        code=code_hash("avoid_tau"),
+    shell:
+        "dpm avoid-tau --params {params.cfg:q} --runs {input.runs} --out {output.choice}"
+        " --sweep {output.sweep} > {log} 2>&1"
+
+
+rule avoid_test:
+    input:
+        unpack(avoid_inputs),
+        choice=res("avoid/choice.json"),
+    output:
+        run=res("avoid/runs/{controller}/{scenario}/test.npz"),
+        run_prov=res("avoid/runs/{controller}/{scenario}/test.npz.prov.json"),
+    log:
+        res("logs/avoid/run/{controller}_{scenario}_test.log"),
+    benchmark:
+        res("benchmarks/avoid/run/{controller}_{scenario}_test.tsv")
+    wildcard_constraints:
+        controller="|".join(AVOID_CONTROLLERS),
+        scenario="|".join(AVOID_TEST),
+    conda:
+        "../../envs/dpm.yaml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=60,
+    params:
+        cfg=lambda wildcards: avoid_params("avoid", wildcards.scenario),
+        seed=config["seed"],
+        flags=avoid_flags,
+        code=code_hash("avoid"),
+    shell:
+        "LP_NUM_THREADS={threads} dpm avoid --params {params.cfg:q} --seed {params.seed}"
+        " --controller {wildcards.controller} --scenario {wildcards.scenario} --split test"
+        " {params.flags} --choice {input.choice} --out {output.run} --threads {threads}"
+        " > {log} 2>&1"
+
+
+rule avoid_report:
+    input:
+        runs=avoid_runs("test"),
+        sweep=res("tables/avoid_sweep.csv"),
+        choice=res("avoid/choice.json"),
+    output:
+        table=report(
+            res("tables/avoid.csv"),
+            caption="../report/avoid.rst",
+            category="Closed loop",
+        ),
+        table_prov=res("tables/avoid.csv.prov.json"),
+        figure=report(
+            res("figures/avoid_tradeoff.png"),
+            caption="../report/avoid_tradeoff.rst",
+            category="Closed loop",
+        ),
+        figure_prov=res("figures/avoid_tradeoff.png.prov.json"),
+    log:
+        res("logs/avoid/report.log"),
+    benchmark:
+        res("benchmarks/avoid/report.tsv")
+    conda:
+        "../../envs/dpm.yaml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    params:
+        cfg=params_of("avoid_report"),
+        seed=config["seed"],
+        code=code_hash("avoid_report"),
+    shell:
+        "dpm avoid-report --params {params.cfg:q} --seed {params.seed} --runs {input.runs}"
+        " --sweep {input.sweep} --choice {input.choice} --table {output.table}"
+        " --figure {output.figure} > {log} 2>&1"

@@ -1,0 +1,48 @@
+# Helpers of avoid.smk: the closed loop's scenario, controllers, models and the params its rules
+# pass (dpm.stages.avoid_stage_params, which `dpm audit` checks the sidecars against).
+from dpm.stages import AVOID_ROLES, avoid_stage_params
+
+AVOID = config["avoid"]
+AVOID_SCENARIO = AVOID["scenario"]
+AVOID_CONTROLLERS = AVOID["controllers"]
+AVOID_TEST = list(AVOID["episodes"]["test"])
+for _slug in [AVOID_SCENARIO, *AVOID_TEST]:  # one line naming the key, as common.smk's check
+    if _slug not in config["scenarios"]:
+        sys.stderr.write(f"dpm: error: config key 'avoid': scenario '{_slug}' is not in scenarios\n")
+        sys.exit(2)
+
+
+def avoid_params(stage, scenario=None, role=None):
+    return json.dumps(avoid_stage_params(config, stage, scenario, role), sort_keys=True)
+
+
+def avoid_inputs(wildcards):
+    """What a controller's run reads: its PAM (learned), the DDM (reactive)."""
+    c = wildcards.controller
+    if c in AVOID_ROLES:
+        return {"model": res(f"avoid/models/{c}.safetensors")}
+    if c == "reactive":
+        return {
+            "ddm": res("models/ddm.safetensors"),
+            "thresholds": res("labels/thresholds.json"),
+        }
+    return {}
+
+
+def avoid_flags(wildcards, input):
+    """The run's --model / --ddm / --thresholds flags."""
+    return " ".join(
+        f"--{k} {v}" for k, v in input.items() if k in ("model", "ddm", "thresholds")
+    )
+
+
+def avoid_runs(split):
+    pairs = [(AVOID_SCENARIO, "val")] if split == "val" else [(s, "test") for s in AVOID_TEST]
+    return [
+        res(f"avoid/runs/{c}/{sc}/{sp}.npz") for c in AVOID_CONTROLLERS for sc, sp in pairs
+    ]
+
+
+def avoid_targets():
+    """The closed loop's tables and figure (all_targets() includes them)."""
+    return [res("tables/avoid.csv"), res("figures/avoid_tradeoff.png")]
