@@ -17,9 +17,9 @@ include: "workflow/rules/pam.smk"
 include: "workflow/rules/evaluate.smk"
 include: "workflow/rules/hri.smk"
 include: "workflow/rules/hri_curve.smk"
-include: "workflow/rules/avoid.smk"
 include: "workflow/rules/render.smk"
 include: "workflow/rules/video.smk"
+include: "workflow/rules/avoid.smk"
 
 
 rule all:

@@ -159,7 +159,8 @@ avoid:           # thesis ch. 5 (future work): the arm moves out of the way of w
   models: {vision: ConvLSTM-D, sa: ConvLSTM-SA-D, plan: ConvLSTM-SA-D}   # each role's PAM
   controllers: [none, reactive, random, vision, sa, plan, oracle]
   steps: 200                             # control steps of a closed-loop episode (40 s)
-  episodes: {val: 4, test: {bar1_cw: 10, bar2_cw_cw: 4, bar2_cw_ccw: 4, bar2_ccw_cw: 4, bar2_ccw_ccw: 4}}
+  test_scenarios: [bar1_cw, bar2_cw_cw, bar2_cw_ccw, bar2_ccw_cw, bar2_ccw_ccw]   # the two-bar unseen
+  episodes: {val: 4, test: 8}            # closed-loop episodes: val of avoid.scenario, test of each
   horizon: 6                             # h: a plan's risk = max(p_t+1 .. p_t+h)
   taus: [0.2, 0.35, 0.5, 0.65, 0.8]      # swept on the validation episodes
   max_cost: 0.10                         # tau: most contacts avoided at <= this task cost (val)

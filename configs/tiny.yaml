@@ -38,7 +38,8 @@ scenarios:
     episodes: {test: 2}   # config.yaml's 20 for the quick headline: tiny keeps simulate's 2
 avoid:   # every controller runs; episodes short and few (a test checks behaviour, not rates)
   steps: 40
-  episodes: {val: 1, test: {bar1_cw: 2, bar2_cw_cw: 1}}
+  test_scenarios: [bar1_cw]   # the two-bar scenarios run the same code
+  episodes: {val: 1, test: 2}
   plan_steps: 3
   taus: [0.5, 1.0]
   random_rates: [0.05, 0.2]

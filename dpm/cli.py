@@ -326,6 +326,25 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             _req("--figure", "avoid_tradeoff.png"),
         ],
     ),
+    "avoid-models": (
+        "dpm.avoid",
+        "the closed loop's PAMs on varied episodes, beside the constant-policy models",
+        [
+            _PARAMS,
+            _SEED,
+            _req("--predictions", ".../predictions/<model>/<scenario>/{val,test}.npz", "+"),
+            _req("--table", "avoid_models.csv"),
+        ],
+    ),
+    "avoid-video": (
+        "dpm.avoid",
+        "one MP4 per closed-loop test episode: the frames, the candidate taken, the risks",
+        [
+            _PARAMS,
+            _req("--run", "a learned controller's test run .npz"),
+            _req("--out", "the videos .mp4, one per episode", nargs="+"),
+        ],
+    ),
     "audit": (
         "dpm.audit",
         "walk an artifact's provenance back to the simulator and re-hash every file",

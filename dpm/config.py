@@ -192,7 +192,8 @@ def parse_params(text: str, stage: str) -> dict[str, Any]:
         if msg is None and dotted not in borrowed:
             msg = f"--params: {stage} needs '{dotted}' (config key {other}.{key})"
         elif msg is None:
-            msg = _first_error(borrowed[dotted], schema()["properties"][other]["properties"][key], dotted)
+            key_schema = schema()["properties"][other]["properties"][key]
+            msg = _first_error(borrowed[dotted], key_schema, dotted)
     if msg:
         raise InputError(msg)
     if spec.scenarios and not scenarios:

@@ -18,7 +18,14 @@ from typing import Any
 
 from dpm.config import load_config
 from dpm.provenance import params_hash, sidecar_path
-from dpm.stages import CURVE_POINT, STAGES, curve_stage_params, stage_params
+from dpm.stages import (
+    AVOID_ROLES,
+    CURVE_POINT,
+    STAGES,
+    avoid_stage_params,
+    curve_stage_params,
+    stage_params,
+)
 
 
 def project_of(path: str | Path) -> tuple[Path, Path] | None:
@@ -53,7 +60,8 @@ def profiles(root: Path) -> dict[tuple[str, ...], dict[str, Any]]:
 
 def params_match(record: Mapping[str, Any], config: Mapping[str, Any]) -> bool:
     """Whether a sidecar's params are the keys its stage reads of `config` (dpm/stages.py); an
-    artifact of the HRI rules (in a `hri/` folder) with their `hri.label` / `hri.pam` keys."""
+    artifact of the HRI rules (in a `hri/` folder) with their `hri.label` / `hri.pam` keys, one
+    of the closed loop's (in an `avoid/` folder) with avoid_stage_params'."""
     stage = record.get("stage") or ""
     if stage not in STAGES or STAGES[stage].section not in config:
         return True
@@ -62,7 +70,11 @@ def params_match(record: Mapping[str, Any], config: Mapping[str, Any]) -> bool:
         return False
     outputs = [Path(out) for out in record.get("outputs") or []]
     hri = any("hri" in out.parts[:-1] for out in outputs)
-    if hri and any("curve" in out.parts[:-1] for out in outputs) and "curve" in config["hri"]:
+    if any("avoid" in out.parts[:-1] for out in outputs) and "avoid" in config:
+        role = outputs[0].name.split(".")[0] if outputs else None
+        role = role if role in AVOID_ROLES else None
+        expected = avoid_stage_params(config, stage, scenario, role)
+    elif hri and any("curve" in out.parts[:-1] for out in outputs) and "curve" in config["hri"]:
         point = CURVE_POINT.match(outputs[0].stem) if outputs else None
         n_s = (int(point[1]), int(point[2])) if point else None
         expected = curve_stage_params(config, stage, n_s)

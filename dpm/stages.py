@@ -53,9 +53,7 @@ STAGES: dict[str, StageSpec] = {
     ),
     "label_threshold": StageSpec(("dpm.label.stage",), "label", ("mc_passes", "quantile", "score")),
     "label": StageSpec(("dpm.label.stage",), "label", ("mc_passes", "quantile", "score")),
-    "label_report": StageSpec(
-        ("dpm.label.report",), "label", ("score", "tolerance"), "all"
-    ),
+    "label_report": StageSpec(("dpm.label.report",), "label", ("score", "tolerance"), "all"),
     # pam.grid names the configurations (the rule's wildcard), so it is not a training param:
     # adding a cell to the grid trains the new models and leaves the others alone.
     "train_pam": StageSpec(
@@ -124,12 +122,22 @@ STAGES: dict[str, StageSpec] = {
     "avoid": StageSpec(
         ("dpm.avoid.stage",),
         "avoid",
-        ("steps", "episodes", "horizon", "taus", "random_rates", "candidates", "fixed"),
+        (
+            "steps",
+            "episodes",
+            "test_scenarios",
+            "horizon",
+            "taus",
+            "random_rates",
+            "candidates",
+            "fixed",
+        ),
         "one",
         ("simulate.bar_speed", "label.mc_passes", "label.quantile", "label.score"),
     ),
     "avoid_tau": StageSpec(("dpm.avoid.report",), "avoid", ("max_cost",)),
     "avoid_report": StageSpec(("dpm.avoid.report",), "avoid", ("bootstrap", "max_cost"), "all"),
+    "avoid_models": StageSpec(("dpm.avoid.models",), "avoid", ("bootstrap", "plan_steps")),
     "avoid_video": StageSpec(("dpm.avoid.video",), "avoid", ("horizon",)),
 }
 

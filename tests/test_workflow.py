@@ -13,6 +13,7 @@ import shutil
 import signal
 import subprocess
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -310,7 +311,9 @@ def test_bad_inputs_are_refused_with_one_line(project, tmp_path, corrupt):
     """Every input of every stage, corrupted in turn: exit 2, one line naming it, no output."""
     commands = _stage_commands(project)
     expected = {"train-ddm", "label", "train-pam", "evaluate", "tables", "figures", "results-md"}
+    expected |= {"avoid", "avoid-tau", "avoid-report"}
     assert expected <= set(commands)
+    cases = []
     for command, rec in commands.items():
         # one input of each kind (results/<kind>/...) per stage: the 32 predictions of `tables`
         # are read by the same code
@@ -319,13 +322,21 @@ def test_bad_inputs_are_refused_with_one_line(project, tmp_path, corrupt):
             bad = tmp_path / command / inp
             bad.parent.mkdir(parents=True, exist_ok=True)
             corrupt(project / inp, bad)
-            out_dir = tmp_path / command / "out"
+            out_dir = tmp_path / command / f"out{len(cases)}"
             argv = [str(bad) if a == inp else a for a in rec["argv"][1:]]
             outs = set(rec["outputs"]) | {str(Path(o).parent) for o in rec["outputs"]}
             argv = [str(out_dir / Path(a).name) if a in outs else a for a in argv]
-            res = subprocess.run(
-                ["dpm", *argv], cwd=project, env=env_for(project), capture_output=True, text=True
-            )
+            cases.append((command, inp, argv, out_dir))
+
+    def refuse(case):  # each case its own process: two at once, one per core
+        command, inp, argv, out_dir = case
+        res = subprocess.run(
+            ["dpm", *argv], cwd=project, env=env_for(project), capture_output=True, text=True
+        )
+        return case, res
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        for (command, inp, _, out_dir), res in pool.map(refuse, cases):
             lines = res.stderr.strip().splitlines()
             assert res.returncode == 2, f"{command} with bad {inp}: {res.stderr[-2000:]}"
             assert len(lines) == 1 and Path(inp).name in lines[0], res.stderr[-2000:]

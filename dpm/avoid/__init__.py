@@ -2,7 +2,8 @@
 
 `dpm avoid` (stage.py) runs closed-loop episodes of one controller (controllers.py) on one
 scenario split; `dpm avoid-tau` and `dpm avoid-report` (report.py) choose tau on validation and
-score every controller against the uncontrolled arm on the same episodes; `dpm avoid-video`
+score every controller against the uncontrolled arm on the same episodes; `dpm avoid-models`
+(models.py) scores its PAMs as the bar tables do; `dpm avoid-video`
 (video.py) draws closed-loop test episodes. The stage modules are imported when their command
 runs, so each stage's code hash covers its own code only (dpm/stages.py).
 """
@@ -16,6 +17,7 @@ ENTRY = {
     "avoid": ("dpm.avoid.stage", "main"),
     "avoid-tau": ("dpm.avoid.report", "tau_main"),
     "avoid-report": ("dpm.avoid.report", "report_main"),
+    "avoid-models": ("dpm.avoid.models", "main"),
     "avoid-video": ("dpm.avoid.video", "main"),
 }
 

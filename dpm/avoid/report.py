@@ -26,9 +26,10 @@ from typing import Any
 
 import numpy as np
 
+from dpm.avoid.choice import load_choice
 from dpm.config import derive_seed, parse_params
 from dpm.errors import InputError
-from dpm.io import check_shapes, load_json, load_npz, save_csv, save_figure, save_json
+from dpm.io import check_shapes, load_npz, save_csv, save_figure, save_json
 from dpm.metrics import resample_weights
 
 RUN_SHAPES: dict[str, tuple[int | str, ...]] = {
@@ -39,6 +40,23 @@ RUN_SHAPES: dict[str, tuple[int | str, ...]] = {
     "setting": ("S",),
 }
 MINUTES_PER_STEP = 0.2 / 60.0  # 5 Hz
+
+
+SWEEP_COLUMNS = ("controller", "setting", "avoided", "cost")
+
+
+def load_sweep(path: str) -> Any:
+    """avoid_sweep.csv of dpm avoid-tau, its columns checked."""
+    import pandas as pd
+
+    try:
+        sweep = pd.read_csv(path)
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{path}: not a readable CSV ({exc})") from None
+    missing = [c for c in SWEEP_COLUMNS if c not in sweep.columns]
+    if missing:
+        raise InputError(f"{path}: not an avoid_sweep.csv (columns {missing} missing)")
+    return sweep
 
 
 def load_run(path: str) -> dict[str, np.ndarray]:
@@ -230,8 +248,8 @@ def report_main(args: argparse.Namespace) -> int:
         rows += table_rows(
             _runs(paths), scenario, names.get(scenario, scenario), params["bootstrap"], args.seed
         )
-    sweep = pd.read_csv(args.sweep)
-    choice = load_json(args.choice)
+    sweep = load_sweep(args.sweep)
+    choice = load_choice(args.choice)
     with Stage(
         "avoid_report",
         params,

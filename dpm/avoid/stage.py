@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from dpm.avoid.choice import load_choice
 from dpm.avoid.controllers import (
     CONTROLLERS,
     LEARNED,
@@ -32,7 +33,7 @@ from dpm.avoid.controllers import (
 from dpm.avoid.episode import World, run
 from dpm.config import derive_seed, parse_params
 from dpm.errors import InputError
-from dpm.io import load_json, save_npz
+from dpm.io import save_npz
 from dpm.provenance import Stage
 
 
@@ -111,7 +112,7 @@ def main(args: argparse.Namespace) -> int:
     torch.set_num_threads(getattr(args, "threads", 1))
     definition = params["scenario"]
     n_episodes = episodes_of(params, args.scenario, args.split)
-    choice = load_json(args.choice) if getattr(args, "choice", None) else None
+    choice = load_choice(args.choice) if getattr(args, "choice", None) else None
     values = settings(args.controller, args.split, params, choice)
     stream = None
     if args.controller in LEARNED:
@@ -158,10 +159,9 @@ def main(args: argparse.Namespace) -> int:
 def episodes_of(params: dict[str, Any], scenario: str, split: str) -> int:
     if split == "val":
         return int(params["episodes"]["val"])
-    test = params["episodes"]["test"]
-    if split != "test" or scenario not in test:
+    if split != "test" or scenario not in params["test_scenarios"]:
         raise InputError(
-            f"--scenario/--split: {scenario}/{split} is not a closed-loop split "
-            f"(avoid.episodes: val, or test of {', '.join(test)})"
+            f"--scenario/--split: {scenario}/{split} is not a closed-loop split (avoid.episodes:"
+            f" val, or test of {', '.join(params['test_scenarios'])})"
         )
-    return int(test[scenario])
+    return int(params["episodes"]["test"])

@@ -153,10 +153,15 @@ def frames(clip: Clip) -> Iterator[np.ndarray]:
 
 
 def write(path: str, clip: Clip, fps: float) -> int:
-    """Encode one clip (mp4v) to a temporary .mp4 beside `path`, renamed onto it when complete;
-    returns the frame count."""
+    """Encode one clip (mp4v) atomically at `path`; returns the frame count."""
+    return encode(path, frames(clip), size(clip.gray.shape[-1]), fps)
+
+
+def encode(path: str, images: Iterator[np.ndarray], shape: tuple[int, int], fps: float) -> int:
+    """BGR images of (width, height) `shape` -> an mp4v video at `path`, through a temporary
+    .mp4 beside it renamed onto it when complete; returns the frame count."""
     cv2 = _cv2()
-    width, height = size(clip.gray.shape[-1])
+    width, height = shape
     with atomic_path(path) as tmp:
         mp4 = f"{tmp}.mp4"  # OpenCV picks the container by the file's extension
         try:
@@ -164,7 +169,7 @@ def write(path: str, clip: Clip, fps: float) -> int:
             if not out.isOpened():
                 raise RuntimeError(f"{path}: OpenCV {cv2.__version__} cannot write an mp4v video")
             n = 0
-            for img in frames(clip):
+            for img in images:
                 out.write(img)
                 n += 1
             out.release()

@@ -97,6 +97,74 @@ rule avoid_train_pam:
         " --out {output.model} --threads {threads} > {log} 2>&1"
 
 
+rule avoid_evaluate:
+    input:
+        model=avoid_model,
+        data=[res(f"avoid/data/{AVOID_SCENARIO}/{sp}.npz") for sp in ("val", "test")],
+        labels=[res(f"avoid/labels/{AVOID_SCENARIO}/{sp}.npz") for sp in ("val", "test")],
+    output:
+        pred=[
+            res(f"avoid/predictions/{{model}}/{AVOID_SCENARIO}/{sp}.npz")
+            for sp in ("val", "test")
+        ],
+        pred_prov=[
+            res(f"avoid/predictions/{{model}}/{AVOID_SCENARIO}/{sp}.npz.prov.json")
+            for sp in ("val", "test")
+        ],
+    log:
+        res("logs/avoid/evaluate/{model}.log"),
+    benchmark:
+        res("benchmarks/avoid/evaluate/{model}.tsv")
+    wildcard_constraints:
+        model="|".join(re.escape(m) for m in AVOID_SCORED),
+    priority: PRIORITY["evaluate"]
+    conda:
+        "../../envs/dpm.yaml"
+    threads: THREADS
+    resources:
+        mem_mb=3000,
+        runtime=30,
+    params:
+        cfg=params_of("evaluate"),
+        code=code_hash("evaluate"),
+    shell:
+        "dpm evaluate --params {params.cfg:q} --model {input.model} --data {input.data}"
+        " --labels {input.labels} --out {output.pred} --threads {threads} > {log} 2>&1"
+
+
+rule avoid_models:
+    input:
+        pred=[
+            res(f"avoid/predictions/{m}/{AVOID_SCENARIO}/{sp}.npz")
+            for m in AVOID_SCORED
+            for sp in ("val", "test")
+        ],
+    output:
+        table=report(
+            res("tables/avoid_models.csv"),
+            caption="../report/avoid_models.rst",
+            category="Closed loop",
+        ),
+        table_prov=res("tables/avoid_models.csv.prov.json"),
+    log:
+        res("logs/avoid/models.log"),
+    benchmark:
+        res("benchmarks/avoid/models.tsv")
+    conda:
+        "../../envs/dpm.yaml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    params:
+        cfg=params_of("avoid_models"),
+        seed=config["seed"],
+        code=code_hash("avoid_models"),
+    shell:
+        "dpm avoid-models --params {params.cfg:q} --seed {params.seed}"
+        " --predictions {input.pred} --table {output.table} > {log} 2>&1"
+
+
 rule avoid_val:
     input:
         unpack(avoid_inputs),
@@ -225,3 +293,27 @@ rule avoid_report:
         "dpm avoid-report --params {params.cfg:q} --seed {params.seed} --runs {input.runs}"
         " --sweep {input.sweep} --choice {input.choice} --table {output.table}"
         " --figure {output.figure} > {log} 2>&1"
+
+
+rule avoid_video:
+    input:
+        run=res(f"avoid/runs/{AVOID_VIDEO}/{AVOID_SCENARIO}/test.npz"),
+    output:
+        videos=videos(avoid_videos(), "../report/avoid_video.rst", "Closed loop"),
+        videos_prov=[f"{v}.prov.json" for v in avoid_videos()],
+    log:
+        res("logs/avoid/video.log"),
+    benchmark:
+        res("benchmarks/avoid/video.tsv")
+    conda:
+        "../../envs/dpm.yaml"
+    threads: 1
+    resources:
+        mem_mb=1500,
+        runtime=10,
+    params:
+        cfg=params_of("avoid_video"),
+        code=code_hash("avoid_video"),
+    shell:
+        "dpm avoid-video --params {params.cfg:q} --run {input.run} --out {output.videos}"
+        " > {log} 2>&1"

@@ -5,7 +5,7 @@ from dpm.stages import AVOID_ROLES, avoid_stage_params
 AVOID = config["avoid"]
 AVOID_SCENARIO = AVOID["scenario"]
 AVOID_CONTROLLERS = AVOID["controllers"]
-AVOID_TEST = list(AVOID["episodes"]["test"])
+AVOID_TEST = AVOID["test_scenarios"]
 for _slug in [AVOID_SCENARIO, *AVOID_TEST]:  # one line naming the key, as common.smk's check
     if _slug not in config["scenarios"]:
         sys.stderr.write(f"dpm: error: config key 'avoid': scenario '{_slug}' is not in scenarios\n")
@@ -43,6 +43,38 @@ def avoid_runs(split):
     ]
 
 
+# the bar experiment's models of the same configurations, scored on the varied episodes too
+AVOID_CONSTANT = [
+    f"constant/{c}" for c in dict.fromkeys([AVOID["models"]["sa"], AVOID["models"]["vision"]])
+    if c in pam_configs()
+]
+AVOID_SCORED = [*AVOID_ROLES, *AVOID_CONSTANT]
+
+
+def avoid_model(wildcards):
+    """A scored model's file: a closed-loop role's, or the bar experiment's (constant/...)."""
+    name = wildcards.model
+    if name.startswith("constant/"):
+        return res(f"models/pam/{name.split('/', 1)[1]}.safetensors")
+    return res(f"avoid/models/{name}.safetensors")
+
+
+AVOID_VIDEO = "plan" if "plan" in AVOID_CONTROLLERS else None  # whose test episodes are drawn
+
+
+def avoid_videos():
+    """One video per test episode of avoid.scenario, of the plan-conditioned controller."""
+    if AVOID_VIDEO is None:
+        return []
+    n = AVOID["episodes"]["test"] if AVOID_SCENARIO in AVOID_TEST else 0
+    return [res(f"videos/avoid/{AVOID_VIDEO}/ep{e:02d}.mp4") for e in range(n)]
+
+
 def avoid_targets():
-    """The closed loop's tables and figure (all_targets() includes them)."""
-    return [res("tables/avoid.csv"), res("figures/avoid_tradeoff.png")]
+    """The closed loop's tables, figure and videos (all_targets() includes them)."""
+    return [
+        res("tables/avoid.csv"),
+        res("tables/avoid_models.csv"),
+        res("figures/avoid_tradeoff.png"),
+        *avoid_videos(),
+    ]

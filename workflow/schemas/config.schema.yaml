@@ -473,7 +473,8 @@ properties:
     type: object
     additionalProperties: false
     description: the closed loop (thesis ch. 5, dpm/avoid); controllers compared on paired episodes
-    required: [scenario, maneuvers, plan_steps, models, controllers, steps, episodes, horizon,
+    required: [scenario, maneuvers, plan_steps, models, controllers, steps, test_scenarios,
+               episodes, horizon,
                taus, max_cost, random_rates, candidates, fixed, bootstrap]
     properties:
       scenario: {type: string, description: "the scenario whose varied episodes train its PAMs"}
@@ -496,17 +497,19 @@ properties:
         uniqueItems: true
         items: {enum: [none, reactive, random, vision, sa, plan, oracle]}
       steps: {type: integer, minimum: 20, description: control steps of a closed-loop episode}
+      test_scenarios:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items: {type: string}
+        description: the scenarios whose closed-loop test episodes are scored
       episodes:
         type: object
         additionalProperties: false
         required: [val, test]
         properties:
           val: {type: integer, minimum: 1, description: "validation episodes (avoid.scenario)"}
-          test:
-            type: object
-            minProperties: 1
-            additionalProperties: {type: integer, minimum: 1}
-            description: scenario -> test episodes
+          test: {type: integer, minimum: 1, description: "test episodes of each test scenario"}
       horizon: {type: integer, minimum: 1, description: "h: risk = max(p_t+1 .. p_t+h)"}
       taus:
         type: array
