@@ -88,6 +88,7 @@ pam:
   dense: [128]     # dense head after the fused features
   sa_encoder: gru  # the window's standardised states/actions through their own GRU
   sa_hidden: 32
+  # plan_steps: 3  # SA reads s_t and the plan a_t..a_t+2 (ch. 5); absent = 1, the thesis
   patience: 3      # early stopping on bar1_cw val loss
   mode: window     # the thesis' protocol; `sequence` trains faster (docs/architecture.md)
   sequence_length: 20

@@ -77,6 +77,7 @@ STAGES: dict[str, StageSpec] = {
             "precision",
             "implementation",
             "augment",
+            "plan_steps",  # optional, absent = 1: today's params (and their hash) unchanged
         ),
     ),
     "predict": StageSpec(("dpm.predict",), None),

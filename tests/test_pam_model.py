@@ -155,7 +155,7 @@ def test_parse_name_follows_the_thesis() -> None:
             parse_name(bad)
 
 
-def _saved(tmp_path, name: str, mode: str = "window", prec: str = "fp32"):
+def _saved(tmp_path, name: str, mode: str = "window", prec: str = "fp32", plan_steps: int = 1):
     data, _ = synthetic_episodes(2, 20, R, seed=3)
     cell, cond, mod = parse_name(name)
     params = {
@@ -170,6 +170,7 @@ def _saved(tmp_path, name: str, mode: str = "window", prec: str = "fp32"):
         "sa_hidden": 5,
         "mode": mode,
         "precision": prec,
+        **({"plan_steps": plan_steps} if plan_steps > 1 else {}),
     }
     p = settings(params)
     norm = normalisation(data)
@@ -225,11 +226,22 @@ def test_load_refuses_wrong_file(tmp_path) -> None:
 
 
 @pytest.mark.parametrize(
-    "name, prec", [("ConvLSTM-SA-D", "fp32"), ("ConvGRU-SA-F", "fp32"), ("ConvLSTM-SA-D", "bf16")]
+    "name, prec, m",
+    [
+        ("ConvLSTM-SA-D", "fp32", 1),
+        ("ConvGRU-SA-F", "fp32", 1),
+        ("ConvLSTM-SA-D", "bf16", 1),
+        ("ConvLSTM-SA-D", "fp32", 3),  # a plan model: each step reads a_s..a_s+2 (ch. 5)
+        ("ConvGRU-SA-F", "bf16", 3),
+    ],
 )
-def test_streaming_equals_window_after_reset(tmp_path, name: str, prec: str) -> None:
-    path, _, data = _saved(tmp_path, name, prec=prec)
+def test_streaming_equals_window_after_reset(tmp_path, name: str, prec: str, m: int) -> None:
+    from dpm.pam.data import future_actions
+
+    path, _, data = _saved(tmp_path, name, prec=prec, plan_steps=m)
     model, header = load_model(path)
+    # m = 1: the action a_s, as the thesis' stream takes it; else the recorded plan [m, 7]
+    action = data["actions"] if m == 1 else future_actions(data["actions"], m)
     window = predict(model, header, data)
     stream = StreamingPAM(model, header)
     e, t = 1, J + 3
@@ -238,7 +250,7 @@ def test_streaming_equals_window_after_reset(tmp_path, name: str, prec: str) -> 
     for s in range(t - J, t + 1):  # exactly the window's j+1 steps after a reset
         prob = stream.step(
             data["states"][e, s],
-            data["actions"][e, s],
+            action[e, s],
             depth=data["depth"][e, s],
             frame=data["frame"][e, s],
         )
@@ -252,7 +264,7 @@ def test_streaming_equals_window_after_reset(tmp_path, name: str, prec: str) -> 
     # carrying on: the state has now seen more than j+1 frames -> (in general) not the window
     prob_next = stream.step(
         data["states"][e, t + 1],
-        data["actions"][e, t + 1],
+        action[e, t + 1],
         depth=data["depth"][e, t + 1],
         frame=data["frame"][e, t + 1],
     )

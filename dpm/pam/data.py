@@ -6,6 +6,11 @@ metres, grayscale uint8) and a batch gathers its windows by index, converting on
 float32. Scaling: depth (d - near) / (far - near) clipped to [0, 1] (the camera's range),
 grayscale / 255; states and actions standardised with the training split's statistics, which
 the model file stores (header `normalisation`) so inference applies the same.
+
+Plan conditioning (`plan_steps` m > 1, thesis ch. 5): step t's input is [s_t, a_t..a_t+m-1],
+the plan being the episode's own next actions (in varied-policy episodes, the maneuvers it had
+planned); past the episode's end the arm holds still (zero actions). Every plan action is
+standardised with the actions' statistics, so `normalisation` keeps its 35 values.
 """
 
 from __future__ import annotations
@@ -93,6 +98,37 @@ def scale_sa(states: np.ndarray, actions: np.ndarray, norm: dict[str, Any]) -> n
     return (sa - mean) / std
 
 
+def plan_sa(
+    states: np.ndarray, actions: np.ndarray, norm: dict[str, Any], plan_steps: int = 1
+) -> np.ndarray:
+    """Episodes' states [..., T, 28] and actions [..., T, 7] -> [..., T, 28 + 7m] float32: step
+    t's s_t and plan a_t..a_t+m-1 (zeros past the end), standardised (Eq. 3.5; ch. 5)."""
+    if plan_steps == 1:  # the thesis' [s_t, a_t]: scale_sa, its bytes unchanged
+        return scale_sa(states, actions, norm)
+    return scale_plan(states, future_actions(actions, plan_steps), norm)
+
+
+def future_actions(actions: np.ndarray, plan_steps: int) -> np.ndarray:
+    """[..., T, 7] -> [..., T, m, 7]: at step t, a_t..a_t+m-1; zero (hold still) past the end."""
+    steps = actions.shape[-2]
+    padded = np.concatenate(
+        [actions, np.zeros((*actions.shape[:-2], plan_steps - 1, ACTION_DIM), actions.dtype)],
+        axis=-2,
+    )
+    index = np.arange(steps)[:, None] + np.arange(plan_steps)[None, :]  # [T, m]
+    return padded[..., index, :]
+
+
+def scale_plan(states: np.ndarray, plans: np.ndarray, norm: dict[str, Any]) -> np.ndarray:
+    """States [..., 28] and plans [..., m, 7] -> standardised [..., 28 + 7m] float32: the
+    actions' statistics (the last 7 of sa_mean / sa_std) for every step of the plan."""
+    mean = np.asarray(norm["sa_mean"], np.float32)
+    std = np.asarray(norm["sa_std"], np.float32)
+    s = (states.astype(np.float32) - mean[:STATE_DIM]) / std[:STATE_DIM]
+    a = (plans.astype(np.float32) - mean[STATE_DIM:]) / std[STATE_DIM:]
+    return np.concatenate([s, a.reshape(*a.shape[:-2], -1)], axis=-1)
+
+
 @dataclass
 class Samples:
     """Every (episode, t) sample of one split, gathered into float32 batches on demand."""
@@ -103,9 +139,12 @@ class Samples:
     window: int
     horizons: int
     norm: dict[str, Any]
+    plan_steps: int = 1  # m: the SA input's actions per step (plan_sa)
 
     def __post_init__(self) -> None:
         check_shapes(self.data, episode_shapes(self.modality), "episodes")
+        if self.plan_steps < 1:
+            raise InputError(f"plan_steps {self.plan_steps}: a plan has at least one action")
         e, t = self.data["states"].shape[:2]
         if self.labels is not None and self.labels.shape != (e, t):
             raise InputError(f"labels: shape {self.labels.shape}, expected ({e}, {t})")
@@ -117,8 +156,8 @@ class Samples:
         ts = np.arange(self.window, t - self.horizons, dtype=np.int32)
         self.episode = np.repeat(np.arange(e, dtype=np.int32), len(ts))
         self.t = np.tile(ts, e)
-        # standardised states/actions are small ([E, T, 35] float32): computed once
-        self.sa = scale_sa(self.data["states"], self.data["actions"], self.norm)
+        # standardised states/plans are small ([E, T, 28 + 7m] float32): computed once
+        self.sa = plan_sa(self.data["states"], self.data["actions"], self.norm, self.plan_steps)
 
     def __len__(self) -> int:
         return len(self.t)
@@ -143,7 +182,7 @@ class Samples:
         return self.episode[idx][:, None], self.t[idx][:, None] + np.arange(-self.window, 1)
 
     def batch(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """Samples idx -> frames [B, j+1, c, R, R], sa [B, j+1, 35], targets [B, k] (float32)."""
+        """Samples idx -> frames [B, j+1, c, R, R], sa [B, j+1, 28 + 7m], targets [B, k]."""
         e, ts = self._window(idx)
         frames = self._frames(e, ts)
         sa = self.sa[e, ts]
@@ -155,7 +194,7 @@ class Samples:
 
     def window_batch(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Samples idx -> (the distinct frames they use [F, c, R, R], index [B, j+1] into them,
-        sa [B, j+1, 35]): batch()'s windows without repeating shared frames."""
+        sa [B, j+1, 28 + 7m]): batch()'s windows without repeating shared frames."""
         e, ts = self._window(idx)
         keys, index = np.unique(e * self.steps + ts, return_inverse=True)
         frames = self._frames(keys // self.steps, keys % self.steps)
@@ -180,7 +219,7 @@ class Samples:
     def chunk_batch(
         self, chunks: np.ndarray, length: int
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """-> frames [B, L, c, R, R], sa [B, L, 35], targets [B, L, k], mask [B, L] (scored)."""
+        """-> frames [B, L, c, R, R], sa [B, L, 28 + 7m], targets [B, L, k], mask [B, L]."""
         length = min(length, self.steps)
         e = chunks[:, 0][:, None]
         ts = chunks[:, 1][:, None] + np.arange(length)[None, :]

@@ -7,7 +7,10 @@ The API the evaluation stage uses (names fixed):
   over every valid sample (j <= t <= T-1-k), ordered by (episode, t).
 - `saliency(model, header, data, episode, t) -> [j+1, R, R]`: |d p_t+1 / d input frames|.
 - `StreamingPAM(model, header)`: one new frame + state + action -> p_t+1..p_t+k, carrying the
-  recurrent state instead of re-running the window.
+  recurrent state instead of re-running the window; `candidates` + `commit` score several
+  candidate plans from one carried state (a controller choosing what to do next).
+- `plan_steps(header) -> int`: m, the actions of the plan the model reads per step (1 = the
+  thesis' single next action; a plan model's header records it).
 
 Window-mode models (the default) are evaluated on windows of j+1 frames, exactly as trained.
 Sequence-mode models are evaluated as they were trained: one pass over each whole episode,
@@ -26,7 +29,7 @@ import torch
 from dpm import hardware
 from dpm.errors import InputError
 from dpm.io import check_shapes, load_safetensors
-from dpm.pam.data import Samples, episode_shapes, scale_frames, scale_sa
+from dpm.pam.data import Samples, episode_shapes, scale_frames, scale_plan
 from dpm.pam.loss import weighted_bce
 from dpm.pam.model import (
     ACTION_DIM,
@@ -102,6 +105,11 @@ def _resolution(header: dict[str, Any]) -> int | None:
     return header.get("resolution") or header.get("config", {}).get("resolution")
 
 
+def plan_steps(header: dict[str, Any]) -> int:
+    """m, the plan's actions per step (thesis ch. 5); 1 (the thesis) where the header omits it."""
+    return int(header.get("plan_steps", header.get("config", {}).get("plan_steps", 1)))
+
+
 def _samples(header: dict[str, Any], data: dict[str, np.ndarray], labels=None) -> Samples:
     check_data(header, data)
     return Samples(
@@ -111,6 +119,7 @@ def _samples(header: dict[str, Any], data: dict[str, np.ndarray], labels=None) -
         header["window"],
         header["horizons"],
         header["normalisation"],
+        plan_steps(header),
     )
 
 
@@ -225,12 +234,17 @@ def saliency(
 
 
 class StreamingPAM:
-    """Online prediction: `step` takes one new frame + s_t + a_t, returns p_t+1..p_t+k [k].
+    """Online prediction: `step` takes one new frame + s_t + a_t (or a plan), returns
+    p_t+1..p_t+k [k].
 
     The recurrent state is carried between calls, so an update costs one step of each layer.
     Differences from the windowed forward: after `reset()` and exactly j+1 steps, the output
     equals `predict` at that step (the window starts at the reset); later, the carried state has
     seen more than j+1 frames, so it differs from a fresh window unless `reset()` is called.
+
+    A closed-loop controller compares plans: `candidates` scores C candidate plans for this
+    step (the frame taken once, the C SA inputs in one batch), `commit(c)` carries on with the
+    one the arm carries out. `step` is `candidates` with one plan, then `commit(0)`.
 
     On the fast path the stream runs its own copy of the model, laid out and cast once for
     batch-1 steps (fast/stream.py): the same values. The copy is taken at construction: build a
@@ -239,31 +253,46 @@ class StreamingPAM:
 
     def __init__(self, model: PAM, header: dict[str, Any]) -> None:
         self.model, self.header = model, header
+        self.plan_steps = plan_steps(header)
         self.precision = run_precision(header).precision  # the stream runs on the CPU
         self.net = model.for_streaming(self.precision)
         self.reset()
 
     def reset(self) -> None:
         self.state: dict[str, Any] = {}
+        # the SA states of uncommitted candidates and their count (candidates -> commit)
+        self.pending: tuple[dict[str, Any], int] | None = None
         self.steps = 0
 
-    def _check(self, state: Any, action: Any, depth: Any, frame: Any) -> None:
+    def _check(self, call: str, state: Any, depth: Any, frame: Any) -> None:
         h, r = self.header, _resolution(self.header)
         name = h.get("name", "the model")
         for key, value, shape in (
             ("state", state, (STATE_DIM,)),
-            ("action", action, (ACTION_DIM,)),
             ("depth", depth, (r, r) if r else np.shape(depth)),
             ("frame", frame, (r, r) if r else np.shape(frame)),
         ):
             if key in ("depth", "frame") and key[0].upper() not in h["modality"]:
                 continue
             if value is None:
-                raise InputError(f"StreamingPAM.step: {name} ({h['modality']}) needs `{key}`")
+                raise InputError(f"StreamingPAM.{call}: {name} ({h['modality']}) needs `{key}`")
             if np.shape(value) != shape:
                 raise InputError(
-                    f"StreamingPAM.step: `{key}` has shape {np.shape(value)}, {name} needs {shape}"
+                    f"StreamingPAM.{call}: `{key}` has shape {np.shape(value)}, {name} needs "
+                    f"{shape}"
                 )
+
+    def _plans(self, plans: Any) -> np.ndarray:
+        """[C, m', 7] (m' >= 1) -> [C, m, 7]: cut to the model's m, or padded with zero actions
+        (holding still, as past an episode's end in training: data.future_actions)."""
+        shape = np.shape(plans)
+        if len(shape) != 3 or shape[0] < 1 or shape[1] < 1 or shape[2] != ACTION_DIM:
+            raise InputError(
+                f"StreamingPAM.candidates: `plans` has shape {shape}, needs [C, m, 7] (C, m >= 1)"
+            )
+        plans = np.asarray(plans, np.float32)[:, : self.plan_steps]
+        short = self.plan_steps - plans.shape[1]
+        return np.pad(plans, ((0, 0), (0, short), (0, 0))) if short else plans
 
     def step(
         self,
@@ -272,16 +301,62 @@ class StreamingPAM:
         depth: np.ndarray | None = None,
         frame: np.ndarray | None = None,
     ) -> np.ndarray:
-        """depth [R, R] metres and/or frame [R, R] uint8 (as the modality needs)."""
+        """depth [R, R] metres and/or frame [R, R] uint8 (as the modality needs); action a_t [7]
+        or a plan [m', 7] (cut or zero-padded to the model's m) -> [k]."""
+        plan = np.asarray(action)
+        plan = plan[None] if plan.ndim == 1 else plan
+        if plan.ndim != 2 or plan.shape[0] < 1 or plan.shape[1] != ACTION_DIM:
+            raise InputError(
+                f"StreamingPAM.step: `action` has shape {np.shape(action)}, needs (7,) or a plan "
+                "(m, 7)"
+            )
+        prob = self._candidates("step", state, plan[None], depth, frame)
+        self.commit(0)
+        return prob[0]
+
+    def candidates(
+        self,
+        state: np.ndarray,
+        plans: np.ndarray,
+        depth: np.ndarray | None = None,
+        frame: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """C candidate plans [C, m', 7] for this step -> p_t+1..p_t+k of each [C, k].
+
+        The frame advances the visual state once; the SA encoder runs on the C inputs in one
+        batch from its carried state, which stays as it was until `commit(c)` says which plan
+        the arm carries out (a vision-only model gives C equal rows)."""
+        return self._candidates("candidates", state, plans, depth, frame)
+
+    def commit(self, c: int) -> None:
+        """Carry on with candidate c of the last `candidates` (what the arm actually does)."""
+        if self.pending is None:
+            raise InputError("StreamingPAM.commit: no pending candidates (call candidates first)")
+        pending, count = self.pending
+        if not 0 <= c < count:
+            raise InputError(f"StreamingPAM.commit: candidate {c} is not one of 0..{count - 1}")
+        self.state.update(PAM.pick(pending, c))
+        self.pending = None
+
+    def _candidates(
+        self, call: str, state: Any, plans: Any, depth: Any, frame: Any
+    ) -> np.ndarray:
+        """Both calls: the inputs checked, the C plans scored, their SA states kept pending."""
+        if self.pending is not None:
+            raise InputError(
+                f"StreamingPAM.{call}: the last candidates were not committed: call commit(c) "
+                "with the plan the arm carried out first"
+            )
         h = self.header
-        self._check(state, action, depth, frame)
+        self._check(call, state, depth, frame)
+        plans = self._plans(plans)
         x = scale_frames(depth, frame, h["modality"], h["normalisation"])[None]  # [1, c, R, R]
-        sa = None
-        if h["conditioning"] == "SA":
-            sa = torch.from_numpy(scale_sa(state[None], action[None], h["normalisation"]))
+        states = np.broadcast_to(np.asarray(state, np.float32), (len(plans), STATE_DIM))
+        sa = torch.from_numpy(scale_plan(states, plans, h["normalisation"]))  # [C, 28 + 7m]
         with torch.inference_mode(), precision(self.precision):
-            logits = self.net.stream_step(torch.from_numpy(x), sa, self.state)
+            logits, pending = self.net.stream_candidates(torch.from_numpy(x), sa, self.state)
+        self.pending = (pending, len(plans))
         self.steps += 1
-        return (1.0 / (1.0 + np.exp(-logits[0].float().numpy().astype(np.float64)))).astype(
+        return (1.0 / (1.0 + np.exp(-logits.float().numpy().astype(np.float64)))).astype(
             np.float32
         )

@@ -10,6 +10,10 @@ Conditioning `SA`: the window's standardised states and actions through their ow
 (GRU / LSTM) or dense encoder; `none`: vision only (the encoder does not exist, so states and
 actions cannot reach the output). Modalities: D (depth), F (grayscale), DF (both, 2 channels).
 
+Plan conditioning (`plan_steps` m, thesis ch. 5: predictions conditioned on the robot's control
+policy, not only its next action): each step's SA input is [s_t, a_t, ..., a_t+m-1], 28 + 7m
+values, Eq. 3.5 with a_t replaced by the plan. m = 1 is the thesis.
+
 `SA-only` (cell and modality `none`): the baseline with no frames, the SA encoder and the dense
 head alone, trained with the same loss (Eq. 3.8) and protocol: what the states and actions
 predict without vision.
@@ -40,6 +44,11 @@ STATE_DIM, ACTION_DIM = 28, 7  # thesis §4: P = 28, Q = 7
 MODALITY_CHANNELS = {"D": 1, "F": 1, "DF": 2, "none": 0}
 SA_ONLY = "SA-only"  # the no-frames baseline's name (cell and modality `none`)
 IMPLEMENTATIONS = ("fast", "plain")
+
+
+def sa_dim(plan_steps: int = 1) -> int:
+    """Values per step the SA encoder reads: s_t and the plan's m actions (Eq. 3.5, ch. 5)."""
+    return STATE_DIM + ACTION_DIM * plan_steps
 
 
 def implementation(configured: str = "fast") -> str:
@@ -87,8 +96,11 @@ class PAMConfig:
     dense: list[int] = field(default_factory=lambda: [256])
     sa_encoder: str = "gru"  # gru | lstm | dense
     sa_hidden: int = 64
+    plan_steps: int = 1  # m: the SA input's actions a_t..a_t+m-1 (ch. 5); 1 = the thesis
 
     def __post_init__(self) -> None:
+        if self.plan_steps < 1:
+            raise InputError("config key 'pam.plan_steps': must be at least 1")
         if self.modality == "none":  # SA-only: no frames, so no cell stack
             if self.cell != "none" or self.conditioning != "SA":
                 raise InputError("PAM without frames needs cell 'none' and conditioning SA")
@@ -110,7 +122,12 @@ class PAMConfig:
         return r
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        d = asdict(self)
+        # The thesis' m = 1 is left out, so its header (and the model file's bytes, which
+        # reproductions and the workflow's hashes compare) is the one it was without the key.
+        if self.plan_steps == 1:
+            del d["plan_steps"]
+        return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> PAMConfig:
@@ -119,12 +136,12 @@ class PAMConfig:
 
 
 class SAEncoder(nn.Module):
-    """States and actions of the window (already standardised) -> a feature vector per step."""
+    """States and actions (or plans) of the window, standardised -> a feature vector per step."""
 
-    def __init__(self, kind: str, hidden: int, window: int) -> None:
+    def __init__(self, kind: str, hidden: int, window: int, plan_steps: int = 1) -> None:
         super().__init__()
         self.kind, self.hidden, self.steps = kind, hidden, window + 1
-        dim = STATE_DIM + ACTION_DIM
+        self.dim = dim = sa_dim(plan_steps)
         if kind == "gru":
             self.rnn: nn.Module = nn.GRU(dim, hidden, batch_first=True)
         elif kind == "lstm":
@@ -135,7 +152,7 @@ class SAEncoder(nn.Module):
             raise InputError(f"config key 'pam.sa_encoder': '{kind}' is not gru, lstm or dense")
 
     def forward(self, sa: Tensor, all_steps: bool = False, state: Any = None) -> tuple[Tensor, Any]:
-        """sa: [B, T, 35] -> ([B, H] last step, or [B, T, H] every step; recurrent state)."""
+        """sa: [B, T, 28 + 7m] -> ([B, H] last step, or [B, T, H] every step; recurrent state)."""
         if self.kind == "dense":
             if all_steps:
                 raise InputError("pam.sa_encoder 'dense' cannot score every step (sequence mode)")
@@ -161,7 +178,9 @@ class PAM(nn.Module):
         feat = cfg.channels[-1] * cfg.feature_resolution**2 if cfg.channels else 0
         # `none` = vision only: no encoder, so no path from states/actions to the output exists.
         sa = cfg.conditioning == "SA"
-        self.sa = SAEncoder(cfg.sa_encoder, cfg.sa_hidden, cfg.window) if sa else None
+        self.sa = (
+            SAEncoder(cfg.sa_encoder, cfg.sa_hidden, cfg.window, cfg.plan_steps) if sa else None
+        )
         if self.sa is not None:
             feat += cfg.sa_hidden
         layers: list[nn.Module] = []
@@ -198,7 +217,7 @@ class PAM(nn.Module):
         }
 
     def forward(self, frames: Tensor, sa: Tensor | None = None, all_steps: bool = False) -> Tensor:
-        """frames [B, T, c, R, R] (scaled), sa [B, T, 35] (standardised) -> logits.
+        """frames [B, T, c, R, R] (scaled), sa [B, T, 28 + 7m] (standardised) -> logits.
 
         Window mode (all_steps=False): T = j+1 frames t-j..t, returns [B, k] for step t.
         Sequence mode: returns [B, T, k], step s's logits from frames 0..s (state carried).
@@ -221,35 +240,75 @@ class PAM(nn.Module):
 
     def forward_windows(self, frames: Tensor, index: Tensor, sa: Tensor | None = None) -> Tensor:
         """Window mode over shared frames: frames [F, c, R, R] (scaled), index [B, T] long into
-        them (window b's frames t-j..t), sa [B, T, 35] -> logits [B, k], == forward(frames[index]).
+        them (window b's frames t-j..t), sa [B, T, 28 + 7m] -> logits [B, k], equal to
+        forward(frames[index]).
         """
         if (fast := self._fast(frames)) is not None:  # shares the frames' conv between windows
             return self.fuse(fast.visual_windows(self.cells, frames, index), self._sa_features(sa))
         return self.forward(frames[index], sa)
 
     def stream_step(self, frame: Tensor, sa: Tensor | None, state: dict[str, Any]) -> Tensor:
-        """One new frame [B, c, R, R] (+ sa [B, 35]) -> logits [B, k]; `state` updated in place."""
+        """One new frame [B, c, R, R] (+ sa [B, 28 + 7m]) -> logits [B, k]; `state` updated in
+        place."""
+        logits, pending = self.stream_candidates(frame, sa, state)
+        state.update(pending)
+        return logits
+
+    def stream_candidates(
+        self, frame: Tensor, sa: Tensor | None, state: dict[str, Any]
+    ) -> tuple[Tensor, dict[str, Any]]:
+        """One new frame [B, c, R, R] and C candidate inputs sa [C, 28 + 7m] (C = B, or any C
+        for B = 1: candidate plans from one carried state) -> (logits [C, k], the C candidates'
+        SA states). The frame's state in `state` advances; the SA state does not: `pick` one
+        of the pending ones (what the arm does) and update `state` with it. A vision-only model
+        reads only C from sa (None: C = B)."""
+        visual = self._stream_visual(frame, state)
+        if self.sa is None:
+            logits = self.fuse(visual, None)
+            return (logits if sa is None else logits.expand(sa.shape[0], -1).clone()), {}
+        if sa is None:
+            raise ValueError("SA model needs states and actions")
+        sa_feat, pending = self._stream_sa(sa, state)
+        return self.fuse(visual.expand(sa.shape[0], -1), sa_feat), pending
+
+    def _stream_visual(self, frame: Tensor, state: dict[str, Any]) -> Tensor:
+        """One new frame [B, c, R, R] -> the top layer's H flattened [B, F]; `state` updated."""
         if not len(self.cells):
-            visual = frame.new_zeros(frame.shape[0], 0)
-        elif (fast := self._fast(frame)) is not None:
-            visual = fast.stream_visual(self.cells, frame, state)
-        else:
-            x = frame
-            for i, cell in enumerate(self.cells):
-                x, state[f"cell{i}"] = cell.step(x, state.get(f"cell{i}"))
-            visual = x.reshape(x.shape[0], -1)
-        sa_feat = None
-        if self.sa is not None:
-            if self.sa.kind == "dense":  # a ring buffer of the last j+1 steps (zeros = the mean)
-                buf = state.get("sa_buf")
-                if buf is None:
-                    buf = sa.new_zeros(sa.shape[0], self.sa.steps, sa.shape[-1])
-                buf = torch.cat([buf[:, 1:], sa[:, None]], dim=1)
-                state["sa_buf"] = buf
-                sa_feat, _ = self.sa(buf)
-            else:
-                sa_feat, state["sa"] = self.sa(sa[:, None], state=state.get("sa"))
-        return self.fuse(visual, sa_feat)
+            return frame.new_zeros(frame.shape[0], 0)
+        if (fast := self._fast(frame)) is not None:
+            return fast.stream_visual(self.cells, frame, state)
+        x = frame
+        for i, cell in enumerate(self.cells):
+            x, state[f"cell{i}"] = cell.step(x, state.get(f"cell{i}"))
+        return x.reshape(x.shape[0], -1)
+
+    def _stream_sa(self, sa: Tensor, state: dict[str, Any]) -> tuple[Tensor, dict[str, Any]]:
+        """sa [C, 28 + 7m] from the carried SA state (batch C, or 1: shared by the C) -> (the
+        features [C, H], the C states after this step), `state` untouched."""
+        assert self.sa is not None
+        c = sa.shape[0]
+        if self.sa.kind == "dense":  # a ring buffer of the last j+1 steps (zeros = the mean)
+            buf = state.get("sa_buf")
+            if buf is None:
+                buf = sa.new_zeros(1, self.sa.steps, sa.shape[-1])
+            buf = torch.cat([buf[:, 1:].expand(c, -1, -1), sa[:, None]], dim=1)
+            return self.sa(buf)[0], {"sa_buf": buf}
+        carried = state.get("sa")
+        if carried is not None:  # [layers, 1 or C, H] (LSTM: a pair): one row per candidate
+            carried = _rows(carried, c)
+        feat, new = self.sa(sa[:, None], state=carried)
+        return feat, {"sa": new}
+
+    @staticmethod
+    def pick(pending: dict[str, Any], c: int) -> dict[str, Any]:
+        """Candidate c's state (batch 1) from stream_candidates' pending ones, to carry on."""
+        out: dict[str, Any] = {}
+        for key, value in pending.items():
+            if key == "sa_buf":  # [C, j+1, 28 + 7m]
+                out[key] = value[c : c + 1]
+            else:  # nn.GRU: h [layers, C, H]; nn.LSTM: the pair (h, c)
+                out[key] = _rows_of(value, slice(c, c + 1))
+        return out
 
     def for_streaming(self, precision: str) -> PAM:
         """A frozen copy on the CPU for one frame at a time (the robot-side loop: one frame at 5
@@ -270,6 +329,20 @@ class PAM(nn.Module):
         """Fusion before the dense head: concatenation [visual features, SA features]."""
         x = visual if sa_feat is None else torch.cat([visual, sa_feat.to(visual.dtype)], dim=-1)
         return self.head(x).float()
+
+
+def _rows(state: Tensor | tuple[Tensor, ...], c: int) -> Any:
+    """A recurrent state [layers, 1 or C, H] (or an LSTM's pair) with C rows: a state of one
+    row is shared by C candidates (contiguous: nn.GRU / nn.LSTM take no expanded state)."""
+    if isinstance(state, tuple):
+        return tuple(_rows(s, c) for s in state)
+    return state.expand(-1, c, -1).contiguous() if state.shape[1] != c else state
+
+
+def _rows_of(state: Tensor | tuple[Tensor, ...], rows: slice) -> Any:
+    if isinstance(state, tuple):
+        return tuple(s[:, rows] for s in state)
+    return state[:, rows]
 
 
 def device() -> torch.device:

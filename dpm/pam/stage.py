@@ -72,6 +72,8 @@ def header_for(name: str, cfg: PAMConfig, p: dict[str, Any], norm: dict, record:
         "horizons": cfg.horizons,
         "channels": list(cfg.channels),
         "resolution": cfg.resolution,
+        # only a plan model records it (as config.to_dict): a thesis model's bytes are unchanged
+        **({"plan_steps": cfg.plan_steps} if cfg.plan_steps > 1 else {}),
         "config": cfg.to_dict(),
         "normalisation": norm,
         "mode": p["mode"],
@@ -103,13 +105,15 @@ def main(args: argparse.Namespace) -> int:
                     f"{args.val_data[0]}: {key} is {val_data[key].shape[-1]} px, train {res}"
                 )
         norm = normalisation(train_data)
-        train_set = Samples(train_data, train_labels, modality, p["window"], p["horizons"], norm)
-        val_set = Samples(val_data, val_labels, modality, p["window"], p["horizons"], norm)
+        j, k, m = p["window"], p["horizons"], p["plan_steps"]
+        train_set = Samples(train_data, train_labels, modality, j, k, norm, m)
+        val_set = Samples(val_data, val_labels, modality, j, k, norm, m)
         cfg = model_config(p, cell, cond, modality, res)
         print(
             f"{args.name}: {len(train_set)} train / {len(val_set)} val samples, "
             f"{res}x{res}, channels {cfg.channels}, mode {p['mode']}, precision {p['precision']}, "
-            f"{p['implementation']} implementation requested, {args.threads} thread(s)",
+            f"{p['implementation']} implementation requested, {args.threads} thread(s)"
+            + (f", plans of {p['plan_steps']} actions" if p["plan_steps"] > 1 else ""),
             file=sys.stderr,
         )
         model, record = train(params, cfg, train_set, val_set, seed)

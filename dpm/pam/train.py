@@ -9,6 +9,9 @@ Modes: `window` (default, the thesis' protocol): each sample re-runs its own j+1
 `sequence`: chunks of `pam.sequence_length` consecutive steps, one pass scores every
 step after j warm-up frames; the recurrent state then sees up to the whole chunk, not j+1 frames.
 
+Plan conditioning (`pam.plan_steps` m, absent = 1, the thesis): the SA encoder reads s_t and
+the next m actions (data.plan_sa; thesis ch. 5).
+
 Augmentation (`pam.augment`, augment.py): the training batches' frames only, never validation.
 
 Determinism: torch and numpy seeded from `derive_seed(seed, "train_pam", name)`, deterministic
@@ -29,6 +32,7 @@ from tqdm import tqdm
 
 from dpm import hardware
 from dpm.config import deterministic_torch
+from dpm.errors import InputError
 from dpm.pam.augment import augment
 from dpm.pam.data import Samples
 from dpm.pam.inference import val_loss
@@ -46,6 +50,7 @@ DEFAULTS: dict[str, Any] = {
     "precision": "auto",
     "implementation": "fast",
     "augment": {},
+    "plan_steps": 1,  # the thesis: [s_t, a_t]; m > 1 conditions on the plan (ch. 5, data.py)
 }
 
 
@@ -69,6 +74,7 @@ def model_config(p: dict[str, Any], cell: str, cond: str, modality: str, res: in
         dense=list(p["dense"]),
         sa_encoder=p["sa_encoder"],
         sa_hidden=p["sa_hidden"],
+        plan_steps=p["plan_steps"],
     )
 
 
@@ -95,6 +101,9 @@ def train(
     """Train and select on val loss; returns the best model (eval mode) and the training record
     (its `numerics`: how the model computed, the precision chosen and why)."""
     p = settings(params)
+    for split in (train_set, val_set):
+        if split.plan_steps != cfg.plan_steps:  # the encoder's width is fixed by the config
+            raise InputError(f"samples of plan_steps {split.plan_steps}, model {cfg.plan_steps}")
     log = log or sys.stderr  # looked up at the call: a redirected stderr gets the lines
     torch.manual_seed(seed)
     deterministic_torch()

@@ -252,6 +252,13 @@ properties:
           brightness: {type: number, minimum: 0, maximum: 1, description: grayscale gain and offset}
           depth_noise: {type: number, minimum: 0, description: "std on the depth's [0, 1] scale"}
       sa_hidden: {type: integer, minimum: 1, description: width of the SA encoder's features}
+      plan_steps:
+        type: integer
+        minimum: 1
+        description: >-
+          m: the SA encoder reads s_t and the plan a_t..a_t+m-1 (the episode's next actions,
+          zeros past its end; thesis ch. 5), 28 + 7m values a step; absent = 1, the thesis'
+          [s_t, a_t]. Recorded in the model header only when > 1
       patience:
         type: integer
         minimum: 1
