@@ -38,7 +38,16 @@ def random_model(resolution: int = 32, m: int = 10) -> tuple[PAM, dict[str, Any]
     """The quick profile's plan model, random weights, with a header as train-pam writes it."""
     cell, cond, mod = parse_name("ConvLSTM-SA-D")
     data, _ = synthetic_episodes(1, 40, resolution, seed=0)
-    p = settings({"channels": [16, 32, 32], "dense": [128], "sa_hidden": 32, "plan_steps": m})
+    p = settings(
+        {
+            "window": 9,
+            "horizons": 10,
+            "channels": [16, 32, 32],
+            "dense": [128],
+            "sa_hidden": 32,
+            "plan_steps": m,
+        }
+    )
     cfg = model_config(p, cell, cond, mod, resolution)
     torch.manual_seed(0)
     model = PAM(cfg).eval()

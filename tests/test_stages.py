@@ -20,6 +20,9 @@ from dpm.stages import STAGES, sources, stage_params
 # into the shared stages' label / pam params (stage_params, hri=True)
 WORKFLOW_KEYS = {"pam.grid", "pam.extra", "pam.baselines", "pam.seeds", "hri.grid"}
 WORKFLOW_KEYS |= {"hri.label", "hri.pam"}
+# the closed loop's DAG (which scenario trains its PAMs, which models and controllers exist) and
+# the keys avoid.smk puts into simulate's and train_pam's params (avoid_stage_params)
+WORKFLOW_KEYS |= {"avoid.scenario", "avoid.models", "avoid.controllers", "avoid.maneuvers"}
 
 
 def _config():
@@ -46,7 +49,7 @@ def _append(path, text):
 
 def test_code_hash_follows_the_imports(tmp_path):
     pkg = _copy(tmp_path)
-    pam_users = {"train_pam", "evaluate", "figures", "predict"}
+    pam_users = {"train_pam", "evaluate", "figures", "predict", "avoid"}
     assert _changed(pkg, lambda: _append(pkg / "pam" / "model.py", "# c\n")) == pam_users
     # the native kernels' C source is code too: dpm/pam/fast reads it
     gates_c = pkg / "pam" / "fast" / "native" / "gates.c"
