@@ -187,11 +187,9 @@ def parse_params(text: str, stage: str) -> dict[str, Any]:
     if spec.reads != ("*",):
         sub["required"] = [k for k in sub.get("required", []) if k in spec.reads]
     msg = _first_error(params, sub, section) or _scenarios_error(scenarios)
-    for dotted in spec.borrows:  # other sections' keys, each checked by its own schema
+    for dotted in borrowed:  # other sections' keys, each checked by its own schema
         other, key = dotted.split(".")
-        if msg is None and dotted not in borrowed:
-            msg = f"--params: {stage} needs '{dotted}' (config key {other}.{key})"
-        elif msg is None:
+        if msg is None:
             key_schema = schema()["properties"][other]["properties"][key]
             msg = _first_error(borrowed[dotted], key_schema, dotted)
     if msg:

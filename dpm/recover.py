@@ -71,8 +71,11 @@ def params_match(record: Mapping[str, Any], config: Mapping[str, Any]) -> bool:
     outputs = [Path(out) for out in record.get("outputs") or []]
     hri = any("hri" in out.parts[:-1] for out in outputs)
     if any("avoid" in out.parts[:-1] for out in outputs) and "avoid" in config:
+        # a role's model is named after it; a run lies in runs/{controller}/{scenario}/
         role = outputs[0].name.split(".")[0] if outputs else None
         role = role if role in AVOID_ROLES else None
+        if stage == "avoid" and outputs:
+            role = outputs[0].parts[-3]
         expected = avoid_stage_params(config, stage, scenario, role)
     elif hri and any("curve" in out.parts[:-1] for out in outputs) and "curve" in config["hri"]:
         point = CURVE_POINT.match(outputs[0].stem) if outputs else None

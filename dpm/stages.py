@@ -173,6 +173,18 @@ def stage_params(
 
 
 AVOID_ROLES = ("vision", "sa", "plan")  # the closed loop's PAMs (dpm/avoid/controllers.py)
+# What each controller's `dpm avoid` run reads beyond the episodes' keys (steps, episodes,
+# test_scenarios, the scenario, simulate.bar_speed): a key reruns only the controllers it steers.
+AVOID_READS: dict[str, tuple[str, ...]] = {
+    "none": (),
+    "reactive": ("fixed", "label.mc_passes", "label.quantile", "label.score"),
+    "random": ("random_rates", "candidates"),
+    "vision": ("taus", "horizon", "fixed"),
+    "sa": ("taus", "horizon", "candidates"),
+    "plan": ("taus", "horizon", "candidates"),
+    "oracle": ("horizon", "candidates"),
+}
+AVOID_EPISODES = ("steps", "episodes", "test_scenarios", "scenario", "simulate.bar_speed")
 
 
 def avoid_stage_params(
@@ -180,10 +192,14 @@ def avoid_stage_params(
 ) -> dict[str, Any]:
     """What a closed-loop rule (avoid.smk) passes where it differs from the bar experiment's:
     simulate under the varied policy with `avoid.maneuvers`; train_pam of the `plan` role with
-    `avoid.plan_steps`. Other stages: stage_params."""
+    `avoid.plan_steps`; `avoid` (role: the controller) only the keys that controller reads
+    (AVOID_READS). Other stages: stage_params."""
     params = stage_params(config, stage, scenario)
     avoid = config["avoid"]
-    if stage == "simulate":
+    if stage == "avoid" and role is not None:
+        keep = {*AVOID_EPISODES, *AVOID_READS[role]}
+        params = {k: v for k, v in params.items() if k in keep}
+    elif stage == "simulate":
         params.update(policy="varied", maneuvers=avoid["maneuvers"])
     elif stage == "train_pam" and role == "plan" and avoid["plan_steps"] > 1:
         params["plan_steps"] = avoid["plan_steps"]

@@ -20,6 +20,10 @@ pytestmark = pytest.mark.slow
 AFTER_PREDICTIONS = {"tables", "figures", "results_page", "video_hri"}
 AFTER_LABELS = {"train_pam", "evaluate"} | AFTER_PREDICTIONS
 HRI_AFTER_LABELS = {"hri_label", "hri_train_pam", "hri_evaluate", "hri_tables", "hri_figures"}
+# the closed loop from its models on (its runs of learned controllers read them)
+AVOID_AFTER_MODELS = {"avoid_evaluate", "avoid_models", "avoid_val", "avoid_tau", "avoid_test"}
+AVOID_AFTER_MODELS |= {"avoid_report", "avoid_video"}
+AVOID_AFTER_LABELS = {"avoid_label", "avoid_train_pam"} | AVOID_AFTER_MODELS
 
 
 def _videos(project: Path) -> set[str]:
@@ -61,18 +65,24 @@ def test_an_evaluate_key_reruns_evaluation_onward(project):
         "hri_evaluate",
         "hri_tables",
         "hri_figures",
+        "avoid_evaluate",
+        "avoid_models",
     } | AFTER_PREDICTIONS | _videos(project)
 
 
 def test_a_label_key_reruns_labels_onward(project):
     # the HRI labels take their quantile from hri.label: the bar experiment's alone reruns
     jobs = _plan(project, {"label": {"quantile": 0.99}})
-    assert set(jobs) == {"label_threshold", "label", "label_report"} | (
-        AFTER_LABELS - {"video_hri"}
-    ) | _videos(project)
+    assert (
+        set(jobs)
+        == {"label_threshold", "label", "label_report"}
+        | (AFTER_LABELS - {"video_hri"})
+        | _videos(project)
+        | AVOID_AFTER_LABELS
+    )
     jobs = _plan(project, {"label": {"mc_passes": 11}})
     assert set(jobs) == {"label_threshold", "label", "label_report", "hri_label_threshold"} | (
-        AFTER_LABELS | HRI_AFTER_LABELS | _videos(project)
+        AFTER_LABELS | HRI_AFTER_LABELS | _videos(project) | AVOID_AFTER_LABELS
     )
 
 
@@ -93,8 +103,11 @@ def test_an_hri_pam_key_reruns_the_hri_training_onward(project):
 def test_a_ddm_key_reruns_the_ddm_onward(project):
     epochs = tiny_config(project)["ddm"]["epochs"]
     jobs = _plan(project, {"ddm": {"epochs": epochs + 1}})
-    assert set(jobs) == {"train_ddm", "label_threshold", "label", "label_report"} | (
-        {"hri_label_threshold"} | AFTER_LABELS | HRI_AFTER_LABELS | _videos(project)
+    assert (
+        set(jobs)
+        == {"train_ddm", "label_threshold", "label", "label_report"}
+        | ({"hri_label_threshold"} | AFTER_LABELS | HRI_AFTER_LABELS | _videos(project))
+        | AVOID_AFTER_LABELS
     )
 
 
@@ -115,6 +128,29 @@ def test_one_scenarios_definition_reruns_that_scenario_onward(project):
         "results_page": 1,
         **{v: 1 for v in _videos(project)},
     }
+
+
+def test_a_controllers_key_reruns_that_controllers_runs_onward(project):
+    """avoid.taus steers the learned controllers only: their runs, the choice and the report
+    rerun, not the uncontrolled, random, reactive or oracle runs, and nothing upstream."""
+    jobs = _plan(project, {"avoid": {"taus": [0.4, 1.0]}})
+    learned = len({"vision", "sa", "plan"} & set(tiny_config(project)["avoid"]["controllers"]))
+    assert jobs == {
+        "avoid_val": learned,
+        "avoid_tau": 1,
+        "avoid_test": learned * len(tiny_config(project)["avoid"]["test_scenarios"]),
+        "avoid_report": 1,
+        "avoid_video": 1,
+        "results_page": 1,
+    }
+
+
+def test_plan_steps_retrains_the_plan_model_alone(project):
+    m = tiny_config(project)["avoid"]["plan_steps"]
+    jobs = _plan(project, {"avoid": {"plan_steps": m + 1}})
+    assert jobs["avoid_train_pam"] == 1 and jobs["avoid_evaluate"] == 1
+    assert jobs["avoid_val"] == 1  # the plan controller's own run
+    assert not {"simulate", "avoid_simulate", "avoid_label", "train_pam"} & set(jobs)
 
 
 def test_a_seventh_scenario_declared_in_an_overlay_gets_its_row(project, tmp_path):

@@ -145,11 +145,13 @@ class Learned(Task):
     needs_frames = True
 
     def __init__(
-        self, role: str, stream: Any, tau: float, horizon: int, fixed: Mapping[str, Any]
+        self, role: str, stream: Any, tau: float, horizon: int, fixed: Mapping[str, Any] | None
     ) -> None:
         self.role, self.stream, self.tau, self.horizon = role, stream, check_tau(tau), horizon
         self.m = int(stream.m)
-        self.fixed = Fixed(fixed, self.m)
+        if role == "vision" and fixed is None:
+            raise InputError("--params: the 'vision' controller needs avoid.fixed")
+        self.fixed = Fixed(fixed, self.m) if fixed is not None else None
         self.window = int(stream.header["window"])
 
     def reset(self, episode: int, world: World) -> None:
@@ -164,7 +166,7 @@ class Learned(Task):
         warm = obs.t >= self.window
         if self.role == "vision":
             self.stream.commit(0)
-            if warm and not running and risk[0] > self.tau:
+            if warm and not running and risk[0] > self.tau and self.fixed is not None:
                 fired = self.fixed.maneuver(obs.progress, options)
                 return Decision(fired.plan, keep=fired.keep, risk=risk)
             return Decision(options[0], risk=risk)

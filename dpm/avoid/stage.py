@@ -85,7 +85,7 @@ def controller_for(
         return Random(setting, derive_seed(args.seed, "avoid", "random", args.scenario, args.split))
     if name == "reactive":
         return Reactive(params["fixed"], 1, load_detector(args, params), args.seed)
-    return Learned(name, stream, setting, params["horizon"], params["fixed"])
+    return Learned(name, stream, setting, params["horizon"], params.get("fixed"))
 
 
 def load_detector(args: argparse.Namespace, params: dict[str, Any]) -> tuple:
@@ -96,6 +96,9 @@ def load_detector(args: argparse.Namespace, params: dict[str, Any]) -> tuple:
 
     if args.ddm is None or args.thresholds is None:
         raise InputError("--ddm / --thresholds: the 'reactive' controller needs the DDM")
+    missing = [k for k in ("mc_passes", "quantile", "score") if f"label.{k}" not in params]
+    if missing:
+        raise InputError(f"--params: the 'reactive' controller needs label.{missing[0]}")
     label = {k: params[f"label.{k}"] for k in ("mc_passes", "quantile", "score")}
     thresholds = load_thresholds(args.thresholds, label)
     model, norm, _ = load_ddm(args.ddm)
@@ -119,7 +122,8 @@ def main(args: argparse.Namespace) -> int:
         stream = load_stream(args.model, args.controller, args.controller == "plan")
     resolution = stream.header["config"]["resolution"] if stream is not None else None
     speeds = [b.get("speed", params["simulate.bar_speed"]) for b in definition["bars"]]
-    length = max(stream.m if stream is not None else 1, params["horizon"] + 1)
+    horizon = params.get("horizon", 0)  # what each controller reads: dpm.stages.AVOID_READS
+    length = max(stream.m if stream is not None else 1, horizon + 1)
     inputs = [p for p in (args.model, args.ddm, args.thresholds, args.choice) if p]
     with Stage("avoid", params, inputs=inputs, outputs=[args.out], seeds={"seed": args.seed}):
         world = World(definition, resolution)
@@ -131,7 +135,14 @@ def main(args: argparse.Namespace) -> int:
                 for e in range(n_episodes):
                     seed = derive_seed(args.seed, "avoid", args.scenario, args.split, e)
                     ep, lat = run(
-                        world, ctrl, e, params["steps"], speeds, seed, params["candidates"], length
+                        world,
+                        ctrl,
+                        e,
+                        params["steps"],
+                        speeds,
+                        seed,
+                        params.get("candidates", {}),
+                        length,
                     )
                     eps.append(ep)
                     latency += lat

@@ -338,9 +338,7 @@ class StreamingPAM:
         self.state.update(PAM.pick(pending, c))
         self.pending = None
 
-    def _candidates(
-        self, call: str, state: Any, plans: Any, depth: Any, frame: Any
-    ) -> np.ndarray:
+    def _candidates(self, call: str, state: Any, plans: Any, depth: Any, frame: Any) -> np.ndarray:
         """Both calls: the inputs checked, the C plans scored, their SA states kept pending."""
         if self.pending is not None:
             raise InputError(
@@ -357,6 +355,4 @@ class StreamingPAM:
             logits, pending = self.net.stream_candidates(torch.from_numpy(x), sa, self.state)
         self.pending = (pending, len(plans))
         self.steps += 1
-        return (1.0 / (1.0 + np.exp(-logits.float().numpy().astype(np.float64)))).astype(
-            np.float32
-        )
+        return (1.0 / (1.0 + np.exp(-logits.float().numpy().astype(np.float64)))).astype(np.float32)

@@ -185,7 +185,7 @@ rule avoid_val:
         mem_mb=2000,
         runtime=60,
     params:
-        cfg=lambda wildcards: avoid_params("avoid", wildcards.scenario),
+        cfg=lambda wildcards: avoid_params("avoid", wildcards.scenario, wildcards.controller),
         seed=config["seed"],
         flags=avoid_flags,
         code=code_hash("avoid"),
@@ -246,7 +246,7 @@ rule avoid_test:
         mem_mb=2000,
         runtime=60,
     params:
-        cfg=lambda wildcards: avoid_params("avoid", wildcards.scenario),
+        cfg=lambda wildcards: avoid_params("avoid", wildcards.scenario, wildcards.controller),
         seed=config["seed"],
         flags=avoid_flags,
         code=code_hash("avoid"),

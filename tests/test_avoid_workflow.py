@@ -1,0 +1,154 @@
+"""The closed loop on the finished tiny run (conftest's `project`): every controller ran, the
+runs are paired, a controller that never deviates is the uncontrolled arm in bytes, the tables
+have their columns, the audit walks back, and bad input is refused with one line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import numpy as np
+import pandas as pd
+import pytest
+from workflow_helpers import RESULTS, audit, env_for, tiny_config
+
+pytestmark = pytest.mark.slow
+
+TRAJECTORY = (
+    "states",
+    "actions",
+    "contact",
+    "contact_force",
+    "maneuver",
+    "task_phase",
+    "final_phase",
+    "bar_angle",
+)
+
+
+def _run(project, controller: str, split: str = "val") -> dict[str, np.ndarray]:
+    scenario = tiny_config(project)["avoid"]["scenario"]
+    path = project / RESULTS / "avoid" / "runs" / controller / scenario / f"{split}.npz"
+    with np.load(path) as npz:
+        return {k: npz[k] for k in npz.files}
+
+
+def test_every_controller_ran_on_the_same_bars(project):
+    controllers = tiny_config(project)["avoid"]["controllers"]
+    runs = {c: _run(project, c, "test") for c in controllers}
+    bars = runs["none"]["bar_angle"]
+    for name, run in runs.items():
+        assert run["states"].shape[:2] == (1, tiny_config(project)["avoid"]["episodes"]["test"])
+        assert np.array_equal(run["bar_angle"], bars), f"{name}'s bars moved otherwise"
+    moved = [c for c, r in runs.items() if not np.array_equal(r["states"], runs["none"]["states"])]
+    assert "oracle" in moved or not runs["none"]["contact"].any()
+
+
+def test_a_controller_that_never_deviates_is_the_uncontrolled_arm_in_bytes(project):
+    """At tau 1 no risk exceeds tau: the plan controller carries on with the task every step."""
+    plan, none = _run(project, "plan"), _run(project, "none")
+    taus = list(plan["setting"])
+    assert 1.0 in taus
+    at_one = taus.index(1.0)
+    for key in TRAJECTORY:
+        assert plan[key][at_one].tobytes() == none[key][0].tobytes(), key
+
+
+def test_the_closed_loop_tables_have_their_columns(project):
+    tables = project / RESULTS / "tables"
+    avoid = pd.read_csv(tables / "avoid.csv")
+    config = tiny_config(project)["avoid"]
+    assert set(avoid["controller"]) == set(config["controllers"])
+    for col in (
+        "contacts_per_min",
+        "avoided",
+        "avoided_lo",
+        "avoided_hi",
+        "task_cost",
+        "task_cost_lo",
+        "task_cost_hi",
+        "maneuvers",
+        "peak_force",
+        "summed_force",
+        "vs_plan",
+        "vs_plan_lo",
+        "vs_plan_hi",
+    ):
+        assert col in avoid.columns, col
+    none = avoid[avoid["controller"] == "none"].iloc[0]
+    assert none["task_cost"] == 0.0 and none["maneuvers"] == 0.0
+    models = pd.read_csv(tables / "avoid_models.csv")
+    assert {"vision", "sa", "plan"} <= set(models["model"])
+    assert (models.loc[models["model"] == "plan", "plan_steps"] == config["plan_steps"]).all()
+    choice = json.loads((project / RESULTS / "avoid" / "choice.json").read_text())
+    assert choice["plan"] in config["taus"]  # chosen among the validation sweep's taus
+    assert (project / RESULTS / "figures" / "avoid_tradeoff.png").stat().st_size > 10_000
+    videos = sorted((project / RESULTS / "videos" / "avoid" / "plan").glob("ep*.mp4"))
+    assert len(videos) == config["episodes"]["test"]
+
+
+def test_audit_walks_the_closed_loop_back_to_the_simulator(project):
+    res = audit(project, f"{RESULTS}/tables/avoid.csv")
+    assert res.returncode == 0, res.stdout[-3000:]
+    assert f"{RESULTS}/avoid/models/plan.safetensors" in res.stdout
+    assert f"{RESULTS}/avoid/data/" in res.stdout
+
+
+def _avoid(project, *args: str) -> subprocess.CompletedProcess:
+    config = tiny_config(project)
+    from dpm.stages import avoid_stage_params
+
+    params = json.dumps(avoid_stage_params(config, "avoid", config["avoid"]["scenario"]))
+    argv = [
+        "dpm",
+        "avoid",
+        "--params",
+        params,
+        "--seed",
+        "0",
+        "--scenario",
+        config["avoid"]["scenario"],
+        "--split",
+        "val",
+        "--out",
+        "/tmp/never.npz",
+        *args,
+    ]
+    return subprocess.run(argv, cwd=project, env=env_for(project), capture_output=True, text=True)
+
+
+def test_a_model_without_plan_conditioning_is_refused_by_the_plan_controller(project):
+    sa = f"{RESULTS}/avoid/models/sa.safetensors"
+    res = _avoid(project, "--controller", "plan", "--model", sa)
+    lines = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(lines) == 1, res.stderr
+    assert "plan-conditioned" in lines[0] and "sa.safetensors" in lines[0]
+
+
+def test_a_tau_outside_0_1_is_refused_naming_the_key(project):
+    config = tiny_config(project)
+    config["avoid"]["taus"] = [0.5, 1.5]
+    from dpm.stages import avoid_stage_params
+
+    params = json.dumps(avoid_stage_params(config, "avoid", config["avoid"]["scenario"]))
+    argv = [
+        "dpm",
+        "avoid",
+        "--params",
+        params,
+        "--seed",
+        "0",
+        "--scenario",
+        "bar1_cw",
+        "--split",
+        "val",
+        "--controller",
+        "plan",
+        "--out",
+        "/tmp/never.npz",
+        "--model",
+        f"{RESULTS}/avoid/models/plan.safetensors",
+    ]
+    res = subprocess.run(argv, cwd=project, env=env_for(project), capture_output=True, text=True)
+    lines = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(lines) == 1 and "avoid.taus" in lines[0], res.stderr
