@@ -34,9 +34,12 @@ from dpm.pam.train import model_config, settings
 OUT = Path(__file__).parent / "results" / "avoid_latency.json"
 
 
-def random_model(resolution: int = 32, m: int = 10) -> tuple[PAM, dict[str, Any]]:
-    """The quick profile's plan model, random weights, with a header as train-pam writes it."""
-    cell, cond, mod = parse_name("ConvLSTM-SA-D")
+def random_model(
+    resolution: int = 32, m: int = 10, name: str = "ConvLSTM-SA-D"
+) -> tuple[PAM, dict[str, Any]]:
+    """A PAM of the quick profile's architecture (default: its plan model), random weights,
+    with a header as train-pam writes it."""
+    cell, cond, mod = parse_name(name)
     data, _ = synthetic_episodes(1, 40, resolution, seed=0)
     p = settings(
         {
@@ -52,7 +55,7 @@ def random_model(resolution: int = 32, m: int = 10) -> tuple[PAM, dict[str, Any]
     torch.manual_seed(0)
     model = PAM(cfg).eval()
     header = {
-        "name": "ConvLSTM-SA-D",
+        "name": name,
         "modality": mod,
         "conditioning": cond,
         "window": cfg.window,

@@ -185,7 +185,8 @@ def parse_params(text: str, stage: str) -> dict[str, Any]:
     borrowed = {k: params.pop(k) for k in spec.borrows if k in params}
     sub = dict(schema()["properties"][section])
     if spec.reads != ("*",):
-        sub["required"] = [k for k in sub.get("required", []) if k in spec.reads]
+        required = set(spec.reads) - set(spec.optional)
+        sub["required"] = [k for k in sub.get("required", []) if k in required]
     msg = _first_error(params, sub, section) or _scenarios_error(scenarios)
     for dotted in borrowed:  # other sections' keys, each checked by its own schema
         other, key = dotted.split(".")

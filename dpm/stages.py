@@ -33,6 +33,8 @@ class StageSpec:
     scenarios: str | None = None
     # keys of other sections it reads too, "section.key" (params["section.key"])
     borrows: tuple[str, ...] = ()
+    # keys of `reads` a run may go without (the rule passes what that run reads; avoid)
+    optional: tuple[str, ...] = ()
 
 
 STAGES: dict[str, StageSpec] = {
@@ -135,6 +137,7 @@ STAGES: dict[str, StageSpec] = {
         ),
         "one",
         ("simulate.bar_speed", "label.mc_passes", "label.quantile", "label.score"),
+        ("taus", "random_rates", "candidates", "fixed", "horizon"),  # AVOID_READS: per controller
     ),
     "avoid_tau": StageSpec(("dpm.avoid.report",), "avoid", ("max_cost",)),
     "avoid_report": StageSpec(("dpm.avoid.report",), "avoid", ("bootstrap", "max_cost"), "all"),

@@ -128,3 +128,67 @@ def test_unknown_controller_is_refused_with_one_line(capsys) -> None:
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--controller: 'psychic'" in err[0]
+
+
+def _stream(name: str, m: int):
+    from bench.avoid_latency import random_model
+    from dpm.pam.inference import StreamingPAM, plan_steps
+
+    model, header = random_model(16, m, name)
+    stream = StreamingPAM(model, header)
+    stream.m = plan_steps(header)
+    return stream
+
+
+def _closed_loop(controller, seed: int = 5, steps: int = 40) -> dict[str, np.ndarray]:
+    world = World(BAR1, 16 if controller.needs_frames else None)
+    try:
+        ep, _ = run(world, controller, 0, steps, SPEEDS, seed, DURATIONS, 7)
+    finally:
+        world.close()
+    return ep
+
+
+@pytest.mark.parametrize(
+    "role, name, m", [("sa", "ConvLSTM-SA-D", 1), ("plan", "ConvLSTM-SA-D", 3)]
+)
+def test_a_learned_controller_scores_every_candidate_every_step(role: str, name: str, m: int):
+    from dpm.avoid.controllers import Learned
+
+    ep = _closed_loop(Learned(role, _stream(name, m), 0.0, 6, None))
+    offered = np.isfinite(ep["risk"])
+    assert offered[:, 0].all() and offered.sum(1).min() >= 3  # task and at least two maneuvers
+    risk = ep["risk"][np.arange(len(ep["chosen"])), ep["chosen"]]
+    window = 9
+    # at tau 0 every warm step takes the least risky candidate
+    assert (risk[window:] <= np.nanmin(ep["risk"][window:], axis=1) + 1e-6).all()
+    assert ep["depth"].shape == (40, 16, 16) and ep["frame"].dtype == np.uint8
+
+
+def test_the_vision_controller_runs_its_one_maneuver_when_it_fires():
+    from dpm.avoid.controllers import Learned
+
+    fixed = {"kind": "retract", "duration": 2}
+    ep = _closed_loop(Learned("vision", _stream("ConvLSTM-D", 1), 0.0, 6, fixed))
+    off = np.flatnonzero(ep["maneuver"] != 0)
+    assert off.size and off[0] == 9  # tau 0: it fires as soon as the window is full
+    assert set(ep["maneuver"][off]) == {2}  # retract only, run to its end
+    assert np.isfinite(ep["risk"]).sum(1).max() == 1  # one risk a step: actions unseen
+
+
+def test_the_reactive_controller_retracts_after_the_ddm_detects_the_bar(tmp_path):
+    from ddm_fixtures import babble_arrays, trained
+
+    from dpm.avoid.controllers import Reactive
+    from dpm.label.score import score_bound
+    from dpm.label.stage import babble_thresholds
+
+    ddm = trained(str(tmp_path))
+    label = {"mc_passes": 10, "quantile": 0.995}
+    threshold = babble_thresholds(ddm["model"], ddm["norm"], babble_arrays(), label, 0)["bound"]
+    detector = (ddm["model"], ddm["norm"], threshold, 10, score_bound)
+    ep = _closed_loop(Reactive({"kind": "retract", "duration": 2}, 1, detector, 0))
+    first_contact = int(np.flatnonzero(ep["contact"])[0])
+    off = np.flatnonzero(ep["maneuver"] != 0)
+    assert off.size and first_contact < off[0] <= first_contact + 3  # after the hit, at once
+    assert set(ep["maneuver"][off]) == {2}

@@ -78,7 +78,8 @@ def test_the_closed_loop_tables_have_their_columns(project):
     none = avoid[avoid["controller"] == "none"].iloc[0]
     assert none["task_cost"] == 0.0 and none["maneuvers"] == 0.0
     models = pd.read_csv(tables / "avoid_models.csv")
-    assert {"vision", "sa", "plan"} <= set(models["model"])
+    used = {"vision", "sa", "plan"} & set(config["controllers"])
+    assert used <= set(models["model"]) and any(models["trained_on"] == "constant")
     assert (models.loc[models["model"] == "plan", "plan_steps"] == config["plan_steps"]).all()
     choice = json.loads((project / RESULTS / "avoid" / "choice.json").read_text())
     assert choice["plan"] in config["taus"]  # chosen among the validation sweep's taus
@@ -118,11 +119,11 @@ def _avoid(project, *args: str) -> subprocess.CompletedProcess:
 
 
 def test_a_model_without_plan_conditioning_is_refused_by_the_plan_controller(project):
-    sa = f"{RESULTS}/avoid/models/sa.safetensors"
-    res = _avoid(project, "--controller", "plan", "--model", sa)
+    thesis = f"{RESULTS}/models/pam/ConvLSTM-SA-D.safetensors"  # the next action only
+    res = _avoid(project, "--controller", "plan", "--model", thesis)
     lines = res.stderr.strip().splitlines()
     assert res.returncode == 2 and len(lines) == 1, res.stderr
-    assert "plan-conditioned" in lines[0] and "sa.safetensors" in lines[0]
+    assert "plan-conditioned" in lines[0] and "ConvLSTM-SA-D.safetensors" in lines[0]
 
 
 def test_a_tau_outside_0_1_is_refused_naming_the_key(project):

@@ -24,7 +24,6 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-import torch
 
 from dpm.avoid.episode import Decision, Observation, World
 from dpm.avoid.plans import Plan, Progress, plan
@@ -158,6 +157,8 @@ class Learned(Task):
         self.stream.reset()
 
     def decide(self, obs: Observation, options: list[Plan], running: bool) -> Decision:
+        import torch
+
         scored = options if self.role != "vision" else options[:1]  # vision: actions unseen
         plans = np.stack([p.actions(self.m) for p in scored])
         with torch.inference_mode():

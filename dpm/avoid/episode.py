@@ -223,6 +223,6 @@ def _risk_row(options: list[Plan], risk: np.ndarray | None) -> np.ndarray:
     """The options' risks in KINDS order (task, hold, reverse, retract), NaN where none."""
     row = np.full(len(KINDS), np.nan)
     if risk is not None:
-        for p, r in zip(options, risk, strict=True):
+        for p, r in zip(options[: len(risk)], risk, strict=True):  # vision scores the task alone
             row[KINDS.index(p.kind)] = r
     return row

@@ -17,7 +17,6 @@ import sys
 from typing import Any
 
 import numpy as np
-import torch
 
 from dpm.avoid.choice import load_choice
 from dpm.avoid.controllers import (
@@ -112,7 +111,10 @@ def main(args: argparse.Namespace) -> int:
         raise InputError(
             f"--controller: '{args.controller}' is not one of {', '.join(CONTROLLERS)}"
         )
-    torch.set_num_threads(getattr(args, "threads", 1))
+    if args.controller in (*LEARNED, "reactive"):  # torch only where a network runs
+        import torch
+
+        torch.set_num_threads(getattr(args, "threads", 1))
     definition = params["scenario"]
     n_episodes = episodes_of(params, args.scenario, args.split)
     choice = load_choice(args.choice) if getattr(args, "choice", None) else None

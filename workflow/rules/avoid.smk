@@ -77,7 +77,7 @@ rule avoid_train_pam:
     benchmark:
         res("benchmarks/avoid/train_pam/{role}.tsv")
     wildcard_constraints:
-        role="|".join(AVOID_ROLES),
+        role="|".join(AVOID_USED) or "^$",
     priority: PRIORITY["train_pam"]
     conda:
         "../../envs/dpm.yaml"

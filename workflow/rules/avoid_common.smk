@@ -43,12 +43,15 @@ def avoid_runs(split):
     ]
 
 
-# the bar experiment's models of the same configurations, scored on the varied episodes too
+# the PAMs the listed controllers use, and the bar experiment's models of the same
+# configurations (constant policy), scored on the varied episodes beside them
+AVOID_USED = [r for r in AVOID_ROLES if r in AVOID_CONTROLLERS]
 AVOID_CONSTANT = [
-    f"constant/{c}" for c in dict.fromkeys([AVOID["models"]["sa"], AVOID["models"]["vision"]])
+    f"constant/{c}"
+    for c in dict.fromkeys(AVOID["models"][r] for r in AVOID_USED)
     if c in pam_configs()
 ]
-AVOID_SCORED = [*AVOID_ROLES, *AVOID_CONSTANT]
+AVOID_SCORED = [*AVOID_USED, *AVOID_CONSTANT]
 
 
 def avoid_model(wildcards):
