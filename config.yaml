@@ -163,7 +163,7 @@ avoid:           # thesis ch. 5 (future work): the arm moves out of the way of w
   test_scenarios: [bar1_cw, bar2_cw_cw, bar2_cw_ccw, bar2_ccw_cw, bar2_ccw_ccw]   # the two-bar unseen
   episodes: {val: 4, test: 8}            # closed-loop episodes: val of avoid.scenario, test of each
   horizon: 6                             # h: a plan's risk = max(p_t+1 .. p_t+h)
-  taus: [0.2, 0.35, 0.5, 0.65, 0.8]      # swept on the validation episodes
+  taus: [0.3, 0.5, 0.7, 0.85, 0.95]      # swept on the validation episodes (p is weighted: w = 3)
   max_cost: 0.10                         # tau: most contacts avoided at <= this task cost (val)
   random_rates: [0.01, 0.03, 0.08]       # random's sweep on validation (maneuvers a task step)
   candidates: {hold: 3, retract: 2, reverse: 3}   # the maneuvers offered, their durations (steps)

@@ -156,12 +156,15 @@ def test_a_learned_controller_scores_every_candidate_every_step(role: str, name:
     from dpm.avoid.controllers import Learned
 
     ep = _closed_loop(Learned(role, _stream(name, m), 0.0, 6, None))
-    offered = np.isfinite(ep["risk"])
-    assert offered[:, 0].all() and offered.sum(1).min() >= 3  # task and at least two maneuvers
-    risk = ep["risk"][np.arange(len(ep["chosen"])), ep["chosen"]]
+    scored = np.isfinite(ep["risk"]).sum(1)
     window = 9
-    # at tau 0 every warm step takes the least risky candidate
-    assert (risk[window:] <= np.nanmin(ep["risk"][window:], axis=1) + 1e-6).all()
+    assert (scored[:window] >= 3).all()  # free to choose: the task and at least two maneuvers
+    assert (scored >= 1).all()  # committed to a maneuver: its own risk, still streamed
+    free = np.flatnonzero(scored >= 3)
+    free = free[free >= window]
+    risk = ep["risk"][np.arange(len(ep["chosen"])), ep["chosen"]]
+    # at tau 0 every free warm step takes the least risky candidate
+    assert len(free) and (risk[free] <= np.nanmin(ep["risk"][free], axis=1) + 1e-6).all()
     assert ep["depth"].shape == (40, 16, 16) and ep["frame"].dtype == np.uint8
 
 

@@ -248,10 +248,15 @@ CURVE_TARGETS = [f"{RESULTS}/tables/hri_curve.csv", f"{RESULTS}/figures/hri_curv
 
 
 @pytest.fixture(scope="module")
-def hri_project(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from workflow_helpers import copy_project, snakemake
+def hri_project(project: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A copy of the finished tiny run (its HRI part built with everything else) with the
+    learning curve added: only the curve's jobs run."""
+    import shutil
 
-    proj = copy_project(tmp_path_factory.mktemp("hri"))
+    from workflow_helpers import snakemake
+
+    proj = tmp_path_factory.mktemp("hri") / "copy"
+    shutil.copytree(project, proj, symlinks=True)
     snakemake(proj, *HRI_TARGETS, *CURVE_TARGETS)
     return proj
 

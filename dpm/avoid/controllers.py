@@ -12,10 +12,15 @@
 - oracle:   MuJoCo rollouts of every candidate from a copy of the state (the perfect predictor:
             this controller family's ceiling).
 
-Learned and oracle controllers choose by one rule every step (receding horizon): carry on with
-the task while its risk (the largest p over the first h horizons) is at most tau, else take the
-candidate with the lowest risk (ties: task, hold, reverse, retract); so the task resumes as soon
-as carrying on is safe again. Before the window is full (t < j) they carry on.
+Learned and oracle controllers choose by one rule: carry on with the task while its risk (the
+largest p over the first h horizons) is at most tau, else take the candidate with the lowest
+risk (ties: task, hold, reverse, retract). A maneuver taken runs its own part (a hold or reverse
+its duration, a retract its way up and its hold: Plan.commit) before the next choice, so a
+retract is not turned back after one step; then the task resumes as soon as carrying on is safe
+again (the task plan's leg back), else the least risky candidate goes on. Every step the
+streaming model still takes the frame and the executed plan. Before the window is full (t < j)
+they carry on. The oracle's risks are exact, so it chooses every step (its maneuvers are not
+committed).
 """
 
 from __future__ import annotations
@@ -173,4 +178,4 @@ class Learned(Task):
             return Decision(options[0], risk=risk)
         index = choose(options, risk, self.tau) if warm and not running else 0
         self.stream.commit(index)
-        return Decision(options[index], risk=risk)
+        return Decision(options[index], keep=index > 0 and not running, risk=risk)

@@ -40,8 +40,9 @@ class Observation:
 
 @dataclass
 class Decision:
-    """The plan whose first step runs now; `keep`: run the rest of it before choosing again;
-    `risk`: the predicted risk of every option (NaN where not computed)."""
+    """The plan whose first step runs now; `keep`: run the rest of its committed part
+    (Plan.commit) before choosing again; `risk`: the predicted risk of every option (NaN
+    where not computed)."""
 
     plan: Plan
     keep: bool = False
@@ -180,8 +181,8 @@ def run(
         latency.append(time.perf_counter() - t0)
         chosen = decision.plan
         step = chosen.steps[0]
-        keep = decision.keep and len(chosen.steps) > 1
-        running = Plan(chosen.kind, chosen.steps[1:]) if keep else None
+        keep = decision.keep and chosen.commit > 1
+        running = Plan(chosen.kind, chosen.steps[1:], chosen.commit - 1) if keep else None
         # a task plan's leg back to the loop still belongs to the maneuver it ends
         on_loop = chosen.kind == "task" and step.phase == progress.phase + 1.0
         last = 0 if on_loop else (last if chosen.kind == "task" else code(chosen.kind))

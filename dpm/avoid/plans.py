@@ -20,7 +20,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dpm.simulate.maneuvers import CODES, Maneuver, Step, maneuver_steps, task_target
+from dpm.simulate.maneuvers import (
+    CODES,
+    RETRACT_POSE,
+    Maneuver,
+    Step,
+    maneuver_steps,
+    task_target,
+)
 
 KINDS: tuple[str, ...] = ("task", "hold", "reverse", "retract")  # ties go to the earlier one
 ON_TASK_TOL = 1e-9  # rad: targets this close to the task's are on its loop
@@ -28,10 +35,13 @@ ON_TASK_TOL = 1e-9  # rad: targets this close to the task's are on its loop
 
 @dataclass(frozen=True)
 class Plan:
-    """A candidate: its kind and its steps (targets, task clock, actions) from now on."""
+    """A candidate: its kind, its steps (targets, task clock, actions) from now on, and how many
+    of them a controller that takes it commits to: a maneuver's own part (a retract's way out
+    and its hold, not the way back, which is the task plan's leg once carrying on is safe)."""
 
     kind: str
     steps: tuple[Step, ...]
+    commit: int = 1
 
     def actions(self, m: int) -> np.ndarray:
         """The plan's first m actions [m, 7]; past its end the arm holds (zero actions)."""
@@ -69,7 +79,12 @@ def plan(kind: str, duration: int, at: Progress, length: int) -> Plan | None:
         phase = steps[-1].phase if steps else at.phase
         steps += list(maneuver_steps(Maneuver("task", max(length - len(steps), 1)), phase))
         return Plan(kind, tuple(steps))
-    return Plan(kind, tuple(maneuver_steps(Maneuver(kind, duration), at.phase, at.target)))
+    steps = tuple(maneuver_steps(Maneuver(kind, duration), at.phase, at.target))
+    commit = len(steps)
+    if kind == "retract":  # up to the last step held at the pose
+        at_pose = [i for i, s in enumerate(steps) if np.allclose(s.target, RETRACT_POSE)]
+        commit = at_pose[-1] + 1 if at_pose else len(steps)
+    return Plan(kind, steps, commit)
 
 
 def candidates(durations: dict[str, int], at: Progress, length: int) -> list[Plan]:
