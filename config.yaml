@@ -156,6 +156,7 @@ hri:             # thesis §4.2: simulated subjects touch or feint the moving ar
 avoid:           # thesis ch. 5 (future work): the arm moves out of the way of what it anticipates
   scenario: bar1_cw                      # its PAMs train on varied episodes of this scenario
   maneuvers: {kinds: [hold, retract, reverse], rate: 0.03, duration: [3, 12]}   # simulate.maneuvers
+  data: {train: 8, val: 2, test: 10}     # varied episodes of 200 steps (simulate.steps) per split
   plan_steps: 10                         # m: the plan model reads a_t .. a_t+m-1 (pam.plan_steps)
   models: {vision: ConvLSTM-D, sa: ConvLSTM-SA-D, plan: ConvLSTM-SA-D}   # each role's PAM
   controllers: [none, reactive, random, vision, sa, plan, oracle]

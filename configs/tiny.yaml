@@ -39,6 +39,7 @@ scenarios:
 avoid:   # episodes short and few (the tests check behaviour, not rates); reactive, vision and
   # sa run in tests/test_avoid.py's own episodes (each controller here is a job and a model)
   controllers: [none, random, plan, oracle]
+  data: {train: 2, val: 1, test: 1}
   steps: 40
   test_scenarios: [bar1_cw]   # the two-bar scenarios run the same code
   episodes: {val: 1, test: 2}

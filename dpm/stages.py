@@ -203,7 +203,9 @@ def avoid_stage_params(
         keep = {*AVOID_EPISODES, *AVOID_READS[role]}
         params = {k: v for k, v in params.items() if k in keep}
     elif stage == "simulate":
-        params.update(policy="varied", maneuvers=avoid["maneuvers"])
+        params.update(policy="varied", maneuvers=avoid["maneuvers"], episodes=avoid["data"])
+        # the scenario's own episode counts are the bar experiment's: the closed loop's rule
+        params["scenario"] = {k: v for k, v in params["scenario"].items() if k != "episodes"}
     elif stage == "train_pam" and role == "plan" and avoid["plan_steps"] > 1:
         params["plan_steps"] = avoid["plan_steps"]
     return params

@@ -480,7 +480,7 @@ properties:
     type: object
     additionalProperties: false
     description: the closed loop (thesis ch. 5, dpm/avoid); controllers compared on paired episodes
-    required: [scenario, maneuvers, plan_steps, models, controllers, steps, test_scenarios,
+    required: [scenario, maneuvers, data, plan_steps, models, controllers, steps, test_scenarios,
                episodes, horizon,
                taus, max_cost, random_rates, candidates, fixed, bootstrap]
     properties:
@@ -488,6 +488,15 @@ properties:
       maneuvers:
         type: object
         description: simulate.maneuvers of its varied training episodes (same keys)
+      data:
+        type: object
+        additionalProperties: false
+        required: [train, val, test]
+        description: varied episodes of avoid.scenario per split (its PAMs' data)
+        properties:
+          train: {type: integer, minimum: 1}
+          val: {type: integer, minimum: 1}
+          test: {type: integer, minimum: 1}
       plan_steps: {type: integer, minimum: 1, maximum: 50, description: "m of the plan model"}
       models:
         type: object
