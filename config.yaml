@@ -155,8 +155,10 @@ hri:             # thesis §4.2: simulated subjects touch or feint the moving ar
 
 avoid:           # thesis ch. 5 (future work): the arm moves out of the way of what it anticipates
   scenario: bar1_cw                      # its PAMs train on varied episodes of this scenario
-  maneuvers: {kinds: [hold, retract, reverse], rate: 0.03, duration: [3, 12]}   # simulate.maneuvers
-  data: {train: 8, val: 2, test: 10}     # varied episodes of 200 steps (simulate.steps) per split
+  # the maneuvers of its varied training episodes (simulate.maneuvers' keys): twice the rate of
+  # configs/varied.yaml, so that what a maneuver changes is seen often
+  maneuvers: {kinds: [hold, retract, reverse], rate: 0.06, duration: [3, 12]}
+  data: {train: 24, val: 4, test: 10}    # varied episodes of 200 steps (simulate.steps) per split
   plan_steps: 10                         # m: the plan model reads a_t .. a_t+m-1 (pam.plan_steps)
   models: {vision: ConvLSTM-D, sa: ConvLSTM-SA-D, plan: ConvLSTM-SA-D}   # each role's PAM
   controllers: [none, reactive, random, vision, sa, plan, oracle]
@@ -164,7 +166,7 @@ avoid:           # thesis ch. 5 (future work): the arm moves out of the way of w
   test_scenarios: [bar1_cw, bar2_cw_cw, bar2_cw_ccw, bar2_ccw_cw, bar2_ccw_ccw]   # the two-bar unseen
   episodes: {val: 4, test: 8}            # closed-loop episodes: val of avoid.scenario, test of each
   horizon: 6                             # h: a plan's risk = max(p_t+1 .. p_t+h)
-  taus: [0.3, 0.5, 0.7, 0.85, 0.95]      # swept on the validation episodes (p is weighted: w = 3)
+  taus: [0.5, 0.7, 0.85, 0.95, 0.98, 0.99]   # swept on the validation episodes (p weighted, w = 3)
   max_cost: 0.10                         # tau: most contacts avoided at <= this task cost (val)
   random_rates: [0.01, 0.03, 0.08]       # random's sweep on validation (maneuvers a task step)
   candidates: {hold: 3, retract: 2, reverse: 3}   # the maneuvers offered, their durations (steps)
