@@ -131,14 +131,17 @@ def test_one_scenarios_definition_reruns_that_scenario_onward(project):
 
 
 def test_a_controllers_key_reruns_that_controllers_runs_onward(project):
-    """avoid.taus steers the learned controllers only: their runs, the choice and the report
-    rerun, not the uncontrolled, random, reactive or oracle runs, and nothing upstream."""
+    """avoid.taus steers the learned controllers only: their runs, the choice, the test runs
+    that read it (random's rate matches plan's cost) and the report rerun, not the
+    uncontrolled, reactive or oracle runs, and nothing upstream."""
     jobs = _plan(project, {"avoid": {"taus": [0.4, 1.0]}})
-    learned = len({"vision", "sa", "plan"} & set(tiny_config(project)["avoid"]["controllers"]))
+    controllers = set(tiny_config(project)["avoid"]["controllers"])
+    learned = len({"vision", "sa", "plan"} & controllers)
+    chosen = learned + ("random" in controllers)  # random's rate follows plan's choice
     assert jobs == {
         "avoid_val": learned,
         "avoid_tau": 1,
-        "avoid_test": learned * len(tiny_config(project)["avoid"]["test_scenarios"]),
+        "avoid_test": chosen * len(tiny_config(project)["avoid"]["test_scenarios"]),
         "avoid_report": 1,
         "avoid_video": 1,
         "results_page": 1,

@@ -101,7 +101,9 @@ rule avoid_evaluate:
     input:
         model=avoid_model,
         data=[res(f"avoid/data/{AVOID_SCENARIO}/{sp}.npz") for sp in ("val", "test")],
-        labels=[res(f"avoid/labels/{AVOID_SCENARIO}/{sp}.npz") for sp in ("val", "test")],
+        labels=[
+            res(f"avoid/labels/{AVOID_SCENARIO}/{sp}.npz") for sp in ("val", "test")
+        ],
     output:
         pred=[
             res(f"avoid/predictions/{{model}}/{AVOID_SCENARIO}/{sp}.npz")
@@ -185,7 +187,9 @@ rule avoid_val:
         mem_mb=2000,
         runtime=60,
     params:
-        cfg=lambda wildcards: avoid_params("avoid", wildcards.scenario, wildcards.controller),
+        cfg=lambda wildcards: avoid_params(
+            "avoid", wildcards.scenario, wildcards.controller
+        ),
         seed=config["seed"],
         flags=avoid_flags,
         code=code_hash("avoid"),
@@ -227,8 +231,7 @@ rule avoid_tau:
 
 rule avoid_test:
     input:
-        unpack(avoid_inputs),
-        choice=res("avoid/choice.json"),
+        unpack(avoid_test_inputs),
     output:
         run=res("avoid/runs/{controller}/{scenario}/test.npz"),
         run_prov=res("avoid/runs/{controller}/{scenario}/test.npz.prov.json"),
@@ -246,14 +249,16 @@ rule avoid_test:
         mem_mb=2000,
         runtime=60,
     params:
-        cfg=lambda wildcards: avoid_params("avoid", wildcards.scenario, wildcards.controller),
+        cfg=lambda wildcards: avoid_params(
+            "avoid", wildcards.scenario, wildcards.controller
+        ),
         seed=config["seed"],
         flags=avoid_flags,
         code=code_hash("avoid"),
     shell:
         "LP_NUM_THREADS={threads} dpm avoid --params {params.cfg:q} --seed {params.seed}"
         " --controller {wildcards.controller} --scenario {wildcards.scenario} --split test"
-        " {params.flags} --choice {input.choice} --out {output.run} --threads {threads}"
+        " {params.flags} --out {output.run} --threads {threads}"
         " > {log} 2>&1"
 
 

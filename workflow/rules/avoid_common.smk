@@ -6,9 +6,14 @@ AVOID = config["avoid"]
 AVOID_SCENARIO = AVOID["scenario"]
 AVOID_CONTROLLERS = AVOID["controllers"]
 AVOID_TEST = AVOID["test_scenarios"]
-for _slug in [AVOID_SCENARIO, *AVOID_TEST]:  # one line naming the key, as common.smk's check
+for _slug in [
+    AVOID_SCENARIO,
+    *AVOID_TEST,
+]:  # one line naming the key, as common.smk's check
     if _slug not in config["scenarios"]:
-        sys.stderr.write(f"dpm: error: config key 'avoid': scenario '{_slug}' is not in scenarios\n")
+        sys.stderr.write(
+            f"dpm: error: config key 'avoid': scenario '{_slug}' is not in scenarios\n"
+        )
         sys.exit(2)
 
 
@@ -29,17 +34,33 @@ def avoid_inputs(wildcards):
     return {}
 
 
+def avoid_test_inputs(wildcards):
+    """A test run also reads the validation choice when it has a setting (tau, rate)."""
+    inputs = avoid_inputs(wildcards)
+    if wildcards.controller in (*AVOID_ROLES, "random"):
+        inputs["choice"] = res("avoid/choice.json")
+    return inputs
+
+
 def avoid_flags(wildcards, input):
-    """The run's --model / --ddm / --thresholds flags."""
+    """The run's --model / --ddm / --thresholds / --choice flags."""
     return " ".join(
-        f"--{k} {v}" for k, v in input.items() if k in ("model", "ddm", "thresholds")
+        f"--{k} {v}"
+        for k, v in input.items()
+        if k in ("model", "ddm", "thresholds", "choice")
     )
 
 
 def avoid_runs(split):
-    pairs = [(AVOID_SCENARIO, "val")] if split == "val" else [(s, "test") for s in AVOID_TEST]
+    pairs = (
+        [(AVOID_SCENARIO, "val")]
+        if split == "val"
+        else [(s, "test") for s in AVOID_TEST]
+    )
     return [
-        res(f"avoid/runs/{c}/{sc}/{sp}.npz") for c in AVOID_CONTROLLERS for sc, sp in pairs
+        res(f"avoid/runs/{c}/{sc}/{sp}.npz")
+        for c in AVOID_CONTROLLERS
+        for sc, sp in pairs
     ]
 
 
@@ -62,7 +83,9 @@ def avoid_model(wildcards):
     return res(f"avoid/models/{name}.safetensors")
 
 
-AVOID_VIDEO = "plan" if "plan" in AVOID_CONTROLLERS else None  # whose test episodes are drawn
+AVOID_VIDEO = (
+    "plan" if "plan" in AVOID_CONTROLLERS else None
+)  # whose test episodes are drawn
 
 
 def avoid_videos():

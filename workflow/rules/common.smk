@@ -105,7 +105,9 @@ def all_targets():
     targets += [res(f"figures/scene_{s}.png") for s in SCENARIOS]
     targets += [res("tables/ddm_grid.csv"), res("tables/labels.csv")]
     # hri_targets: hri.smk; video_targets: video.smk; avoid_targets: avoid.smk
-    return targets + render_targets() + hri_targets() + video_targets() + avoid_targets()
+    return (
+        targets + render_targets() + hri_targets() + video_targets() + avoid_targets()
+    )
 
 
 def predictions(configs=None, pairs=None, replicate=""):
