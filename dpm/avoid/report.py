@@ -56,6 +56,8 @@ def load_sweep(path: str) -> Any:
     missing = [c for c in SWEEP_COLUMNS if c not in sweep.columns]
     if missing:
         raise InputError(f"{path}: not an avoid_sweep.csv (columns {missing} missing)")
+    if sweep[["avoided", "cost"]].isna().to_numpy().any():
+        raise InputError(f"{path}: a row without its avoided share or cost (a cut file?)")
     return sweep
 
 
@@ -249,6 +251,9 @@ def report_main(args: argparse.Namespace) -> int:
             _runs(paths), scenario, names.get(scenario, scenario), params["bootstrap"], args.seed
         )
     sweep = load_sweep(args.sweep)
+    controllers = {Path(p).parts[-3] for p in args.runs}
+    if lacking := sorted(controllers - set(sweep["controller"])):
+        raise InputError(f"{args.sweep}: no validation rows of {lacking} (a cut file?)")
     choice = load_choice(args.choice)
     with Stage(
         "avoid_report",

@@ -98,6 +98,7 @@ rule figures:
 # and beside each CSV its caption as tables/{table}.md. The captions are inputs so that an edit
 # rerenders the page; they are documentation, not data, so the sidecar hashes only the tables.
 PAGE_TABLES = RESULTS_TABLES + [f"hri_{t}" for t in HRI_TABLES]
+PAGE_TABLES += ["avoid", "avoid_sweep", "avoid_models"]  # the closed loop (avoid.smk)
 
 
 rule results_page:
