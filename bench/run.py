@@ -39,6 +39,13 @@ RESULTS = Path(__file__).parent / "results"
 ALL = ("simulate", "train", "streaming", "ddm", "mcc")
 
 
+def _module() -> str:
+    """The bench module that runs (`python -m bench.X`): the command a result names."""
+    main = sys.modules.get("__main__")
+    spec = getattr(main, "__spec__", None)
+    return spec.name if spec is not None and spec.name else "bench.run"
+
+
 def machine() -> dict[str, Any]:
     model = "unknown"
     try:
@@ -60,7 +67,7 @@ def machine() -> dict[str, Any]:
         "python": platform.python_version(),
         "torch": torch.__version__,
         "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-        "command": " ".join(["python -m bench.run", *sys.argv[1:]]),
+        "command": " ".join([f"python -m {_module()}", *sys.argv[1:]]),
     }
 
 
