@@ -36,9 +36,9 @@ hri:
 scenarios:
   bar1_cw:
     episodes: {test: 2}   # config.yaml's 20 for the quick headline: tiny keeps simulate's 2
-avoid:   # episodes short and few (the tests check behaviour, not rates); reactive, vision and
-  # sa run in tests/test_avoid.py's own episodes (each controller here is a job and a model)
-  controllers: [none, random, plan, oracle]
+avoid:   # episodes short and few (the tests check behaviour, not rates); reactive, random,
+  # vision and sa run in tests/test_avoid.py's own episodes (each controller here is two jobs)
+  controllers: [none, plan, oracle]
   data: {train: 2, val: 1, test: 1}
   steps: 40
   test_scenarios: [bar1_cw]   # the two-bar scenarios run the same code

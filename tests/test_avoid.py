@@ -179,14 +179,14 @@ def test_the_vision_controller_runs_its_one_maneuver_when_it_fires():
     assert np.isfinite(ep["risk"]).sum(1).max() == 1  # one risk a step: actions unseen
 
 
-def test_the_reactive_controller_retracts_after_the_ddm_detects_the_bar(tmp_path):
+def test_the_reactive_controller_retracts_after_the_ddm_detects_the_bar(tmp_path_factory):
     from ddm_fixtures import babble_arrays, trained
 
     from dpm.avoid.controllers import Reactive
     from dpm.label.score import score_bound
     from dpm.label.stage import babble_thresholds
 
-    ddm = trained(str(tmp_path))
+    ddm = trained(str(tmp_path_factory.getbasetemp() / "ddm_fixture"))  # test_ddm's, cached
     label = {"mc_passes": 10, "quantile": 0.995}
     threshold = babble_thresholds(ddm["model"], ddm["norm"], babble_arrays(), label, 0)["bound"]
     detector = (ddm["model"], ddm["norm"], threshold, 10, score_bound)
@@ -195,3 +195,12 @@ def test_the_reactive_controller_retracts_after_the_ddm_detects_the_bar(tmp_path
     off = np.flatnonzero(ep["maneuver"] != 0)
     assert off.size and first_contact < off[0] <= first_contact + 3  # after the hit, at once
     assert set(ep["maneuver"][off]) == {2}
+
+
+def test_a_random_controller_maneuvers_at_its_rate_and_repeats_byte_for_byte():
+    """Same seed, same episode: the closed loop's runs are deterministic (the tiny workflow's
+    second fresh run leaves them out)."""
+    first, again = _closed_loop(Random(0.2, 3)), _closed_loop(Random(0.2, 3))
+    assert (first["maneuver"] != 0).any() and float(first["final_phase"]) < 40.0
+    for key in first:
+        assert first[key].tobytes() == again[key].tobytes(), key

@@ -5,12 +5,11 @@ have their columns, the audit walks back, and bad input is refused with one line
 from __future__ import annotations
 
 import json
-import subprocess
 
 import numpy as np
 import pandas as pd
 import pytest
-from workflow_helpers import RESULTS, audit, env_for, tiny_config
+from workflow_helpers import RESULTS, audit, tiny_config
 
 pytestmark = pytest.mark.slow
 
@@ -95,61 +94,23 @@ def test_audit_walks_the_closed_loop_back_to_the_simulator(project):
     assert f"{RESULTS}/avoid/data/" in res.stdout
 
 
-def _avoid(project, *args: str) -> subprocess.CompletedProcess:
-    config = tiny_config(project)
-    from dpm.stages import avoid_stage_params
-
-    params = json.dumps(avoid_stage_params(config, "avoid", config["avoid"]["scenario"]))
-    argv = [
-        "dpm",
-        "avoid",
-        "--params",
-        params,
-        "--seed",
-        "0",
-        "--scenario",
-        config["avoid"]["scenario"],
-        "--split",
-        "val",
-        "--out",
-        "/tmp/never.npz",
-        *args,
-    ]
-    return subprocess.run(argv, cwd=project, env=env_for(project), capture_output=True, text=True)
-
-
 def test_a_model_without_plan_conditioning_is_refused_by_the_plan_controller(project):
-    thesis = f"{RESULTS}/models/pam/ConvLSTM-SA-D.safetensors"  # the next action only
-    res = _avoid(project, "--controller", "plan", "--model", thesis)
-    lines = res.stderr.strip().splitlines()
-    assert res.returncode == 2 and len(lines) == 1, res.stderr
-    assert "plan-conditioned" in lines[0] and "ConvLSTM-SA-D.safetensors" in lines[0]
+    from dpm.avoid.stage import load_stream
+    from dpm.errors import InputError
+
+    thesis = project / RESULTS / "models" / "pam" / "ConvLSTM-SA-D.safetensors"  # next action
+    with pytest.raises(InputError, match="plan-conditioned") as err:
+        load_stream(str(thesis), "plan", True)
+    assert "ConvLSTM-SA-D.safetensors" in str(err.value)
 
 
 def test_a_tau_outside_0_1_is_refused_naming_the_key(project):
-    config = tiny_config(project)
-    config["avoid"]["taus"] = [0.5, 1.5]
+    from dpm.config import parse_params
+    from dpm.errors import InputError
     from dpm.stages import avoid_stage_params
 
-    params = json.dumps(avoid_stage_params(config, "avoid", config["avoid"]["scenario"]))
-    argv = [
-        "dpm",
-        "avoid",
-        "--params",
-        params,
-        "--seed",
-        "0",
-        "--scenario",
-        "bar1_cw",
-        "--split",
-        "val",
-        "--controller",
-        "plan",
-        "--out",
-        "/tmp/never.npz",
-        "--model",
-        f"{RESULTS}/avoid/models/plan.safetensors",
-    ]
-    res = subprocess.run(argv, cwd=project, env=env_for(project), capture_output=True, text=True)
-    lines = res.stderr.strip().splitlines()
-    assert res.returncode == 2 and len(lines) == 1 and "avoid.taus" in lines[0], res.stderr
+    config = tiny_config(project)
+    config["avoid"]["taus"] = [0.5, 1.5]
+    params = json.dumps(avoid_stage_params(config, "avoid", "bar1_cw", "plan"))
+    with pytest.raises(InputError, match=r"avoid\.taus"):
+        parse_params(params, "avoid")

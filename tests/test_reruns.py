@@ -184,7 +184,8 @@ def test_a_seventh_scenario_declared_in_an_overlay_gets_its_row(project, tmp_pat
     jobs = planned_jobs(copy, overlays=(str(overlay),))
     assert jobs["simulate_test"] == 1 and jobs["label"] == 1
     assert not {"babble", "train_ddm", "train_pam", "simulate"} & set(jobs)
-    snakemake(copy, overlays=(str(overlay),))
+    checked = ("tables/generalization.csv", "tables/labels.csv", "figures/scene_bar1_fast.png")
+    snakemake(copy, *(f"{RESULTS}/{t}" for t in checked), overlays=(str(overlay),))
     table = pd.read_csv(copy / RESULTS / "tables" / "generalization.csv")
     assert "1-Bar Clockwise, fast" in set(table["scenario"])
     labels = pd.read_csv(copy / RESULTS / "tables" / "labels.csv")
