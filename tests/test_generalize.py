@@ -24,7 +24,10 @@ def test_the_generalize_layout_trains_both_directions_and_scores_the_mirrored_ba
     shutil.copytree(project, copy, symlinks=True)
     overlay = copy / "generalize_layout.yaml"
     # unsorted: the order names the primary scenario
-    overlay.write_text(yaml.safe_dump({"scenarios": scenarios}, sort_keys=False))
+    # one configuration and no baseline: the layout is under test, not the grid
+    grid = {"cells": ["ConvLSTM"], "conditioning": ["SA"], "modalities": ["D"]}
+    layout = {"scenarios": scenarios, "pam": {"grid": grid, "baselines": []}}
+    overlay.write_text(yaml.safe_dump(layout, sort_keys=False))
     target = f"{RESULTS}/tables/generalization.csv"
     jobs = planned_jobs(copy, overlays=(str(overlay),))
     # bar1_ccw gains train and val splits (and its test split reruns: simulate reads the whole

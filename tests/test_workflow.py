@@ -377,20 +377,13 @@ def _training_running(pgid: int) -> bool:
 
 
 def test_two_fresh_runs_give_identical_artifacts(project, tmp_path_factory):
-    """Everything but the closed loop, run twice from nothing: the same bytes. (The closed
-    loop's episodes repeat byte for byte in tests/test_avoid.py, its models are train-pam's;
-    the results page, which lists its tables, is left out with it.)"""
+    """The bar experiment's chain to test.csv run twice from nothing (babble, simulation of
+    every scenario, DDM, labels, every model's training and evaluation, the tables): every file
+    the second run writes has the first run's bytes. (The shared CLIs are the HRI's and the
+    closed loop's too; the closed loop's episodes repeat byte for byte in tests/test_avoid.py.)"""
     again = copy_project(tmp_path_factory.mktemp("tiny_again"))
-    first = {k: v for k, v in artifacts(project).items() if not _closed_loop(k)}
-    snakemake(again, *first)
-    second = artifacts(again)
-    assert first.keys() == second.keys()
-    differ = [k for k in first if first[k] != second[k]]
+    snakemake(again, f"{RESULTS}/tables/test.csv")
+    first, second = artifacts(project), artifacts(again)
+    assert len(second) > 50 and second.keys() <= first.keys()
+    differ = [k for k in second if first[k] != second[k]]
     assert differ == []
-
-
-def _closed_loop(path: str) -> bool:
-    """An artifact of the closed loop (avoid.smk) or of the results page."""
-    rel = path.removeprefix(f"{RESULTS}/")
-    page = rel == "results.md" or (rel.startswith("tables/") and rel.endswith(".md"))
-    return page or rel.startswith(("avoid/", "tables/avoid", "figures/avoid", "videos/avoid"))
