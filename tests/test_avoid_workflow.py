@@ -1,6 +1,6 @@
 """The closed loop on the finished tiny run (conftest's `project`): every controller ran, the
 runs are paired, a controller that never deviates is the uncontrolled arm in bytes, the tables
-have their columns, the audit walks back, and bad input is refused with one line."""
+have their columns, the audit walks back, and bad input is refused naming what is wrong."""
 
 from __future__ import annotations
 
