@@ -26,7 +26,7 @@ from dpm.avoid.controllers import Learned
 from dpm.avoid.episode import World, run
 from dpm.config import load_config
 from dpm.pam.data import normalisation
-from dpm.pam.inference import StreamingPAM, load_model, plan_steps
+from dpm.pam.inference import StreamingPAM, load_model
 from dpm.pam.model import PAM, parse_name
 from dpm.pam.synthetic import synthetic_episodes
 from dpm.pam.train import model_config, settings
@@ -73,15 +73,15 @@ def measure(model_path: str | None, steps: int = 200) -> dict[str, Any]:
     torch.set_num_threads(1)
     model, header = load_model(model_path) if model_path else random_model()
     stream = StreamingPAM(model, header)
-    stream.m = plan_steps(header)
     config = load_config(["config.yaml"])
     avoid = config["avoid"]
     world = World(config["scenarios"]["bar1_cw"], header["config"]["resolution"])
     controller = Learned("plan", stream, 0.5, avoid["horizon"], avoid["fixed"])
     speeds = [config["simulate"]["bar_speed"]]
     try:
-        run(world, controller, 0, 20, speeds, 1, avoid["candidates"], stream.m)  # warm-up
-        _, latency = run(world, controller, 0, steps, speeds, 0, avoid["candidates"], stream.m)
+        m = stream.plan_steps
+        run(world, controller, 0, 20, speeds, 1, avoid["candidates"], m)  # warm-up
+        _, latency = run(world, controller, 0, steps, speeds, 0, avoid["candidates"], m)
     finally:
         world.close()
     ms = 1000 * np.asarray(latency)

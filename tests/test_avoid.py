@@ -132,11 +132,10 @@ def test_unknown_controller_is_refused_with_one_line(capsys) -> None:
 
 def _stream(name: str, m: int):
     from bench.avoid_latency import random_model
-    from dpm.pam.inference import StreamingPAM, plan_steps
+    from dpm.pam.inference import StreamingPAM
 
     model, header = random_model(16, m, name)
     stream = StreamingPAM(model, header)
-    stream.m = plan_steps(header)
     return stream
 
 

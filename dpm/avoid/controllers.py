@@ -152,7 +152,7 @@ class Learned(Task):
         self, role: str, stream: Any, tau: float, horizon: int, fixed: Mapping[str, Any] | None
     ) -> None:
         self.role, self.stream, self.tau, self.horizon = role, stream, check_tau(tau), horizon
-        self.m = int(stream.m)
+        self.m = int(stream.plan_steps)
         if role == "vision" and fixed is None:
             raise InputError("--params: the 'vision' controller needs avoid.fixed")
         self.fixed = Fixed(fixed, self.m) if fixed is not None else None

@@ -69,7 +69,6 @@ def load_stream(path: str | None, controller: str, plan_steps_needed: bool) -> A
             f"{header.get('name', 'this model')} reads the next action only"
         )
     stream = StreamingPAM(model, header)
-    stream.m = plan_steps(header)  # the plan length the candidates are cut to
     return stream
 
 
@@ -125,7 +124,7 @@ def main(args: argparse.Namespace) -> int:
     resolution = stream.header["config"]["resolution"] if stream is not None else None
     speeds = [b.get("speed", params["simulate.bar_speed"]) for b in definition["bars"]]
     horizon = params.get("horizon", 0)  # what each controller reads: dpm.stages.AVOID_READS
-    length = max(stream.m if stream is not None else 1, horizon + 1)
+    length = max(stream.plan_steps if stream is not None else 1, horizon + 1)
     inputs = [p for p in (args.model, args.ddm, args.thresholds, args.choice) if p]
     with Stage("avoid", params, inputs=inputs, outputs=[args.out], seeds={"seed": args.seed}):
         world = World(definition, resolution)
