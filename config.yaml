@@ -159,6 +159,9 @@ avoid:           # thesis ch. 5 (future work): the arm moves out of the way of w
   # configs/varied.yaml, so that what a maneuver changes is seen often
   maneuvers: {kinds: [hold, retract, reverse], rate: 0.06, duration: [3, 12]}
   data: {train: 24, val: 4, test: 10}    # varied episodes of 200 steps (simulate.steps) per split
+  # counterfactual training data (dpm avoid-branch): varied episodes of avoid.steps whose state,
+  # at a random `rate` of their steps, is copied and every candidate rolled out (absent: none)
+  branches: {episodes: 24, rate: 0.1}
   plan_steps: 10                         # m: the plan model reads a_t .. a_t+m-1 (pam.plan_steps)
   models: {vision: ConvLSTM-D, sa: ConvLSTM-SA-D, plan: ConvLSTM-SA-D}   # each role's PAM
   controllers: [none, reactive, random, vision, sa, plan, oracle]

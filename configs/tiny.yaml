@@ -40,6 +40,7 @@ avoid:   # episodes short and few (the tests check behaviour, not rates); reacti
   # vision and sa run in tests/test_avoid.py's own episodes (each controller here is two jobs)
   controllers: [none, plan, oracle]
   data: {train: 2, val: 1, test: 1}
+  branches: {episodes: 1, rate: 0.2}
   steps: 40
   test_scenarios: [bar1_cw]   # the two-bar scenarios run the same code
   episodes: {val: 1, test: 2}

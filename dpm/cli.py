@@ -121,6 +121,8 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             _req("--name", "configuration, e.g. ConvLSTM-SA-D"),
             _req("--train-data", "train episodes .npz, one per training scenario", nargs="+"),
             _req("--train-labels", "their labels .npz, in the same order", nargs="+"),
+            (("--train-branches",), {"nargs": "*", "default": [], "help": "branches .npz"}),
+            (("--train-branch-labels",), {"nargs": "*", "default": [], "help": "their labels"}),
             _req("--val-data", "val episodes .npz, one per training scenario", nargs="+"),
             _req("--val-labels", "their labels .npz, in the same order", nargs="+"),
             _req("--out", "model .safetensors"),
@@ -302,6 +304,11 @@ COMMANDS: dict[str, tuple[str, str, list[tuple[tuple[str, ...], dict]]]] = {
             (("--choice",), {"default": None, "help": "choice.json of dpm avoid-tau (test)"}),
             _THREADS,
         ],
+    ),
+    "avoid-branch": (
+        "dpm.avoid",
+        "counterfactual branches: every candidate plan rolled out at random steps (ch. 5)",
+        [_PARAMS, _SEED, _req("--scenario", "scenario slug, e.g. bar1_cw"), _req("--out", ".npz")],
     ),
     "avoid-tau": (
         "dpm.avoid",

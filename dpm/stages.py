@@ -134,10 +134,18 @@ STAGES: dict[str, StageSpec] = {
             "random_rates",
             "candidates",
             "fixed",
+            "margin",
         ),
         "one",
         ("simulate.bar_speed", "label.mc_passes", "label.quantile", "label.score"),
-        ("taus", "random_rates", "candidates", "fixed", "horizon"),  # AVOID_READS: per controller
+        ("taus", "random_rates", "candidates", "fixed", "horizon", "margin"),  # AVOID_READS
+    ),
+    "avoid_branch": StageSpec(
+        ("dpm.avoid.branches",),
+        "avoid",
+        ("branches", "maneuvers", "candidates", "plan_steps", "steps"),
+        "one",
+        ("simulate.bar_speed", "simulate.resolution", "pam.window", "pam.horizons"),
     ),
     "avoid_tau": StageSpec(("dpm.avoid.report",), "avoid", ("max_cost",)),
     "avoid_report": StageSpec(("dpm.avoid.report",), "avoid", ("bootstrap", "max_cost"), "all"),
@@ -183,8 +191,8 @@ AVOID_READS: dict[str, tuple[str, ...]] = {
     "reactive": ("fixed", "label.mc_passes", "label.quantile", "label.score"),
     "random": ("random_rates", "candidates"),
     "vision": ("taus", "horizon", "fixed"),
-    "sa": ("taus", "horizon", "candidates"),
-    "plan": ("taus", "horizon", "candidates"),
+    "sa": ("taus", "horizon", "candidates", "margin"),
+    "plan": ("taus", "horizon", "candidates", "margin"),
     "oracle": ("horizon", "candidates"),
 }
 AVOID_EPISODES = ("steps", "episodes", "test_scenarios", "scenario", "simulate.bar_speed")

@@ -52,12 +52,15 @@ def test_a_candidate_that_leaves_the_joint_limits_is_refused_naming_it() -> None
         plan("retract", 2, Progress(0.0, near), 3)
 
 
-def test_the_rule_carries_on_below_tau_and_else_takes_the_least_risk_first_of_equals() -> None:
+def test_the_rule_carries_on_below_tau_and_else_takes_the_least_risk_beyond_the_margin() -> None:
     opts = candidates(DURATIONS, Progress(0.0, task_target(0.0)), 4)
     assert choose(opts, np.array([0.4, 0.1, 0.1, 0.0]), 0.5) == 0
     assert choose(opts, np.array([0.6, 0.1, 0.1, 0.3]), 0.5) == 1  # hold before reverse
     assert choose(opts, np.array([0.6, 0.2, 0.1, 0.1]), 0.5) == 2
     assert choose(opts, np.array([1.0, 1.0, 1.0, 1.0]), 1.0) == 0  # tau 1: never deviates
+    # a margin: a maneuver only where it lowers the risk by more than that
+    assert choose(opts, np.array([0.9, 0.85, 0.9, 0.82]), 0.5, margin=0.1) == 0
+    assert choose(opts, np.array([0.9, 0.85, 0.9, 0.7]), 0.5, margin=0.1) == 3
 
 
 @pytest.mark.parametrize("tau", [-0.1, 1.5])

@@ -45,12 +45,16 @@ def check_tau(tau: float) -> float:
     return float(tau)
 
 
-def choose(options: list[Plan], risk: np.ndarray, tau: float) -> int:
+def choose(options: list[Plan], risk: np.ndarray, tau: float, margin: float = 0.0) -> int:
     """The rule of the learned and oracle controllers: the task (options[0]) while its risk is
-    at most tau, else the lowest risk (the first of equals: KINDS order)."""
+    at most tau, else the lowest risk (the first of equals: KINDS order) where it is more than
+    `margin` below the task's (a maneuver that barely lowers the risk is not worth its cost)."""
     if options[0].kind == "task" and risk[0] <= tau:
         return 0
-    return int(np.argmin(risk))  # argmin takes the first of equal values
+    best = int(np.argmin(risk))  # argmin takes the first of equal values
+    if options[0].kind == "task" and risk[0] - risk[best] <= margin:
+        return 0
+    return best
 
 
 class Task:
@@ -149,9 +153,16 @@ class Learned(Task):
     needs_frames = True
 
     def __init__(
-        self, role: str, stream: Any, tau: float, horizon: int, fixed: Mapping[str, Any] | None
+        self,
+        role: str,
+        stream: Any,
+        tau: float,
+        horizon: int,
+        fixed: Mapping[str, Any] | None,
+        margin: float = 0.0,
     ) -> None:
         self.role, self.stream, self.tau, self.horizon = role, stream, check_tau(tau), horizon
+        self.margin = margin
         self.m = int(stream.plan_steps)
         if role == "vision" and fixed is None:
             raise InputError("--params: the 'vision' controller needs avoid.fixed")
@@ -176,6 +187,6 @@ class Learned(Task):
                 fired = self.fixed.maneuver(obs.progress, options)
                 return Decision(fired.plan, keep=fired.keep, risk=risk)
             return Decision(options[0], risk=risk)
-        index = choose(options, risk, self.tau) if warm and not running else 0
+        index = choose(options, risk, self.tau, self.margin) if warm and not running else 0
         self.stream.commit(index)
         return Decision(options[index], keep=index > 0 and not running, risk=risk)

@@ -128,20 +128,32 @@ class World:
         bars.settle(self.arm, self.t)
         return self.arm.state()
 
-    def rollout_contact(self, actions: np.ndarray) -> bool:
-        """Whether `actions` from the arm's current state would touch a bar (MuJoCo on a copy
-        of the state: the perfect predictor)."""
+    def rollout(
+        self, actions: np.ndarray, stop_at_contact: bool = False
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What `actions` would do from the arm's current state (MuJoCo on a copy of it, in the
+        twin arm; the bars as prescribed): the states after each step [n, 28], contact [n] and
+        peak contact force [n]; `stop_at_contact`: end after the first step that touches."""
         assert self.bars is not None
         bars, twin = self.bars, self.twin
         mujoco.mj_copyData(twin.data, twin.model, self.arm.data)
         twin.target = self.arm.target.copy()
+        states, contact, force = [], [], []
         for i, action in enumerate(actions):
             t = self.t + i
             twin.step(action, substep=lambda k, t=t: bars.place(twin, t, k))
             bars.settle(twin, t + 1)
-            if twin.contact:
-                return True
-        return False
+            states.append(twin.state())
+            contact.append(twin.contact)
+            force.append(twin.contact_force)
+            if stop_at_contact and twin.contact:
+                break
+        return np.asarray(states), np.asarray(contact, bool), np.asarray(force)
+
+    def rollout_contact(self, actions: np.ndarray) -> bool:
+        """Whether `actions` from the arm's current state would touch a bar (the perfect
+        predictor)."""
+        return bool(self.rollout(actions, stop_at_contact=True)[1].any())
 
     def close(self) -> None:
         if self.camera is not None:

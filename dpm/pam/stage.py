@@ -1,6 +1,7 @@
 """`dpm train-pam`: train one Perceptual Anticipation Model configuration (thesis §3.2).
 
-Reads one split's episodes and DDM labels for training and one for model selection, writes the
+Reads one split's episodes and DDM labels for training and one for model selection (training
+may add counterfactual branches, `--train-branches`: dpm/pam/branches.py), writes the
 model (.safetensors, its hyperparameters, normalisation and numerics in the JSON header) and its
 provenance sidecar, which records the numerics too (implementation, native library, precision,
 threads: the fast and the plain path round differently).
@@ -18,6 +19,7 @@ import torch
 from dpm.config import derive_seed, parse_params
 from dpm.errors import InputError
 from dpm.io import load_npz, save_safetensors
+from dpm.pam.branches import BranchSamples, Pooled, branch_shapes
 from dpm.pam.data import Samples, episode_shapes, normalisation
 from dpm.pam.model import PAMConfig, parse_name
 from dpm.pam.train import model_config, settings, train
@@ -59,6 +61,27 @@ def load_splits(
     return data, np.concatenate([labels for _, labels in parts])
 
 
+def load_branches(
+    paths: list[str], labels_paths: list[str], modality: str, mode: str
+) -> list[tuple[dict, np.ndarray]]:
+    """Branch files (`dpm avoid-branch`) and their labels, shapes checked."""
+    if len(paths) != len(labels_paths):
+        raise InputError("--train-branches and --train-branch-labels need as many files each")
+    if paths and mode != "window":
+        raise InputError(f"--train-branches: branches are windows; pam.mode is '{mode}'")
+    out = []
+    for path, labels_path in zip(paths, labels_paths, strict=True):
+        data = load_npz(path, branch_shapes(modality))
+        labels = load_npz(labels_path, {"label": ("N", "T")})["label"]
+        if labels.shape != data["states"].shape[:2]:
+            raise InputError(
+                f"{labels_path}: label shape {labels.shape} does not match {path} "
+                f"branches {data['states'].shape[:2]}"
+            )
+        out.append((data, labels.astype(bool)))
+    return out
+
+
 def header_for(name: str, cfg: PAMConfig, p: dict[str, Any], norm: dict, record: dict) -> dict:
     """The model file's JSON header: everything load_model needs, and how it was trained."""
     return {
@@ -91,11 +114,15 @@ def main(args: argparse.Namespace) -> int:
     cell, cond, modality = parse_name(args.name)
     torch.set_num_threads(args.threads)
     seed = derive_seed(args.seed, "train_pam", args.name)
-    inputs = [*args.train_data, *args.train_labels, *args.val_data, *args.val_labels]
+    branch_paths = list(getattr(args, "train_branches", None) or [])
+    branch_labels = list(getattr(args, "train_branch_labels", None) or [])
+    inputs = [*args.train_data, *args.train_labels, *branch_paths, *branch_labels]
+    inputs += [*args.val_data, *args.val_labels]
     seeds = {"seed": args.seed, "train": seed}
     with Stage("train_pam", params, inputs=inputs, outputs=[args.out], seeds=seeds) as stage:
         train_data, train_labels = load_splits(args.train_data, args.train_labels, modality)
         val_data, val_labels = load_splits(args.val_data, args.val_labels, modality)
+        branches = load_branches(branch_paths, branch_labels, modality, p["mode"])
         res = 1  # SA-only reads no frame: its scaled frames are [0, 1, 1] (data.scale_frames)
         if modality != "none":
             key = "depth" if "D" in modality else "frame"
@@ -106,7 +133,10 @@ def main(args: argparse.Namespace) -> int:
                 )
         norm = normalisation(train_data)
         j, k, m = p["window"], p["horizons"], p["plan_steps"]
-        train_set = Samples(train_data, train_labels, modality, j, k, norm, m)
+        train_set: Samples | Pooled = Samples(train_data, train_labels, modality, j, k, norm, m)
+        if branches:  # normalised as the episodes: their statistics stay the episodes' own
+            parts = [BranchSamples(d, lab, modality, j, k, norm, m) for d, lab in branches]
+            train_set = Pooled(train_set, parts)
         val_set = Samples(val_data, val_labels, modality, j, k, norm, m)
         cfg = model_config(p, cell, cond, modality, res)
         print(

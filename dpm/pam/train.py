@@ -34,6 +34,7 @@ from dpm import hardware
 from dpm.config import deterministic_torch
 from dpm.errors import InputError
 from dpm.pam.augment import augment
+from dpm.pam.branches import Pooled
 from dpm.pam.data import Samples
 from dpm.pam.inference import val_loss
 from dpm.pam.loss import weighted_bce
@@ -93,7 +94,7 @@ def adam(model: PAM, lr: float) -> torch.optim.Adam:
 def train(
     params: dict[str, Any],
     cfg: PAMConfig,
-    train_set: Samples,
+    train_set: Samples | Pooled,
     val_set: Samples,
     seed: int,
     log: Any = None,

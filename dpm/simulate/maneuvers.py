@@ -17,9 +17,9 @@ policy's largest, on s0). So the robot's own motion stays inside what the DDM le
 babbling and is not labelled a perturbation.
 
 `maneuver_steps` runs one maneuver step by step (a generator: a controller can take a step,
-look, and drop the rest); `varied_plan` strings random maneuvers into a whole episode with the
-same generator. Targets are checked against the arm's joint limits less its margin (the range
-Arm.step clips to), so a planned maneuver is never silently clipped.
+look, and drop the rest); `varied_steps` strings random maneuvers together, without end, and
+`varied_plan` takes a whole episode of them. Targets are checked against the arm's joint limits
+less its margin (the range Arm.step clips to), so a planned maneuver is never silently clipped.
 """
 
 from __future__ import annotations
@@ -167,23 +167,16 @@ def draw(rng: np.random.Generator, spec: ManeuverSpec) -> Maneuver | None:
     return Maneuver(kind, int(rng.integers(spec.duration[0], spec.duration[1] + 1)))
 
 
-def varied_plan(
-    rng: np.random.Generator, steps: int, spec: ManeuverSpec
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """One episode of the task with random maneuvers: actions [steps, 7] (a_t), `maneuver`
-    [steps] int8 (the code of what produces a_t) and `task_phase` [steps] (the clock at s_t).
+def varied_steps(rng: np.random.Generator, spec: ManeuverSpec) -> Iterator[tuple[Step, int]]:
+    """The task with random maneuvers, step by step from clock 0 and the task's targets there:
+    each step and the code of what produces it (maneuvers.CODES), without end.
 
-    At each task step `draw` decides whether a maneuver starts; it then runs to its end (or the
-    episode's) and the task resumes at the clock it left. The plan needs no physics: the
-    targets are what the actions change (Arm.step), so it is known before the episode runs."""
-    actions = np.empty((steps, 7))
-    codes = np.zeros(steps, np.int8)
-    phases = np.empty(steps)
+    At each task step `draw` decides whether a maneuver starts; it then runs to its end and the
+    task resumes at the clock it left."""
     phase, target = 0.0, task_target(0.0)
     running: Iterator[Step] | None = None
     code = 0
-    for t in range(steps):
-        phases[t] = phase
+    while True:
         step = next(running, None) if running is not None else None
         if step is None:
             m = draw(rng, spec) or Maneuver("task", 1)
@@ -194,8 +187,25 @@ def varied_plan(
                 m, code = Maneuver("task", 1), 0
                 running = maneuver_steps(m, phase, target)
                 step = next(running)
-        actions[t], codes[t] = step.action, code
+        yield step, code
         phase, target = step.phase, step.target
+
+
+def varied_plan(
+    rng: np.random.Generator, steps: int, spec: ManeuverSpec
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One episode of `varied_steps`: actions [steps, 7] (a_t), `maneuver` [steps] int8 (the
+    code of what produces a_t) and `task_phase` [steps] (the clock at s_t). The plan needs no
+    physics: the targets are what the actions change (Arm.step), so it is known before the
+    episode runs."""
+    actions = np.empty((steps, 7))
+    codes = np.zeros(steps, np.int8)
+    phases = np.empty(steps)
+    phase = 0.0
+    for t, (step, code) in zip(range(steps), varied_steps(rng, spec), strict=False):
+        phases[t] = phase
+        actions[t], codes[t] = step.action, code
+        phase = step.phase
     return actions, codes, phases
 
 

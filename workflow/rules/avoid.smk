@@ -1,5 +1,6 @@
 # The closed loop (thesis ch. 5, future work; dpm/avoid): varied episodes of avoid.scenario
-# (the task interrupted by the controller's maneuvers) labelled by the bars' DDM train the
+# (the task interrupted by the controller's maneuvers) and counterfactual branches (every
+# candidate rolled out at random steps: avoid.branches), labelled by the bars' DDM, train the
 # closed loop's PAMs (vision, sa, plan: pam.plan_steps = avoid.plan_steps); each controller then
 # runs closed-loop episodes, tau swept on validation, and is scored on the test scenarios
 # against the uncontrolled arm on the same bars: tables/avoid.csv, figures/avoid_tradeoff.png.
@@ -34,6 +35,31 @@ rule avoid_simulate:
         " --scenario {wildcards.scenario} --split {wildcards.split} --out {output.data} > {log} 2>&1"
 
 
+rule avoid_branch:
+    output:
+        data=res("avoid/data/{scenario}/branches.npz"),
+        data_prov=res("avoid/data/{scenario}/branches.npz.prov.json"),
+    log:
+        res("logs/avoid/branch/{scenario}.log"),
+    benchmark:
+        res("benchmarks/avoid/branch/{scenario}.tsv")
+    wildcard_constraints:
+        scenario=AVOID_SCENARIO,
+    conda:
+        "../../envs/dpm.yaml"
+    threads: 1
+    resources:
+        mem_mb=1500,
+        runtime=60,
+    params:
+        cfg=lambda wildcards: avoid_params("avoid_branch", wildcards.scenario),
+        seed=config["seed"],
+        code=code_hash("avoid_branch"),
+    shell:
+        "LP_NUM_THREADS={threads} dpm avoid-branch --params {params.cfg:q} --seed {params.seed}"
+        " --scenario {wildcards.scenario} --out {output.data} > {log} 2>&1"
+
+
 rule avoid_label:
     input:
         ddm=res("models/ddm.safetensors"),
@@ -65,6 +91,7 @@ rule avoid_label:
 
 rule avoid_train_pam:
     input:
+        unpack(avoid_branch_inputs),
         train_data=res(f"avoid/data/{AVOID_SCENARIO}/train.npz"),
         train_labels=res(f"avoid/labels/{AVOID_SCENARIO}/train.npz"),
         val_data=res(f"avoid/data/{AVOID_SCENARIO}/val.npz"),
@@ -88,12 +115,13 @@ rule avoid_train_pam:
     params:
         cfg=lambda wildcards: avoid_params("train_pam", role=wildcards.role),
         name=lambda wildcards: AVOID["models"][wildcards.role],
+        branches=avoid_branch_flags,
         seed=config["seed"],
         code=code_hash("train_pam"),
     shell:
         "dpm train-pam --params {params.cfg:q} --seed {params.seed} --name {params.name}"
         " --train-data {input.train_data} --train-labels {input.train_labels}"
-        " --val-data {input.val_data} --val-labels {input.val_labels}"
+        " {params.branches} --val-data {input.val_data} --val-labels {input.val_labels}"
         " --out {output.model} --threads {threads} > {log} 2>&1"
 
 

@@ -34,6 +34,23 @@ def avoid_inputs(wildcards):
     return {}
 
 
+def avoid_branch_inputs(wildcards):
+    """The counterfactual branches a PAM also trains on (where avoid.branches is set)."""
+    if "branches" not in AVOID:
+        return {}
+    return {
+        "branches": res(f"avoid/data/{AVOID_SCENARIO}/branches.npz"),
+        "branch_labels": res(f"avoid/labels/{AVOID_SCENARIO}/branches.npz"),
+    }
+
+
+def avoid_branch_flags(wildcards, input):
+    """train-pam's --train-branches / --train-branch-labels, where there are branches."""
+    if "branches" not in input.keys():
+        return ""
+    return f"--train-branches {input.branches} --train-branch-labels {input.branch_labels}"
+
+
 def avoid_test_inputs(wildcards):
     """A test run also reads the validation choice when it has a setting (tau, rate)."""
     inputs = avoid_inputs(wildcards)

@@ -497,6 +497,14 @@ properties:
           train: {type: integer, minimum: 1}
           val: {type: integer, minimum: 1}
           test: {type: integer, minimum: 1}
+      branches:
+        type: object
+        additionalProperties: false
+        required: [episodes, rate]
+        description: counterfactual branches (dpm avoid-branch), added to the PAMs' training data
+        properties:
+          episodes: {type: integer, minimum: 1, description: "varied episodes that branch"}
+          rate: {type: number, exclusiveMinimum: 0, maximum: 1, description: "branch points a step"}
       plan_steps: {type: integer, minimum: 1, maximum: 50, description: "m of the plan model"}
       models:
         type: object
@@ -533,6 +541,7 @@ properties:
         items: {type: number, minimum: 0, maximum: 1}
         description: risk thresholds swept on validation
       max_cost: {type: number, minimum: 0, maximum: 1, description: "task cost allowed when tau is chosen"}
+      margin: {type: number, minimum: 0, maximum: 1, description: "a maneuver's risk must be this far below the task's"}
       random_rates:
         type: array
         minItems: 1
