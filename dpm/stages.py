@@ -134,11 +134,10 @@ STAGES: dict[str, StageSpec] = {
             "random_rates",
             "candidates",
             "fixed",
-            "margin",
         ),
         "one",
         ("simulate.bar_speed", "label.mc_passes", "label.quantile", "label.score"),
-        ("taus", "random_rates", "candidates", "fixed", "horizon", "margin"),  # AVOID_READS
+        ("taus", "random_rates", "candidates", "fixed", "horizon"),  # AVOID_READS: per controller
     ),
     "avoid_branch": StageSpec(
         ("dpm.avoid.branches",),
@@ -191,8 +190,8 @@ AVOID_READS: dict[str, tuple[str, ...]] = {
     "reactive": ("fixed", "label.mc_passes", "label.quantile", "label.score"),
     "random": ("random_rates", "candidates"),
     "vision": ("taus", "horizon", "fixed"),
-    "sa": ("taus", "horizon", "candidates", "margin"),
-    "plan": ("taus", "horizon", "candidates", "margin"),
+    "sa": ("taus", "horizon", "candidates"),
+    "plan": ("taus", "horizon", "candidates"),
     "oracle": ("horizon", "candidates"),
 }
 AVOID_EPISODES = ("steps", "episodes", "test_scenarios", "scenario", "simulate.bar_speed")

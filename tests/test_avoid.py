@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from dpm.avoid.controllers import Oracle, Random, Task, check_tau, choose
-from dpm.avoid.episode import World, run
+from dpm.avoid.episode import Decision, World, run
 from dpm.avoid.plans import KINDS, Progress, candidates, plan
 from dpm.config import load_config
 from dpm.errors import InputError
@@ -52,15 +52,14 @@ def test_a_candidate_that_leaves_the_joint_limits_is_refused_naming_it() -> None
         plan("retract", 2, Progress(0.0, near), 3)
 
 
-def test_the_rule_carries_on_below_tau_and_else_takes_the_least_risk_beyond_the_margin() -> None:
+def test_the_rule_carries_on_below_tau_else_takes_the_first_safe_one_else_carries_on() -> None:
     opts = candidates(DURATIONS, Progress(0.0, task_target(0.0)), 4)
     assert choose(opts, np.array([0.4, 0.1, 0.1, 0.0]), 0.5) == 0
     assert choose(opts, np.array([0.6, 0.1, 0.1, 0.3]), 0.5) == 1  # hold before reverse
-    assert choose(opts, np.array([0.6, 0.2, 0.1, 0.1]), 0.5) == 2
+    assert choose(opts, np.array([0.6, 0.2, 0.1, 0.0]), 0.15) == 2  # the first at most tau
+    assert choose(opts, np.array([0.9, 0.8, 0.9, 0.7]), 0.5) == 0  # none safe: no maneuver
     assert choose(opts, np.array([1.0, 1.0, 1.0, 1.0]), 1.0) == 0  # tau 1: never deviates
-    # a margin: a maneuver only where it lowers the risk by more than that
-    assert choose(opts, np.array([0.9, 0.85, 0.9, 0.82]), 0.5, margin=0.1) == 0
-    assert choose(opts, np.array([0.9, 0.85, 0.9, 0.7]), 0.5, margin=0.1) == 3
+    assert choose(opts, np.array([1.0, 0.0, 1.0, 0.0]), 0.5) == 1  # oracle: first of the safe
 
 
 @pytest.mark.parametrize("tau", [-0.1, 1.5])
@@ -168,6 +167,24 @@ def test_a_learned_controller_scores_every_candidate_every_step(role: str, name:
     # at tau 0 every free warm step takes the least risky candidate
     assert len(free) and (risk[free] <= np.nanmin(ep["risk"][free], axis=1) + 1e-6).all()
     assert ep["depth"].shape == (40, 16, 16) and ep["frame"].dtype == np.uint8
+
+
+class _RetractOnce(Task):
+    """Takes a retract at step 9, committed; otherwise the first option (as every controller
+    does while a plan runs)."""
+
+    def decide(self, obs, options, running):
+        if obs.t == 9:
+            return Decision(plan("retract", 2, obs.progress, 1), keep=True)
+        return Decision(options[0])
+
+
+def test_a_committed_maneuver_runs_its_whole_part_before_the_next_choice() -> None:
+    ep = _closed_loop(_RetractOnce())
+    commit = plan("retract", 2, Progress(9.0, task_target(9.0)), 1).commit
+    assert commit >= 5  # the way up to the pose and the hold there
+    assert (ep["chosen"][9 : 9 + commit] == KINDS.index("retract")).all()
+    assert ep["chosen"][9 + commit] == KINDS.index("task")  # then the leg back
 
 
 def test_the_vision_controller_runs_its_one_maneuver_when_it_fires():

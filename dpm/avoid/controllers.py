@@ -13,11 +13,13 @@
             this controller family's ceiling).
 
 Learned and oracle controllers choose by one rule: carry on with the task while its risk (the
-largest p over the first h horizons) is at most tau, else take the candidate with the lowest
-risk (ties: task, hold, reverse, retract). A maneuver taken runs its own part (a hold or reverse
-its duration, a retract its way up and its hold: Plan.commit) before the next choice, so a
-retract is not turned back after one step; then the task resumes as soon as carrying on is safe
-again (the task plan's leg back), else the least risky candidate goes on. Every step the
+largest p over the first h horizons) is at most tau, else take the first candidate, in the order
+hold, reverse, retract (the cheaper first), whose risk is at most tau; where none is, carry on
+(no maneuver is predicted to escape: in contact, or too late, one costs the task and saves
+nothing). With the oracle's 0/1 risks this is "the least risky, ties in that order". A maneuver
+taken runs its own part (a hold or reverse its duration, a retract its way up and its hold:
+Plan.commit) before the next choice, so a retract is not turned back after one step; then the
+task resumes as soon as carrying on is safe again (the task plan's leg back). Every step the
 streaming model still takes the frame and the executed plan. Before the window is full (t < j)
 they carry on. The oracle's risks are exact, so it chooses every step (its maneuvers are not
 committed).
@@ -45,16 +47,13 @@ def check_tau(tau: float) -> float:
     return float(tau)
 
 
-def choose(options: list[Plan], risk: np.ndarray, tau: float, margin: float = 0.0) -> int:
+def choose(options: list[Plan], risk: np.ndarray, tau: float) -> int:
     """The rule of the learned and oracle controllers: the task (options[0]) while its risk is
-    at most tau, else the lowest risk (the first of equals: KINDS order) where it is more than
-    `margin` below the task's (a maneuver that barely lowers the risk is not worth its cost)."""
-    if options[0].kind == "task" and risk[0] <= tau:
-        return 0
-    best = int(np.argmin(risk))  # argmin takes the first of equal values
-    if options[0].kind == "task" and risk[0] - risk[best] <= margin:
-        return 0
-    return best
+    at most tau, else the first candidate (KINDS order: the cheaper maneuvers first) whose risk
+    is at most tau; where none is, the task (no maneuver is predicted to escape: one would
+    cost the task and not the contact)."""
+    safe = np.nonzero(risk <= tau)[0]
+    return int(safe[0]) if len(safe) else 0
 
 
 class Task:
@@ -153,16 +152,9 @@ class Learned(Task):
     needs_frames = True
 
     def __init__(
-        self,
-        role: str,
-        stream: Any,
-        tau: float,
-        horizon: int,
-        fixed: Mapping[str, Any] | None,
-        margin: float = 0.0,
+        self, role: str, stream: Any, tau: float, horizon: int, fixed: Mapping[str, Any] | None
     ) -> None:
         self.role, self.stream, self.tau, self.horizon = role, stream, check_tau(tau), horizon
-        self.margin = margin
         self.m = int(stream.plan_steps)
         if role == "vision" and fixed is None:
             raise InputError("--params: the 'vision' controller needs avoid.fixed")
@@ -187,6 +179,6 @@ class Learned(Task):
                 fired = self.fixed.maneuver(obs.progress, options)
                 return Decision(fired.plan, keep=fired.keep, risk=risk)
             return Decision(options[0], risk=risk)
-        index = choose(options, risk, self.tau, self.margin) if warm and not running else 0
+        index = choose(options, risk, self.tau) if warm and not running else 0
         self.stream.commit(index)
         return Decision(options[index], keep=index > 0 and not running, risk=risk)

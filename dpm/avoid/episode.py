@@ -193,7 +193,8 @@ def run(
         latency.append(time.perf_counter() - t0)
         chosen = decision.plan
         step = chosen.steps[0]
-        keep = decision.keep and chosen.commit > 1
+        # a plan taken with `keep` runs its committed part to the end, whatever comes
+        keep = (decision.keep or running is not None) and chosen.commit > 1
         running = Plan(chosen.kind, chosen.steps[1:], chosen.commit - 1) if keep else None
         # a task plan's leg back to the loop still belongs to the maneuver it ends
         on_loop = chosen.kind == "task" and step.phase == progress.phase + 1.0

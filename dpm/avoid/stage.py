@@ -83,8 +83,7 @@ def controller_for(
         return Random(setting, derive_seed(args.seed, "avoid", "random", args.scenario, args.split))
     if name == "reactive":
         return Reactive(params["fixed"], 1, load_detector(args, params), args.seed)
-    margin = float(params.get("margin", 0.0))
-    return Learned(name, stream, setting, params["horizon"], params.get("fixed"), margin)
+    return Learned(name, stream, setting, params["horizon"], params.get("fixed"))
 
 
 def load_detector(args: argparse.Namespace, params: dict[str, Any]) -> tuple:

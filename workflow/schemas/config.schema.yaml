@@ -541,7 +541,6 @@ properties:
         items: {type: number, minimum: 0, maximum: 1}
         description: risk thresholds swept on validation
       max_cost: {type: number, minimum: 0, maximum: 1, description: "task cost allowed when tau is chosen"}
-      margin: {type: number, minimum: 0, maximum: 1, description: "a maneuver's risk must be this far below the task's"}
       random_rates:
         type: array
         minItems: 1
