@@ -142,7 +142,7 @@ STAGES: dict[str, StageSpec] = {
     "avoid_branch": StageSpec(
         ("dpm.avoid.branches",),
         "avoid",
-        ("branches", "maneuvers", "candidates", "plan_steps", "steps"),
+        ("branches", "maneuvers", "candidates", "steps"),
         "one",
         ("simulate.bar_speed", "simulate.resolution", "pam.window", "pam.horizons"),
     ),

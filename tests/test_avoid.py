@@ -156,16 +156,21 @@ def _closed_loop(controller, seed: int = 5, steps: int = 40) -> dict[str, np.nda
 def test_a_learned_controller_scores_every_candidate_every_step(role: str, name: str, m: int):
     from dpm.avoid.controllers import Learned
 
-    ep = _closed_loop(Learned(role, _stream(name, m), 0.0, 6, None))
+    tau = 0.55  # the untrained model's risks lie about 0.53-0.6: some steps on either side
+    ep = _closed_loop(Learned(role, _stream(name, m), tau, 6, None))
     scored = np.isfinite(ep["risk"]).sum(1)
     window = 9
     assert (scored[:window] >= 3).all()  # free to choose: the task and at least two maneuvers
     assert (scored >= 1).all()  # committed to a maneuver: its own risk, still streamed
     free = np.flatnonzero(scored >= 3)
     free = free[free >= window]
-    risk = ep["risk"][np.arange(len(ep["chosen"])), ep["chosen"]]
-    # at tau 0 every free warm step takes the least risky candidate
-    assert len(free) and (risk[free] <= np.nanmin(ep["risk"][free], axis=1) + 1e-6).all()
+    # every free warm step: the first candidate (KINDS order) at most tau, else the task
+    assert len(free)
+    for t in free:
+        risk = ep["risk"][t]
+        ok = np.flatnonzero(risk <= tau)
+        assert ep["chosen"][t] == (ok[0] if len(ok) else KINDS.index("task"))
+    assert (ep["risk"][free, 0] > tau).any() and (ep["risk"][free, 0] <= tau).any()
     assert ep["depth"].shape == (40, 16, 16) and ep["frame"].dtype == np.uint8
 
 
@@ -182,7 +187,7 @@ class _RetractOnce(Task):
 def test_a_committed_maneuver_runs_its_whole_part_before_the_next_choice() -> None:
     ep = _closed_loop(_RetractOnce())
     commit = plan("retract", 2, Progress(9.0, task_target(9.0)), 1).commit
-    assert commit >= 5  # the way up to the pose and the hold there
+    assert commit >= 4  # the way up to the pose
     assert (ep["chosen"][9 : 9 + commit] == KINDS.index("retract")).all()
     assert ep["chosen"][9 + commit] == KINDS.index("task")  # then the leg back
 

@@ -25,7 +25,7 @@ CONFIG = load_config(["config.yaml"])
 BAR1 = CONFIG["scenarios"]["bar1_cw"]
 SPEEDS = [CONFIG["simulate"]["bar_speed"]]
 DURATIONS = {"hold": 3, "retract": 2, "reverse": 3}
-J, K, M = 4, 3, 5
+J, K, M = 4, 4, 5
 
 
 def test_the_twins_rollout_is_what_the_arm_then_does_byte_for_byte() -> None:
@@ -52,7 +52,7 @@ def explored() -> tuple[list[dict], list[dict]]:
     world = World(BAR1, 16)
     seeds = (3, derive_seed(3, "maneuvers"), derive_seed(3, "points"))
     try:
-        return explore(world, 60, SPEEDS, seeds, spec, DURATIONS, J, K, M, 0.2)
+        return explore(world, 60, SPEEDS, seeds, spec, DURATIONS, J, K, 0.2)
     finally:
         world.close()
 
@@ -60,7 +60,7 @@ def explored() -> tuple[list[dict], list[dict]]:
 def test_every_candidate_of_a_point_shares_its_window_and_runs_its_own_plan(explored) -> None:
     branches, points = explored
     assert len(points) >= 3
-    n = max(K + 1, M)
+    n = K + 1
     for p, point in enumerate(points):
         mine = [b for b in branches if b["point"] == p]
         kinds = [int(b["kind"]) for b in mine]
@@ -131,10 +131,12 @@ def test_pooled_batches_are_each_parts_own_in_the_order_asked() -> None:
         assert np.array_equal(y[i], t[0])
 
 
-def test_branches_made_for_another_window_are_refused() -> None:
+def test_branches_made_for_another_window_or_too_short_for_the_plan_are_refused() -> None:
     episodes, br = _pooled_parts()
     with pytest.raises(InputError, match="made for window 4, model 5"):
         BranchSamples(br.data, br.labels, "D", J + 1, K, episodes.norm, M)
+    with pytest.raises(InputError, match="pam.plan_steps is 6"):
+        BranchSamples(br.data, br.labels, "D", J, K, episodes.norm, K + 2)
 
 
 def test_avoid_branch_refuses_episodes_too_short_for_a_branch_point(tmp_path) -> None:

@@ -153,7 +153,8 @@ def test_plan_steps_retrains_the_plan_model_alone(project):
     jobs = _plan(project, {"avoid": {"plan_steps": m + 1}})
     assert jobs["avoid_train_pam"] == 1 and jobs["avoid_evaluate"] == 1
     assert jobs["avoid_val"] == 1  # the plan controller's own run
-    assert not {"simulate", "avoid_simulate", "avoid_label", "train_pam"} & set(jobs)
+    upstream = {"simulate", "avoid_simulate", "avoid_branch", "avoid_label", "train_pam"}
+    assert not upstream & set(jobs)
 
 
 def test_a_seventh_scenario_declared_in_an_overlay_gets_its_row(project, tmp_path):

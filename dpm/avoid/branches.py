@@ -7,13 +7,13 @@ answers the question for every candidate at the same moment: the arm runs the va
 task interrupted by random maneuvers, simulate's `varied_steps`) among the closed loop's
 prescribed bars (episode.World), and at random steps b (probability `avoid.branches.rate` a
 step) the state is copied into the twin arm and every candidate plan the controller would be
-offered there (plans.candidates) is rolled out for n = max(k + 1, m) steps. Each candidate gives
+offered there (plans.candidates) is rolled out for k + 1 steps. Each candidate gives
 one branch: the window the PAM reads (steps b-j .. b, shared by the point's candidates) followed
 by that candidate's states. The DDM labels branches like any episode (`dpm label`); contact
 truth is kept only for the audit. The episode itself goes on under its own plan.
 
-File (`avoid/data/{scenario}/branches.npz`): branches [N, T] with T = j + n + 1: states, actions
-(the window's executed actions, then the candidate's a_b .. a_b+n-1, zero where its plan has
+File (`avoid/data/{scenario}/branches.npz`): branches [N, T] with T = j + k + 2: states, actions
+(the window's executed actions, then the candidate's a_b .. a_b+k, zero where its plan has
 ended: the arm holds, as Plan.actions pads; the last step's action is never used), contact,
 contact_force; `point` [N] (which branch point), `kind` [N] (maneuvers.CODES of the candidate);
 per point [P]: depth and frame [P, j+1, R, R] (the window's frames), `episode`, `t`; `window`
@@ -50,7 +50,6 @@ def explore(
     durations: dict[str, int],
     window: int,
     horizons: int,
-    plan_steps: int,
     rate: float,
 ) -> tuple[list[dict[str, np.ndarray]], list[dict[str, np.ndarray]]]:
     """One varied episode with its branch points -> (branches, points): each branch's arrays
@@ -59,9 +58,7 @@ def explore(
     state = world.start(steps, speeds, bars_seed)
     policy = varied_steps(np.random.default_rng(policy_seed), spec)
     points_rng = np.random.default_rng(points_seed)
-    # the candidate's actions a_b .. a_b+k (labels b+1 .. b+k need s_b+k+1), and the whole plan
-    # the PAM reads at b where that is longer
-    after = max(horizons + 1, plan_steps)
+    after = horizons + 1  # the candidate's a_b .. a_b+k: labels b+1 .. b+k need s_b+k+1
     past: deque = deque(maxlen=window + 1)  # (state, depth, frame, action, contact, force)
     progress = Progress()
     branches: list[dict[str, np.ndarray]] = []
@@ -111,7 +108,7 @@ def main(args: argparse.Namespace) -> int:
     definition = params["scenario"]
     speeds = [bar.get("speed", params["simulate.bar_speed"]) for bar in definition["bars"]]
     j, k = int(params["pam.window"]), int(params["pam.horizons"])
-    if params["steps"] < j + max(k + 1, int(params["plan_steps"])) + 1:
+    if params["steps"] < j + k + 2:
         raise InputError(
             f"config key 'avoid.steps': {params['steps']} steps leave no branch point for "
             f"window {j} and {k} horizons"
@@ -126,7 +123,7 @@ def main(args: argparse.Namespace) -> int:
                 seeds = (base, derive_seed(base, "maneuvers"), derive_seed(base, "points"))
                 got, at = explore(
                     world, params["steps"], speeds, seeds, spec, params["candidates"],
-                    j, k, int(params["plan_steps"]), float(b["rate"]),
+                    j, k, float(b["rate"]),
                 )  # fmt: skip
                 branches += [{**g, "point": g["point"] + len(points)} for g in got]
                 points += [{**p, "episode": np.int32(e)} for p in at]

@@ -17,9 +17,9 @@ largest p over the first h horizons) is at most tau, else take the first candida
 hold, reverse, retract (the cheaper first), whose risk is at most tau; where none is, carry on
 (no maneuver is predicted to escape: in contact, or too late, one costs the task and saves
 nothing). With the oracle's 0/1 risks this is "the least risky, ties in that order". A maneuver
-taken runs its own part (a hold or reverse its duration, a retract its way up and its hold:
-Plan.commit) before the next choice, so a retract is not turned back after one step; then the
-task resumes as soon as carrying on is safe again (the task plan's leg back). Every step the
+taken runs its own part (a hold or reverse its duration, a retract its way up: Plan.commit)
+before the next choice, so a retract is not turned back after one step; then the task resumes
+as soon as carrying on is safe again (the task plan's leg back). Every step the
 streaming model still takes the frame and the executed plan. Before the window is full (t < j)
 they carry on. The oracle's risks are exact, so it chooses every step (its maneuvers are not
 committed).

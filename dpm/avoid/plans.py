@@ -36,8 +36,9 @@ ON_TASK_TOL = 1e-9  # rad: targets this close to the task's are on its loop
 @dataclass(frozen=True)
 class Plan:
     """A candidate: its kind, its steps (targets, task clock, actions) from now on, and how many
-    of them a controller that takes it commits to: a maneuver's own part (a retract's way out
-    and its hold, not the way back, which is the task plan's leg once carrying on is safe)."""
+    of them a controller that takes it commits to: a maneuver's own part (a retract's way up to
+    the pose; then the next choice holds it there, retracts on, or takes the task plan's leg
+    back once carrying on is safe)."""
 
     kind: str
     steps: tuple[Step, ...]
@@ -81,9 +82,9 @@ def plan(kind: str, duration: int, at: Progress, length: int) -> Plan | None:
         return Plan(kind, tuple(steps))
     steps = tuple(maneuver_steps(Maneuver(kind, duration), at.phase, at.target))
     commit = len(steps)
-    if kind == "retract":  # up to the last step held at the pose
+    if kind == "retract":  # its way up to the pose (then the next choice: stay, or go back)
         at_pose = [i for i, s in enumerate(steps) if np.allclose(s.target, RETRACT_POSE)]
-        commit = at_pose[-1] + 1 if at_pose else len(steps)
+        commit = at_pose[0] + 1 if at_pose else len(steps)
     return Plan(kind, steps, commit)
 
 

@@ -57,6 +57,11 @@ class BranchSamples:
             raise InputError(f"branches: made for window {int(self.data['window'])}, model {j}")
         if t < j + k + 1:
             raise InputError(f"branches of {t} steps: need j + k + 1 = {j + k + 1} for targets")
+        if self.plan_steps > t - j - 1:  # a plan past the branch's end would read zeros
+            raise InputError(
+                f"branches of {t - j - 1} steps after their point: plans of at most that many "
+                f"actions, pam.plan_steps is {self.plan_steps}"
+            )
         if self.labels.shape != (n, t):
             raise InputError(f"branch labels: shape {self.labels.shape}, expected ({n}, {t})")
         for key in ("depth", "frame"):
