@@ -48,7 +48,9 @@ def avoid_branch_flags(wildcards, input):
     """train-pam's --train-branches / --train-branch-labels, where there are branches."""
     if "branches" not in input.keys():
         return ""
-    return f"--train-branches {input.branches} --train-branch-labels {input.branch_labels}"
+    return (
+        f"--train-branches {input.branches} --train-branch-labels {input.branch_labels}"
+    )
 
 
 def avoid_test_inputs(wildcards):
