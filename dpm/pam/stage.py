@@ -28,9 +28,12 @@ from dpm.provenance import Stage
 FORMAT = 1
 
 
-def load_split(data_path: str, labels_path: str, modality: str) -> tuple[dict, np.ndarray]:
-    """One split's episodes (the arrays this modality needs) and its labels, shapes checked."""
-    data = load_npz(data_path, episode_shapes(modality))
+def load_split(
+    data_path: str, labels_path: str, modality: str, shapes: dict | None = None
+) -> tuple[dict, np.ndarray]:
+    """One split's episodes (the arrays this modality needs; `shapes`: another file's, e.g.
+    branches) and its labels, shapes checked."""
+    data = load_npz(data_path, shapes or episode_shapes(modality))
     labels = load_npz(labels_path, {"label": ("E", "T")})["label"]
     if labels.shape != data["states"].shape[:2]:
         raise InputError(
@@ -69,17 +72,9 @@ def load_branches(
         raise InputError("--train-branches and --train-branch-labels need as many files each")
     if paths and mode != "window":
         raise InputError(f"--train-branches: branches are windows; pam.mode is '{mode}'")
-    out = []
-    for path, labels_path in zip(paths, labels_paths, strict=True):
-        data = load_npz(path, branch_shapes(modality))
-        labels = load_npz(labels_path, {"label": ("N", "T")})["label"]
-        if labels.shape != data["states"].shape[:2]:
-            raise InputError(
-                f"{labels_path}: label shape {labels.shape} does not match {path} "
-                f"branches {data['states'].shape[:2]}"
-            )
-        out.append((data, labels.astype(bool)))
-    return out
+    shapes = branch_shapes(modality)
+    pairs = zip(paths, labels_paths, strict=True)
+    return [load_split(path, labels, modality, shapes) for path, labels in pairs]
 
 
 def header_for(name: str, cfg: PAMConfig, p: dict[str, Any], norm: dict, record: dict) -> dict:
