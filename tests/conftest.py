@@ -3,7 +3,6 @@
 import os
 import shutil
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -16,23 +15,16 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 
-SLURM_CLIENT = ("scontrol", "sinfo", "sacct", "squeue", "sbatch", "scancel")
-
-
 def pytest_configure(config: pytest.Config) -> None:
-    """Where a Slurm client is installed (`make test-slurm` installs one) but no controller
-    answers, every snakemake start waits 9-10 s: its Slurm executor plugin runs `scontrol show
-    config` when it is imported, and scontrol retries the controller. The tests that leave the
-    Slurm tests out (`-m 'not slurm'`, the default) run the local executor only, so they hide
-    the client: commands of its names that fail at once, first on PATH."""
-    if "not slurm" not in (config.option.markexpr or "") or not shutil.which("scontrol"):
+    """The tests that leave the Slurm tests out (`-m 'not slurm'`, the default) hide a Slurm
+    client (slurm_cluster.hide_client: its executor plugin's probe costs every snakemake start
+    9-10 s where no controller answers), whether or not one is installed yet: the CI smoke tests
+    may install it midway. Their cluster fixture shows the real client again."""
+    if "not slurm" not in (config.option.markexpr or ""):
         return
-    shims = Path(tempfile.mkdtemp(prefix="dpm-no-slurm-"))
-    for name in SLURM_CLIENT:
-        shim = shims / name
-        shim.write_text(f"#!/bin/sh\necho '{name}: hidden from the local tests' >&2\nexit 1\n")
-        shim.chmod(0o755)
-    os.environ["PATH"] = f"{shims}{os.pathsep}{os.environ['PATH']}"
+    from slurm_cluster import hide_client
+
+    shims = hide_client()
     config.add_cleanup(lambda: shutil.rmtree(shims, ignore_errors=True))
 
 

@@ -20,13 +20,51 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 SLURM_CONF = Path("/etc/slurm/slurm.conf")
 BACKUP = SLURM_CONF.with_name("slurm.conf.dpm-backup")
 BINARIES = ("munged", "mungekey", "slurmctld", "slurmd", "sbatch", "squeue", "sinfo", "srun")
 PACKAGES = ("slurm-wlm", "munge")
+CLIENT = ("scontrol", "sinfo", "sacct", "squeue", "sbatch", "scancel", "srun")
+# The folder of stand-ins that hide the client (hide_client), recorded for client_visible.
+HIDDEN = "DPM_TESTS_SLURM_HIDDEN"
+
+
+def hide_client() -> Path:
+    """Put commands of the client's names that fail at once first on PATH.
+
+    Where a Slurm client is installed but no controller answers, every snakemake start waits
+    9-10 s: its Slurm executor plugin runs `scontrol show config` when it is imported, and
+    scontrol retries the controller. Tests of the local executor need no client. Returns the
+    folder (the caller removes it); `client_visible` undoes the hiding for a cluster's tests."""
+    shims = Path(tempfile.mkdtemp(prefix="dpm-no-slurm-"))
+    for name in CLIENT:
+        shim = shims / name
+        shim.write_text(f"#!/bin/sh\necho '{name}: hidden from the local tests' >&2\nexit 1\n")
+        shim.chmod(0o755)
+    os.environ["PATH"] = f"{shims}{os.pathsep}{os.environ['PATH']}"
+    os.environ[HIDDEN] = str(shims)
+    return shims
+
+
+@contextmanager
+def client_visible() -> Iterator[None]:
+    """The real client on PATH inside the block (a no-op where hide_client was not called)."""
+    shims = os.environ.get(HIDDEN)
+    if not shims:
+        yield
+        return
+    before = os.environ["PATH"]
+    os.environ["PATH"] = os.pathsep.join(d for d in before.split(os.pathsep) if d != shims)
+    try:
+        yield
+    finally:
+        os.environ["PATH"] = before
 
 
 def missing_binaries() -> list[str]:

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from slurm_cluster import Cluster, ensure_slurm
+from slurm_cluster import Cluster, client_visible, ensure_slurm
 from workflow_helpers import (
     RESULTS,
     TINY,
@@ -55,6 +55,12 @@ SUBMITTED = re.compile(
 
 @pytest.fixture(scope="module")
 def cluster():
+    # `make test` hides the client from the local tests (conftest.py); these need it.
+    with client_visible():
+        yield from _cluster()
+
+
+def _cluster():
     reason = ensure_slurm()
     if reason:
         pytest.skip(reason)
