@@ -257,21 +257,36 @@ def _module_file(name: str, root: Path) -> Path | None:
 def _imported(name: str, path: Path, top_level_only: bool, root: Path) -> set[str]:
     """dpm modules named by `path`'s import statements (function-local ones too, unless
     `top_level_only`: a package's __init__ reached as a parent runs only its top level)."""
-    tree = ast.parse(path.read_text(), filename=str(path))
-    nodes = tree.body if top_level_only else list(ast.walk(tree))
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     found: set[str] = set()
+    for module, level, names in _import_statements(path.read_text(), top_level_only):
+        base = module
+        if level:
+            parent = package.split(".")[: len(package.split(".")) - level + 1]
+            base = ".".join(parent + ([module] if module else []))
+        if names is None:  # `import a.b`
+            found.add(module)
+            continue
+        found.add(base)
+        found |= {f"{base}.{alias}" for alias in names}  # `from pkg import mod`
+    return {m for m in found if m.split(".")[0] == "dpm" and _module_file(m, root)}
+
+
+@cache  # keyed by the text: the Snakefile hashes every stage, and most files reach many
+def _import_statements(
+    source: str, top_level_only: bool
+) -> tuple[tuple[str, int, tuple[str, ...] | None], ...]:
+    """(module, relative level, imported names or None for `import m`) of each import."""
+    tree = ast.parse(source)
+    nodes = tree.body if top_level_only else ast.walk(tree)
+    out: list[tuple[str, int, tuple[str, ...] | None]] = []
     for node in nodes:
         if isinstance(node, ast.Import):
-            found |= {alias.name for alias in node.names}
+            out += [(alias.name, 0, None) for alias in node.names]
         elif isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level:
-                parent = package.split(".")[: len(package.split(".")) - node.level + 1]
-                base = ".".join(parent + ([node.module] if node.module else []))
-            found.add(base)
-            found |= {f"{base}.{alias.name}" for alias in node.names}  # `from pkg import mod`
-    return {m for m in found if m.split(".")[0] == "dpm" and _module_file(m, root)}
+            names = tuple(alias.name for alias in node.names)
+            out.append((node.module or "", node.level, names))
+    return tuple(out)
 
 
 @cache

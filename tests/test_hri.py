@@ -434,7 +434,8 @@ def test_learning_curve_table_and_its_models_never_see_a_test_subject(hri_projec
     import pandas as pd
     from workflow_helpers import TINY, env_for
 
-    from dpm.hri.curve import COLUMNS, point_name, points
+    from dpm.hri.curve import COLUMNS
+    from dpm.hri.curve_points import point_name, points
 
     curve = tiny_params()["curve"]
     table = pd.read_csv(hri_project / CURVE_TARGETS[0])
@@ -486,7 +487,7 @@ def test_curve_split_refuses_a_test_subject(hri_project: Path, capsys) -> None:
 
 
 def test_curve_epochs_show_every_model_about_the_same_samples() -> None:
-    from dpm.hri.curve import points
+    from dpm.hri.curve_points import points
     from dpm.stages import curve_epochs as epochs_for
 
     curve = {"subjects": [4, 36], "steps": 500, "long": {"subjects": 9, "steps": [500, 3000]},

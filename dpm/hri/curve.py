@@ -28,6 +28,7 @@ import pandas as pd
 
 from dpm.config import parse_params
 from dpm.errors import InputError
+from dpm.hri.curve_points import point_name
 from dpm.hri.folds import read_folds, stack
 from dpm.hri.scores import HRI, anticipation, feint_alarms
 from dpm.hri.tables import exact_thresholds
@@ -42,40 +43,6 @@ COLUMNS = [
     "MCC_test_lo", "MCC_test_hi", "AUC_test", "MCC_val", "threshold_val", "feint_alarms",
     "feints", "contacts_anticipated", "touches",
 ]  # fmt: skip
-
-
-def points(curve: dict[str, Any]) -> list[tuple[int, int]]:
-    """(training subjects, steps a session) of every point, each once, sorted."""
-    out = {(int(n), int(curve["steps"])) for n in curve["subjects"]}
-    out |= {(int(curve["long"]["subjects"]), int(s)) for s in curve["long"]["steps"]}
-    return sorted(out)
-
-
-def point_name(n: int, s: int) -> str:
-    return f"n{n}_s{s}"
-
-
-def pool(curve: dict[str, Any], hri: dict[str, Any], train_fold: list[str]) -> list[str]:
-    """The training pool in order: the train fold, then the curve's extra subjects."""
-    need = max(int(n) for n in curve["subjects"])
-    extra = max(0, need - len(train_fold))
-    first = hri["subjects"] + 1
-    return sorted(train_fold) + [f"S{i:02d}" for i in range(first, first + extra)]
-
-
-def check(curve: dict[str, Any], hri: dict[str, Any], train_fold: list[str]) -> None:
-    """InputError naming the key when a point cannot be built from this config."""
-    long = curve["long"]
-    if long["subjects"] > len(train_fold):
-        raise InputError(
-            f"config key 'hri.curve.long.subjects': {long['subjects']} exceeds the train fold's"
-            f" {len(train_fold)} subjects (hri.folds.train)"
-        )
-    for key, steps in (("steps", [curve["steps"]]), ("long.steps", long["steps"])):
-        if max(steps) > hri["steps"]:
-            raise InputError(
-                f"config key 'hri.curve.{key}': {max(steps)} exceeds hri.steps ({hri['steps']})"
-            )
 
 
 def split_main(args: argparse.Namespace) -> int:
