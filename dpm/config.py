@@ -1,7 +1,8 @@
 """The config: schema validation with one-line errors, stage params from the CLI, seeds.
 
-Snakemake validates the whole config against workflow/schemas/config.schema.yaml at parse time;
-each `dpm <stage>` validates its own section again, so a stage run by hand refuses bad input too.
+Snakemake validates the whole config against workflow/schemas/config.schema.yaml (and the
+section files it names) at parse time; each `dpm <stage>` validates its own section again, so a
+stage run by hand refuses bad input too.
 """
 
 from __future__ import annotations
@@ -23,7 +24,15 @@ SCHEMA_PATH = Path(__file__).resolve().parent.parent / "workflow" / "schemas" / 
 
 @functools.cache
 def schema() -> dict[str, Any]:
-    return yaml.safe_load(SCHEMA_PATH.read_text())
+    """The whole schema, each section's file (`$ref: <section>.schema.yaml`) read in place, as
+    Snakemake's `validate` resolves it."""
+    root = yaml.safe_load(SCHEMA_PATH.read_text())
+    for name, section in root["properties"].items():
+        if "$ref" in section:
+            root["properties"][name] = yaml.safe_load(
+                (SCHEMA_PATH.parent / section["$ref"]).read_text()
+            )
+    return root
 
 
 def _first_error(instance: Any, sub_schema: dict[str, Any], prefix: str) -> str | None:

@@ -11,6 +11,7 @@ import yaml
 from dpm import stages
 from dpm.cli import COMMANDS
 from dpm.config import SCHEMA_PATH, parse_params, stage_of
+from dpm.config import schema as config_schema
 from dpm.errors import InputError
 from dpm.provenance import Stage, code_hash
 from dpm.stages import STAGES, sources, stage_params
@@ -98,7 +99,7 @@ def test_every_declared_key_is_named_in_the_stage_code():
 
 
 def test_every_config_key_is_read_by_a_stage_or_the_workflow():
-    schema = yaml.safe_load(SCHEMA_PATH.read_text())
+    schema = config_schema()
     read = {f"{s.section}.{k}" for s in STAGES.values() for k in s.reads if s.section}
     whole = {s.section for s in STAGES.values() if s.reads == ("*",)}
     for section, sub in schema["properties"].items():

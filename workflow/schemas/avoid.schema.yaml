@@ -1,0 +1,93 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+# The config's `avoid` section (config.schema.yaml names every section).
+type: object
+additionalProperties: false
+description: the closed loop (thesis ch. 5, dpm/avoid); controllers compared on paired episodes
+required: [scenario, maneuvers, data, plan_steps, models, controllers, steps, test_scenarios,
+           episodes, horizon,
+           taus, max_cost, random_rates, candidates, fixed, bootstrap]
+properties:
+  scenario: {type: string, description: "the scenario whose varied episodes train its PAMs"}
+  maneuvers:
+    type: object
+    description: simulate.maneuvers of its varied training episodes (same keys)
+  data:
+    type: object
+    additionalProperties: false
+    required: [train, val, test]
+    description: varied episodes of avoid.scenario per split (its PAMs' data)
+    properties:
+      train: {type: integer, minimum: 1}
+      val: {type: integer, minimum: 1}
+      test: {type: integer, minimum: 1}
+  branches:
+    type: object
+    additionalProperties: false
+    required: [episodes, rate]
+    description: counterfactual branches (dpm avoid-branch), added to the PAMs' training data
+    properties:
+      episodes: {type: integer, minimum: 1, description: "varied episodes that branch"}
+      rate: {type: number, exclusiveMinimum: 0, maximum: 1, description: "branch points a step"}
+  plan_steps: {type: integer, minimum: 1, maximum: 50, description: "m of the plan model"}
+  models:
+    type: object
+    additionalProperties: false
+    required: [vision, sa, plan]
+    description: the PAM configuration of each learned controller (vision one without SA)
+    properties:
+      vision: {type: string, pattern: "^Conv(LSTM|GRU)-(D|F|DF)$"}
+      sa: {type: string, pattern: "^Conv(LSTM|GRU)-SA-(D|F|DF)$|^SA-only$"}
+      plan: {type: string, pattern: "^Conv(LSTM|GRU)-SA-(D|F|DF)$|^SA-only$"}
+  controllers:
+    type: array
+    minItems: 1
+    uniqueItems: true
+    items: {enum: [none, reactive, random, vision, sa, plan, oracle]}
+  steps: {type: integer, minimum: 20, description: control steps of a closed-loop episode}
+  test_scenarios:
+    type: array
+    minItems: 1
+    uniqueItems: true
+    items: {type: string}
+    description: the scenarios whose closed-loop test episodes are scored
+  episodes:
+    type: object
+    additionalProperties: false
+    required: [val, test]
+    properties:
+      val: {type: integer, minimum: 1, description: "validation episodes (avoid.scenario)"}
+      test: {type: integer, minimum: 1, description: "test episodes of each test scenario"}
+  horizon: {type: integer, minimum: 1, description: "h: risk = max(p_t+1 .. p_t+h)"}
+  taus:
+    type: array
+    minItems: 1
+    items: {type: number, minimum: 0, maximum: 1}
+    description: risk thresholds swept on validation
+  max_cost: {type: number, minimum: 0, maximum: 1, description: "task cost allowed when tau is chosen"}
+  random_rates:
+    type: array
+    minItems: 1
+    items: {type: number, minimum: 0, maximum: 1}
+  candidates:
+    type: object
+    additionalProperties: false
+    minProperties: 1
+    description: maneuver kind -> duration (control steps) of the candidates offered
+    properties:
+      hold: {type: integer, minimum: 1}
+      retract: {type: integer, minimum: 0}
+      reverse: {type: integer, minimum: 1}
+  fixed:
+    type: object
+    additionalProperties: false
+    required: [kind, duration]
+    properties:
+      kind: {enum: [hold, retract, reverse]}
+      duration: {type: integer, minimum: 0}
+  bootstrap:
+    type: object
+    additionalProperties: false
+    required: [samples, level]
+    properties:
+      samples: {type: integer, minimum: 1}
+      level: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
