@@ -116,14 +116,12 @@ class Pooled:
         """Samples idx (in any order) -> the parts' batches, concatenated in idx's order."""
         idx = np.asarray(idx)
         part = np.searchsorted(self.offsets, idx, side="right")
-        out: list[Any] = [None] * len(idx)
+        where, batches = [], []
         for p, source in enumerate([self.episodes, *self.branches]):
-            where = np.nonzero(part == p)[0]
-            if not len(where):
-                continue
-            local = idx[where] - (self.offsets[p - 1] if p else 0)
-            frames, sa, y = source.batch(local)
-            for i, w in enumerate(where):
-                out[w] = (frames[i], sa[i], y[i])
-        frames, sa, y = (np.stack([o[n] for o in out]) for n in range(3))
+            mine = np.nonzero(part == p)[0]
+            if len(mine):
+                where.append(mine)
+                batches.append(source.batch(idx[mine] - (self.offsets[p - 1] if p else 0)))
+        back = np.argsort(np.concatenate(where))  # the parts' rows back into idx's order
+        frames, sa, y = (np.concatenate([b[n] for b in batches])[back] for n in range(3))
         return frames, sa, y
