@@ -16,6 +16,7 @@ from dpm.commands import COMMANDS, CONFIGFILE, PARAMS
 from dpm.config import fill_from_configfile
 from dpm.errors import InputError
 from dpm.memory import keep_freed_memory
+from dpm.recover import rebuild_hint
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -62,7 +63,8 @@ def main(argv: list[str] | None = None) -> int:
         rc = module.main(args)
         sys.stdout.flush()
     except InputError as exc:
-        print(f"dpm {args.command}: error: {exc}", file=sys.stderr)
+        hint = "" if exc.artifact is None else rebuild_hint(exc.artifact)
+        print(f"dpm {args.command}: error: {exc}{hint}", file=sys.stderr)
         return 2
     except BrokenPipeError:
         # The reader went away (`dpm audit --json | head`): stop quietly, as a shell tool does.

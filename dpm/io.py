@@ -98,11 +98,9 @@ def check_finite(arrays: Mapping[str, np.ndarray], where: str) -> None:
 
 
 def unreadable(path: Path, what: str) -> InputError:
-    """The error for a missing or unreadable artifact: names it and, for an artifact of a
-    workflow's results/, the command that rebuilds it."""
-    from dpm.recover import rebuild_hint
-
-    return InputError(f"{path}: {what}{rebuild_hint(path)}")
+    """The error for a missing or unreadable artifact: names it, and carries it for the CLI to
+    add the command that rebuilds it (InputError.artifact)."""
+    return InputError(f"{path}: {what}", artifact=path)
 
 
 def check_shapes(

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -17,6 +18,7 @@ from dpm import audit
 from dpm.errors import InputError
 from dpm.io import load_npz, save_npz
 from dpm.provenance import Stage
+from dpm.recover import rebuild_hint
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = {"seed": 0, "babble": {"steps": 30}, "label": {"quantile": 0.9}}
@@ -80,14 +82,16 @@ def test_an_unreadable_artifact_names_its_rebuild_command(project):
     raw.write_bytes(raw.read_bytes()[:20])
     with pytest.raises(InputError) as err:
         load_npz(raw)
-    msg = str(err.value)
+    msg = str(err.value) + rebuild_hint(err.value.artifact)  # what the CLI prints (dpm/cli.py)
     assert "\n" not in msg and msg.startswith("results/data/raw.npz: not a readable .npz file")
     assert msg.endswith(
         "; rebuild it: snakemake -j2 --force results/data/raw.npz --configfile configs/small.yaml"
     )
     raw.unlink()
-    with pytest.raises(InputError, match=r"not found; rebuild it: snakemake -j2 results/data/raw"):
+    with pytest.raises(InputError) as err:
         load_npz(raw)
+    hint = rebuild_hint(err.value.artifact)
+    assert hint.startswith("; rebuild it: snakemake -j2 results/data/raw")
 
 
 def test_a_profiles_own_folder_names_that_profile(project, capsys):
@@ -97,8 +101,10 @@ def test_a_profiles_own_folder_names_that_profile(project, capsys):
     with Stage("babble", {"steps": 30}, inputs=[], outputs=[raw], seeds={"seed": 0}):
         save_npz(raw, {"x": np.arange(3)})
     Path(raw).write_bytes(b"not a zip")
-    with pytest.raises(InputError, match="rebuild it: .* --configfile configs/other.yaml$"):
+    with pytest.raises(InputError) as err:
         load_npz(raw)
+    assert re.search("rebuild it: .* --configfile configs/other.yaml$", rebuild_hint(raw))
+    assert Path(err.value.artifact) == Path(raw)
     Path(raw).unlink()
     with Stage("babble", {"steps": 30}, inputs=[], outputs=[raw], seeds={"seed": 0}):
         save_npz(raw, {"x": np.arange(3)})
