@@ -53,6 +53,19 @@ SUBMITTED = re.compile(
 )
 
 
+def test_the_local_tests_hide_a_slurm_client(request):
+    """`make test` (-m 'not slurm') puts stand-ins for the client that fail at once first on PATH
+    (conftest.py): where one is installed and no controller answers, the executor plugin's probe
+    costs every snakemake start 9-10 s. `client_visible` takes them off for the cluster's tests."""
+    if "not slurm" not in (request.config.option.markexpr or ""):
+        pytest.skip("the Slurm tests are selected: the client is not hidden")
+    res = subprocess.run(["scontrol", "ping"], capture_output=True, text=True)
+    assert res.returncode != 0 and "hidden from the local tests" in res.stderr
+    with client_visible():
+        found = shutil.which("scontrol")
+        assert found is None or "dpm-no-slurm-" not in found
+
+
 @pytest.fixture(scope="module")
 def cluster():
     # `make test` hides the client from the local tests (conftest.py); these need it.
