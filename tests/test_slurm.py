@@ -224,6 +224,9 @@ def test_tiny_profile_through_slurm_matches_local(cluster, tmp_path):
     """The whole tiny DAG: about 6 minutes on 2 cores (make test-slurm only)."""
     project = copy_project(tmp_path / "project")
     report = slurm_then_local(cluster, project, [])
-    # every rule the workflow defines (but the local target `all`) went through sbatch
-    rules = workflow_rules(project) - {"seeds_table"}  # in the DAG with several pam.seeds only
+    # every rule of `all`'s DAG went through sbatch (the local target `all` aside): not
+    # seeds_table (several pam.seeds only) nor the HRI learning curve's rules
+    # (tables/hri_curve.csv, built on request: workflow/rules/hri_curve.smk)
+    rules = {r for r in workflow_rules(project) if not r.startswith("hri_curve")}
+    rules -= {"seeds_table"}
     assert set(report["per_rule"]) == rules, (report["per_rule"], sorted(rules))
