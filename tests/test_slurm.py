@@ -221,7 +221,7 @@ def test_profile_runs_first_jobs_through_slurm(cluster, tmp_path):
 
 @pytest.mark.slurm
 def test_tiny_profile_through_slurm_matches_local(cluster, tmp_path):
-    """The whole tiny DAG: about 6 minutes on 2 cores (make test-slurm only)."""
+    """The whole tiny DAG: about 9 minutes on 2 cores (make test-slurm only)."""
     project = copy_project(tmp_path / "project")
     report = slurm_then_local(cluster, project, [])
     # every rule of `all`'s DAG went through sbatch (the local target `all` aside): not
