@@ -1,7 +1,7 @@
 """The config: schema validation with one-line errors, stage params from the CLI, seeds.
 
-Snakemake validates the whole config against workflow/schemas/config.schema.yaml (and the
-section files it names) at parse time; each `dpm <stage>` validates its own section again, so a
+Snakemake validates the whole config against dpm/schemas/config.schema.yaml (package data, and
+the section files it names) at parse time; each `dpm <stage>` validates its own section again, so a
 stage run by hand refuses bad input too.
 """
 
@@ -19,7 +19,9 @@ import yaml
 
 from dpm.errors import InputError
 
-SCHEMA_PATH = Path(__file__).resolve().parent.parent / "workflow" / "schemas" / "config.schema.yaml"
+SCHEMA_PATH = Path(__file__).resolve().parent / "schemas" / "config.schema.yaml"  # package data
+# The checkout dpm runs from, when it runs from one (its config.yaml: the quick profile).
+PROJECT_ROOT = Path(__file__).resolve().parent.parent
 
 
 @functools.cache
@@ -149,9 +151,9 @@ def load_config(configfiles: list[str], root: Path | None = None) -> dict[str, A
 
 def defaults() -> dict[str, Any]:
     """The project's own config.yaml (the quick profile), wherever dpm runs from."""
-    config = load_config([], root=SCHEMA_PATH.parents[2])
+    config = load_config([], root=PROJECT_ROOT)
     if config is None:
-        raise InputError(f"{SCHEMA_PATH.parents[2] / 'config.yaml'}: not found")
+        raise InputError(f"{PROJECT_ROOT / 'config.yaml'}: not found")
     return config
 
 
@@ -244,7 +246,7 @@ def fill_from_configfile(args: Any, command: str) -> list[str]:
     overlaid with the files (as Snakemake merges them, and checked as the workflow checks it)
     and args.seed, when not given, to the config's seed. Returns the replacement words for the
     --configfile option (`--params JSON [--seed N]`), so the recorded command stands alone."""
-    root = Path.cwd() if (Path.cwd() / "config.yaml").is_file() else SCHEMA_PATH.parents[2]
+    root = Path.cwd() if (Path.cwd() / "config.yaml").is_file() else PROJECT_ROOT
     config = load_config(list(args.configfile), root=root)
     if config is None:
         raise InputError(f"--configfile: no config.yaml in {Path.cwd()} or {root}")

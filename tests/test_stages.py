@@ -10,7 +10,7 @@ import yaml
 
 from dpm import stages
 from dpm.cli import COMMANDS
-from dpm.config import SCHEMA_PATH, parse_params, stage_of
+from dpm.config import PROJECT_ROOT, parse_params, stage_of
 from dpm.config import schema as config_schema
 from dpm.errors import InputError
 from dpm.provenance import Stage, code_hash
@@ -28,7 +28,7 @@ WORKFLOW_KEYS |= {"avoid.data"}
 
 
 def _config():
-    return yaml.safe_load((SCHEMA_PATH.parents[2] / "config.yaml").read_text())
+    return yaml.safe_load((PROJECT_ROOT / "config.yaml").read_text())
 
 
 def _copy(tmp_path):

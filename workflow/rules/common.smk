@@ -20,7 +20,7 @@ try:
 except InputError as exc:
     sys.stderr.write(f"dpm: error: {exc}\n")
     sys.exit(2)
-validate(config, "../schemas/config.schema.yaml")
+validate(config, "../../dpm/schemas/config.schema.yaml")
 
 # slug -> definition: the config's `scenarios:` section (docs/scenarios.md); TRAINING: those
 # with `train: true`, whose train and val splits train and select every PAM.
