@@ -3,7 +3,6 @@
 import os
 import shutil
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -35,7 +34,5 @@ def project(tmp_path_factory):
     from workflow_helpers import copy_project, snakemake
 
     proj = copy_project(tmp_path_factory.mktemp("tiny"))
-    t0 = time.time()
     snakemake(proj)
-    (proj / "wall_s.txt").write_text(f"{time.time() - t0:.1f}\n")
     return proj

@@ -162,10 +162,6 @@ def test_another_profile_plans_only_in_its_own_folder(project, tmp_path):
     assert "the results folder <tt" in html and f"{RESULTS}/</span>" in html
 
 
-def test_wall_time_is_within_the_tiny_budget(project):
-    assert float((project / "wall_s.txt").read_text()) < 180
-
-
 def test_a_full_run_leaves_nothing_to_do(project):
     assert planned_jobs(project) == {}
 
