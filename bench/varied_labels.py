@@ -19,9 +19,9 @@ from dpm.ddm.model import load_ddm
 from dpm.io import load_json
 from dpm.label.report import dilate, match_counts, prf
 from dpm.label.stage import label_episodes
+from dpm.params import stage_params
 from dpm.scenarios import splits
 from dpm.simulate import simulate
-from dpm.stages import stage_params
 
 
 def main() -> None:

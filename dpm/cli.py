@@ -1,7 +1,8 @@
-"""`dpm <stage>`: parse the command line and dispatch to the stage's module. Nothing else.
+"""`dpm <stage>`: parse the command line and dispatch to the stage's entry. Nothing else.
 
 Every stage takes its own config section as JSON (`--params`), the global `--seed`, and explicit
-input and output paths. Bad input raises dpm.errors.InputError: one line on stderr, exit code 2.
+input and output paths; dpm/stages.py declares each one. Bad input raises dpm.errors.InputError:
+one line on stderr, exit code 2.
 """
 
 from __future__ import annotations
@@ -12,19 +13,20 @@ import logging
 import os
 import sys
 
-from dpm.commands import COMMANDS, CONFIGFILE, PARAMS
 from dpm.config import fill_from_configfile
 from dpm.errors import InputError
 from dpm.memory import keep_freed_memory
 from dpm.recover import rebuild_hint
+from dpm.stages import STAGES, by_command
+from dpm.stagespec import CONFIGFILE, PARAMS
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dpm", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="STAGE")
-    for name, (_module, help_, arguments) in COMMANDS.items():
-        p = sub.add_parser(name, help=help_, description=help_)
-        for flags, kwargs in arguments:
+    for spec in STAGES.values():
+        p = sub.add_parser(spec.command, help=spec.help, description=spec.help)
+        for flags, kwargs in spec.parser_arguments():
             if (flags, kwargs) == PARAMS:  # the section as JSON, or from the config's YAML
                 group = p.add_mutually_exclusive_group(required=True)
                 for opt_flags, opt_kwargs in (PARAMS, CONFIGFILE):
@@ -52,7 +54,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(format="%(message)s", level=logging.WARNING)  # one line a warning
     keep_freed_memory()  # every stage: see dpm/memory.py
-    module = importlib.import_module(COMMANDS[args.command][0])
+    _, spec = by_command(args.command)
+    run = getattr(importlib.import_module(spec.module), spec.function)
     try:
         if getattr(args, "params", "") is None:
             words = fill_from_configfile(args, args.command)
@@ -60,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
                 sys.argv[1:] = without_configfile(sys.argv[1:]) + words
         if getattr(args, "seed", 0) is None:
             raise InputError("--seed: required with --params (or give --configfile)")
-        rc = module.main(args)
+        rc = run(args)
         sys.stdout.flush()
     except InputError as exc:
         hint = "" if exc.artifact is None else rebuild_hint(exc.artifact)

@@ -230,13 +230,11 @@ def _scenarios_error(given: dict[str, Any]) -> str | None:
 
 
 def stage_of(command: str) -> str:
-    """The stage (dpm/stages.py) that `dpm <command>` runs."""
-    from dpm.stages import STAGES
+    """The stage (dpm/stages.py) that `dpm <command>` runs, when it reads a config section."""
+    from dpm.stages import by_command
 
-    stage = {"results-md": "results_page", "hri-tables": "hri_render", "hri-figures": "hri_render"}
-    stage["seeds-table"] = "seeds_table"
-    name = stage.get(command, command.replace("-", "_"))
-    if name not in STAGES or STAGES[name].section is None:
+    name, spec = by_command(command)
+    if spec.section is None:
         raise InputError(f"--configfile: dpm {command} reads no config section")
     return name
 
@@ -251,7 +249,7 @@ def fill_from_configfile(args: Any, command: str) -> list[str]:
     if config is None:
         raise InputError(f"--configfile: no config.yaml in {Path.cwd()} or {root}")
     validate_config(config)
-    from dpm.stages import stage_params
+    from dpm.params import stage_params
 
     stage = stage_of(command)
     args.params = json.dumps(

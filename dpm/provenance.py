@@ -22,17 +22,18 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from dpm.imports import PACKAGE_DIR, sources
 from dpm.io import save_json, sha256
-from dpm.stages import PACKAGE_DIR, STAGES, sources
+from dpm.stages import STAGES
 
 
 def code_hash(stage: str, root: Path = PACKAGE_DIR) -> str:
     """sha256 over the relative paths and bytes of every file `dpm <stage>` imports or reads
-    (dpm/stages.py follows the imports; first 16 hex). Snakemake puts it into each rule's params,
+    (dpm/imports.py follows the imports; first 16 hex). Snakemake puts it into each rule's params,
     so editing dpm/pam/ reruns train_pam onward and leaves simulation alone."""
     if stage not in STAGES:
         raise KeyError(f"unknown stage '{stage}'")
-    files = {p for m in ("dpm.cli", *STAGES[stage].modules) for p in sources(m, root)}
+    files = {p for m in ("dpm.cli", STAGES[stage].module) for p in sources(m, root)}
     h = hashlib.sha256()
     for path in sorted(files):
         h.update(str(path.relative_to(root)).encode())

@@ -17,15 +17,15 @@ from pathlib import Path
 from typing import Any
 
 from dpm.config import load_config
-from dpm.provenance import params_hash, sidecar_path
-from dpm.stages import (
+from dpm.params import (
     AVOID_ROLES,
     CURVE_POINT,
-    STAGES,
     avoid_stage_params,
     curve_stage_params,
     stage_params,
 )
+from dpm.provenance import params_hash, sidecar_path
+from dpm.stages import STAGES
 
 
 def project_of(path: str | Path) -> tuple[Path, Path] | None:
@@ -59,7 +59,7 @@ def profiles(root: Path) -> dict[tuple[str, ...], dict[str, Any]]:
 
 
 def params_match(record: Mapping[str, Any], config: Mapping[str, Any]) -> bool:
-    """Whether a sidecar's params are the keys its stage reads of `config` (dpm/stages.py); an
+    """Whether a sidecar's params are the keys its stage reads of `config` (dpm/params.py); an
     artifact of the HRI rules (in a `hri/` folder) with their `hri.label` / `hri.pam` keys, one
     of the closed loop's (in an `avoid/` folder) with avoid_stage_params'."""
     stage = record.get("stage") or ""

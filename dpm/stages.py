@@ -1,325 +1,391 @@
-"""What each stage reads: its config keys and its code (docs/architecture.md, Precise reruns).
+"""The stage registry: every `dpm` subcommand declared once (docs/architecture.md, Stages).
 
-A rule's params carry `stage_params(config, stage)`, exactly the keys of `STAGES[stage].reads`,
-and `parse_params` hands the stage only those keys, so a stage that reads one more fails on its
-first run (KeyError) instead of silently missing reruns. The code hash covers the modules the
-stage's entry module imports, followed through the import statements themselves (`sources`), so
-it cannot drift from the code: editing dpm/label/report.py reruns label_report, not label.
+A stage's entry names its command, the function that runs it, its help line and arguments, the
+config section its `--params` come from and exactly the keys of that section it reads. Everything
+else reads this table: dpm/cli.py builds the parser and dispatches to `entry`; the workflow's
+rules pass `dpm.params.stage_params(config, stage)` (those keys, nothing else) and
+`dpm.provenance.code_hash(stage)` (the code `entry`'s module imports, dpm/imports.py) in their
+params; `dpm.config.parse_params` checks a stage's params against its schema section and hands it
+only the keys it declares, so a stage that reads one more fails on its first run (KeyError)
+instead of silently missing reruns.
 """
 
 from __future__ import annotations
 
-import ast
-import re
-from collections.abc import Mapping
-from dataclasses import dataclass
-from functools import cache
-from pathlib import Path
-from typing import Any
+from dpm.stagespec import (
+    AVOID_KEYS,
+    AVOID_PER_CONTROLLER,
+    BOOTSTRAP,
+    HRI_SESSION_KEYS,
+    LABEL_KEYS,
+    PAM_KEYS,
+    THREADS,
+    StageSpec,
+    opt,
+    req,
+    stage,
+)
 
-from dpm.scenarios import catalogue
-
-PACKAGE_DIR = Path(__file__).resolve().parent
-DATA_SUFFIXES = (".c", ".h", ".xml")  # non-Python code a package reads (the native kernels)
-
-
-@dataclass(frozen=True)
-class StageSpec:
-    modules: tuple[str, ...]  # where the stage's main runs (what cli.py's dispatch reaches)
-    section: str | None  # the config section its --params come from (None: no --params)
-    reads: tuple[str, ...] = ()  # the keys of that section it reads, nothing else
-    # "one": the definition of the scenario it runs (params["scenario"], its slug included);
-    # "all": every scenario's name and training flag (params["scenarios"], scenarios.catalogue)
-    scenarios: str | None = None
-    # keys of other sections it reads too, "section.key" (params["section.key"])
-    borrows: tuple[str, ...] = ()
-    # keys of `reads` a run may go without (the rule passes what that run reads; avoid)
-    optional: tuple[str, ...] = ()
-
-
+# stage name (the rules' and the sidecars' "stage") -> its declaration, in the pipeline's order
 STAGES: dict[str, StageSpec] = {
-    "babble": StageSpec(
-        ("dpm.babble",), "babble", ("steps", "mu", "sigma", "sampler", "val_fraction", "range")
+    "babble": stage(
+        "babble",
+        "dpm.babble:main",
+        "motor babbling of the obstacle-free arm (Eq. 3.1, Fig. 3.1-3.2)",
+        req("--out", "babbling triplets .npz"),
+        req("--fig-coverage", "Fig. 3.1 analogue .png"),
+        req("--fig-end-effector", "Fig. 3.2 analogue .png"),
+        section="babble",
+        reads=("steps", "mu", "sigma", "sampler", "val_fraction", "range"),
+        seeded=True,
     ),
-    # policy, maneuvers: optional (absent = the constant policy, the params of before)
-    "simulate": StageSpec(
-        ("dpm.simulate",),
+    # policy, maneuvers: optional (absent = the constant policy)
+    "simulate": stage(
         "simulate",
-        ("resolution", "steps", "episodes", "bar_speed", "policy", "maneuvers"),
-        "one",
+        "dpm.simulate:main",
+        "episodes of the arm's periodic policy while bars rotate and hit it (§4.1)",
+        req("--scenario", "scenario slug, e.g. bar1_cw"),
+        req("--split", "train, val or test"),
+        req("--out", "episodes .npz"),
+        opt("--figure", "scene strip .png around one contact"),
+        section="simulate",
+        reads=("resolution", "steps", "episodes", "bar_speed", "policy", "maneuvers"),
+        scenarios="one",
+        seeded=True,
     ),
-    "train_ddm": StageSpec(
-        ("dpm.ddm.train",),
-        "ddm",
-        ("hidden", "depth", "dropout", "epochs", "lr", "batch_size", "grid"),
+    "train_ddm": stage(
+        "train-ddm",
+        "dpm.ddm.train:main",
+        "grid-search and train the Deep Dynamics Model on babbling (§3.1)",
+        req("--babble", "babbling .npz"),
+        req("--out", "model .safetensors"),
+        req("--grid-table", "grid scores .csv"),
+        THREADS,
+        section="ddm",
+        reads=("hidden", "depth", "dropout", "epochs", "lr", "batch_size", "grid"),
+        seeded=True,
     ),
-    "label_threshold": StageSpec(("dpm.label.stage",), "label", ("mc_passes", "quantile", "score")),
-    "label": StageSpec(("dpm.label.stage",), "label", ("mc_passes", "quantile", "score")),
-    "label_report": StageSpec(("dpm.label.report",), "label", ("score", "tolerance"), "all"),
+    "label_threshold": stage(
+        "label-threshold",
+        "dpm.label.stage:threshold_main",
+        "the perturbation threshold: a quantile of the score on held-out babbling (Eq. 3.4)",
+        req("--ddm", "DDM .safetensors"),
+        req("--babble", "babbling .npz (nominal data)"),
+        req("--out", "thresholds .json"),
+        THREADS,
+        section="label",
+        reads=LABEL_KEYS,
+        seeded=True,
+    ),
+    "label": stage(
+        "label",
+        "dpm.label.stage:main",
+        "MC-dropout perturbation scores and self-supervised labels (Eq. 3.2-3.4)",
+        req("--ddm", "DDM .safetensors"),
+        req("--thresholds", "thresholds .json of dpm label-threshold"),
+        req("--data", "episodes .npz"),
+        req("--out", "labels .npz"),
+        THREADS,
+        section="label",
+        reads=LABEL_KEYS,
+        seeded=True,
+    ),
+    "label_report": stage(
+        "label-report",
+        "dpm.label.report:main",
+        "labels against the simulator's contact truth: table and Fig. 3.4 analogue",
+        req("--data", "episodes .npz files", "+"),
+        req("--labels", "labels .npz files, in the same order", "+"),
+        req("--table", "labels.csv"),
+        req("--figure", "perturbation_score.png"),
+        section="label",
+        reads=("score", "tolerance"),
+        scenarios="all",
+    ),
     # pam.grid names the configurations (the rule's wildcard), so it is not a training param:
     # adding a cell to the grid trains the new models and leaves the others alone.
-    "train_pam": StageSpec(
-        ("dpm.pam.stage",),
-        "pam",
-        (
-            "window",
-            "horizons",
-            "pos_weight",
-            "channels",
-            "strides",
-            "epochs",
-            "batch_size",
-            "lr",
-            "dense",
-            "sa_encoder",
-            "sa_hidden",
-            "patience",
-            "mode",
-            "sequence_length",
-            "precision",
-            "implementation",
-            "augment",
-            "plan_steps",  # optional, absent = 1: today's params (and their hash) unchanged
-        ),
+    "train_pam": stage(
+        "train-pam",
+        "dpm.pam.stage:main",
+        "train one Perceptual Anticipation Model configuration (§3.2, Eq. 3.5-3.8)",
+        req("--name", "configuration, e.g. ConvLSTM-SA-D"),
+        req("--train-data", "train episodes .npz, one per training scenario", "+"),
+        req("--train-labels", "their labels .npz, in the same order", "+"),
+        (("--train-branches",), {"nargs": "*", "default": [], "help": "branches .npz"}),
+        (("--train-branch-labels",), {"nargs": "*", "default": [], "help": "their labels"}),
+        req("--val-data", "val episodes .npz, one per training scenario", "+"),
+        req("--val-labels", "their labels .npz, in the same order", "+"),
+        req("--out", "model .safetensors"),
+        THREADS,
+        section="pam",
+        reads=PAM_KEYS,
+        seeded=True,
     ),
-    "predict": StageSpec(("dpm.predict",), None),
-    "evaluate": StageSpec(("dpm.evaluate",), "evaluate", ("batch_size",)),
-    "tables": StageSpec(
-        ("dpm.render.tables",), "evaluate", ("bootstrap", "lead_quiet", "lead_tolerance"), "all"
-    ),
-    "figures": StageSpec(
-        ("dpm.render.figures",),
+    "evaluate": stage(
         "evaluate",
-        ("bootstrap", "lead_quiet", "lead_tolerance", "saliency_config", "saliency_horizon"),
-        "all",
+        "dpm.evaluate:main",
+        "run a trained PAM over scenario splits and store its predictions",
+        req("--model", "PAM .safetensors"),
+        req("--data", "episodes .npz files", "+"),
+        req("--labels", "labels .npz files, in the same order", "+"),
+        req("--out", "predictions .npz files, in the same order", "+"),
+        THREADS,
+        section="evaluate",
+        reads=("batch_size",),
     ),
-    "seeds_table": StageSpec(("dpm.render.seeds",), "evaluate", ("bootstrap",), "all"),
-    "video": StageSpec(("dpm.render.video",), "evaluate", ("video_fps",), "all"),
-    "results_page": StageSpec(("dpm.render.markdown",), "evaluate"),
-    "simulate_hri": StageSpec(
-        ("dpm.hri.episode",),
-        "hri",
-        (
-            "subjects",
-            "steps",
-            "resolution",
-            "feint_fraction",
-            "divergence_steps",
-            "state_noise",
-            "force_range",
-            "contact",
-            "people",
-            "timing",
-            "heldout",
-            "heldout_steps",
-        ),
+    "tables": stage(
+        "tables",
+        "dpm.render.tables:main",
+        "the thesis' tables (4.1-4.6) from stored predictions",
+        req("--predictions", "predictions .npz files", "+"),
+        req("--out-dir", "folder for the CSV tables"),
+        section="evaluate",
+        reads=("bootstrap", "lead_quiet", "lead_tolerance"),
+        scenarios="all",
+        seeded=True,
     ),
-    "hri_folds": StageSpec(("dpm.hri.folds",), "hri", ("subjects", "folds", "rotate", "heldout")),
-    "hri_split": StageSpec(("dpm.hri.folds",), "hri", ("heldout",)),
-    # hri.label, hri.pam: the shared stages' keys (stage_params, hri=True); hri.grid: the DAG
-    "hri_render": StageSpec(("dpm.hri.tables", "dpm.hri.figures"), "hri", ()),
+    "seeds_table": stage(
+        "seeds-table",
+        "dpm.render.seeds:main",
+        "seeds.csv: each configuration's test MCC over pam.seeds, paired differences",
+        req("--seeds", "pam.seeds, the first being the plain paths' models", "+"),
+        req("--predictions", "bar1_cw val and test predictions of every seed", "+"),
+        req("--out", "the CSV table"),
+        section="evaluate",
+        reads=("bootstrap",),
+        scenarios="all",
+        seeded=True,
+    ),
+    "figures": stage(
+        "figures",
+        "dpm.render.figures:main",
+        "the thesis' figures (4.2, 4.3, 4.5, 4.8, 4.11) from predictions and models",
+        req("--predictions", "predictions .npz files", "+"),
+        req("--models", "PAM .safetensors files", "+"),
+        req("--data", "bar1_cw test episodes .npz"),
+        req("--out-dir", "folder for the PNG figures"),
+        (("--threads",), {"type": int, "default": 1, "help": "torch threads (saliency)"}),
+        section="evaluate",
+        reads=("bootstrap", "lead_quiet", "lead_tolerance", "saliency_config", "saliency_horizon"),
+        scenarios="all",
+        seeded=True,
+    ),
+    "results_page": stage(
+        "results-md",
+        "dpm.render.markdown:main",
+        "results.md: every table with its caption, the machine and the config, from the CSVs",
+        req("--tables", "CSV tables (each with its provenance sidecar)", "+"),
+        req("--captions", "caption .rst files, in the same order", "+"),
+        req("--run-config", "the whole config the workflow ran with, as JSON"),
+        req("--out", "the Markdown page"),
+        req("--beside", "each table's caption as Markdown, in the same order", "+"),
+        (("--threads",), {"type": int, "default": 1, "help": "threads per job (reported)"}),
+        section="evaluate",
+    ),
+    "video": stage(
+        "video",
+        "dpm.render.video:main",
+        "one MP4 per test episode: camera frames, contact marks, the selected model's p_t+1..p_t+k",
+        req("--data", "the episodes .npz (with --hri: the HRI train, val, test splits)", "+"),
+        req("--labels", "their labels .npz, in the same order", "+"),
+        req("--predictions", "predictions of every config on bar1_cw val and the set", "+"),
+        req("--out", "one .mp4 per episode (ep00.mp4 ...; with --hri: S01.mp4 ...)", "+"),
+        (("--hri",), {"action": "store_true", "help": "the HRI experiment's test subjects"}),
+        section="evaluate",
+        reads=("video_fps",),
+        scenarios="all",
+    ),
+    "predict": stage(
+        "predict",
+        "dpm.predict:main",
+        "run a trained PAM on recordings without labels (frames, states, actions)",
+        req("--model", "model .safetensors"),
+        req("--data", "recording .npz: states, actions, depth and/or frame"),
+        req("--out", "predictions .npz"),
+        (("--batch-size",), {"type": int, "default": 256, "help": "windows a batch"}),
+        THREADS,
+    ),
+    "simulate_hri": stage(
+        "simulate-hri",
+        "dpm.hri.stage:main",
+        "one simulated subject's session: walks in, touches or feints the moving arm (§4.2)",
+        req("--subject", "subject name, S01 .. S{hri.subjects}"),
+        req("--out", "session .npz"),
+        section="hri",
+        reads=HRI_SESSION_KEYS,
+        seeded=True,
+    ),
+    "hri_folds": stage(
+        "hri-folds",
+        "dpm.hri.folds:folds_main",
+        "leave-subjects-out folds: train / val / test subjects (§4.2)",
+        req("--out", "folds .json"),
+        section="hri",
+        reads=("subjects", "folds", "rotate", "heldout"),
+        seeded=True,
+    ),
+    "hri_split": stage(
+        "hri-split",
+        "dpm.hri.folds:split_main",
+        "stack one fold's subject sessions into one episodes file",
+        req("--folds", "folds .json of dpm hri-folds"),
+        req("--split", "train, val or test"),
+        req("--subjects", "the fold's subject session .npz files", "+"),
+        req("--out", "episodes .npz"),
+        section="hri",
+        reads=("heldout",),
+    ),
+    # hri.label, hri.pam: the shared stages' keys as the HRI rules run them (dpm.params)
+    "hri_tables": stage(
+        "hri-tables",
+        "dpm.hri.tables:main",
+        "the HRI tables (Tables 4.7-4.10, per subject, labels vs contact) from predictions",
+        BOOTSTRAP,
+        req("--folds", "folds .json"),
+        req("--data", "train, val, test, heldout episodes .npz of dpm hri-split", "+"),
+        req("--labels", "their labels .npz, in the same order", "+"),
+        req("--predictions", "predictions .npz, .../{config}/hri/{split}.npz", "+"),
+        req("--out-dir", "folder for the CSV tables"),
+        section="hri",
+        seeded=True,
+    ),
+    "hri_figures": stage(
+        "hri-figures",
+        "dpm.hri.figures:main",
+        "the HRI figures (Fig. 4.7, 4.9, 4.11) from predictions and labels",
+        req("--data", "train, val, test episodes .npz of dpm hri-split", "+"),
+        req("--labels", "their labels .npz, in the same order", "+"),
+        req("--predictions", "predictions .npz, .../{config}/hri/{split}.npz", "+"),
+        req("--out-dir", "folder for the PNG figures"),
+        section="hri",
+    ),
     # the learning curve (hri.curve names its points: the DAG); the split reads only its files
-    "hri_curve_split": StageSpec(("dpm.hri.curve",), "hri", ()),
-    "hri_curve": StageSpec(("dpm.hri.curve",), "hri", ("curve",)),
-    # the closed loop (ch. 5): its episodes' bars as simulate's, its reactive DDM as label's
-    "avoid": StageSpec(
-        ("dpm.avoid.stage",),
-        "avoid",
-        (
-            "steps",
-            "episodes",
-            "test_scenarios",
-            "horizon",
-            "taus",
-            "random_rates",
-            "candidates",
-            "fixed",
-        ),
-        "one",
-        ("simulate.bar_speed", "label.mc_passes", "label.quantile", "label.score"),
-        ("taus", "random_rates", "candidates", "fixed", "horizon"),  # AVOID_READS: per controller
+    "hri_curve_split": stage(
+        "hri-curve-split",
+        "dpm.hri.curve:split_main",
+        "one learning-curve point's training sessions, cut to --steps, stacked",
+        req("--folds", "folds .json of dpm hri-folds"),
+        (("--steps",), {"type": int, "required": True, "help": "steps kept of each session"}),
+        req("--subjects", "training session .npz files, in the pool's order", "+"),
+        req("--out", "episodes .npz"),
+        section="hri",
     ),
-    "avoid_branch": StageSpec(
-        ("dpm.avoid.branches",),
-        "avoid",
-        ("branches", "maneuvers", "candidates", "steps"),
-        "one",
-        ("simulate.bar_speed", "simulate.resolution", "pam.window", "pam.horizons"),
+    "hri_curve": stage(
+        "hri-curve",
+        "dpm.hri.curve:main",
+        "the HRI learning curve over people and minutes: table and figure",
+        BOOTSTRAP,
+        req("--data", "val and test episodes .npz of dpm hri-split", "+"),
+        req("--labels", "their labels .npz, in the same order", "+"),
+        req("--models", "the points' models, .../{configuration}/n{n}_s{s}.safetensors", "+"),
+        req("--predictions", "their predictions, .../{config}/n{n}_s{s}/{split}.npz", "+"),
+        req("--out-table", "hri_curve.csv"),
+        req("--out-figure", "hri_curve.png"),
+        section="hri",
+        reads=("curve",),
+        seeded=True,
     ),
-    "avoid_tau": StageSpec(("dpm.avoid.report",), "avoid", ("max_cost",)),
-    "avoid_report": StageSpec(("dpm.avoid.report",), "avoid", ("bootstrap", "max_cost"), "all"),
-    "avoid_models": StageSpec(("dpm.avoid.models",), "avoid", ("bootstrap", "plan_steps")),
-    "avoid_video": StageSpec(("dpm.avoid.video",), "avoid", ("horizon",)),
+    # the closed loop (ch. 5): its episodes' bars as simulate's, its reactive DDM as label's;
+    # each controller's run reads only its own keys of these (dpm.params.AVOID_READS)
+    "avoid": stage(
+        "avoid",
+        "dpm.avoid.stage:main",
+        "closed-loop episodes of one controller on one scenario split (thesis ch. 5)",
+        req("--controller", "none, reactive, random, vision, sa, plan or oracle"),
+        req("--scenario", "scenario slug, e.g. bar1_cw"),
+        req("--split", "val (tau swept) or test (at the choice)"),
+        req("--out", "runs .npz"),
+        opt("--model", "PAM .safetensors (vision, sa, plan)"),
+        opt("--ddm", "DDM .safetensors (reactive)"),
+        opt("--thresholds", "thresholds .json (reactive)"),
+        opt("--choice", "choice.json of dpm avoid-tau (test)"),
+        THREADS,
+        section="avoid",
+        reads=(*AVOID_KEYS, *AVOID_PER_CONTROLLER),
+        scenarios="one",
+        borrows=("simulate.bar_speed", *(f"label.{k}" for k in LABEL_KEYS)),
+        optional=(*AVOID_PER_CONTROLLER, "horizon"),
+        seeded=True,
+    ),
+    "avoid_branch": stage(
+        "avoid-branch",
+        "dpm.avoid.branches:main",
+        "counterfactual branches: every candidate plan rolled out at random steps (ch. 5)",
+        req("--scenario", "scenario slug, e.g. bar1_cw"),
+        req("--out", ".npz"),
+        section="avoid",
+        reads=("branches", "maneuvers", "candidates", "steps"),
+        scenarios="one",
+        borrows=("simulate.bar_speed", "simulate.resolution", "pam.window", "pam.horizons"),
+        seeded=True,
+    ),
+    "avoid_tau": stage(
+        "avoid-tau",
+        "dpm.avoid.report:tau_main",
+        "the closed loop's tau (and random's rate) chosen on the validation runs",
+        req("--runs", "validation runs .npz, every controller's", "+"),
+        req("--out", "choice .json"),
+        req("--sweep", "avoid_sweep.csv"),
+        section="avoid",
+        reads=("max_cost",),
+    ),
+    "avoid_report": stage(
+        "avoid-report",
+        "dpm.avoid.report:report_main",
+        "closed-loop controllers against the uncontrolled arm: avoid.csv and the trade-off",
+        req("--runs", "test runs .npz, .../{controller}/{scenario}/test.npz", "+"),
+        req("--sweep", "avoid_sweep.csv of dpm avoid-tau"),
+        req("--choice", "choice .json of dpm avoid-tau"),
+        req("--table", "avoid.csv"),
+        req("--figure", "avoid_tradeoff.png"),
+        section="avoid",
+        reads=("bootstrap", "max_cost"),
+        scenarios="all",
+        seeded=True,
+    ),
+    "avoid_models": stage(
+        "avoid-models",
+        "dpm.avoid.models:main",
+        "the closed loop's PAMs on varied episodes, beside the constant-policy models",
+        req("--predictions", ".../predictions/<model>/<scenario>/{val,test}.npz", "+"),
+        req("--table", "avoid_models.csv"),
+        section="avoid",
+        reads=("bootstrap", "plan_steps"),
+        seeded=True,
+    ),
+    "avoid_video": stage(
+        "avoid-video",
+        "dpm.avoid.video:main",
+        "one MP4 per closed-loop test episode: the frames, the candidate taken, the risks",
+        req("--run", "a learned controller's test run .npz"),
+        req("--out", "the videos .mp4, one per episode", "+"),
+        section="avoid",
+        reads=("horizon",),
+    ),
+    "audit": stage(
+        "audit",
+        "dpm.audit:main",
+        "walk an artifact's provenance back to the simulator and re-hash every file",
+        (("path",), {"help": "an artifact under results/"}),
+        (("--json",), {"action": "store_true", "help": "machine-readable output"}),
+        (("--configfile",), {"nargs": "*", "default": [], "help": "config overlays in use"}),
+        (("--reproduce",), {"action": "store_true", "help": "rerun and compare bytes"}),
+        (("--fix",), {"action": "store_true", "help": "print the command that rebuilds"}),
+        (("--run",), {"action": "store_true", "help": "with --fix: run that command"}),
+    ),
+    "crate": stage(
+        "crate",
+        "dpm.crate:main",
+        "a run's provenance as a Provenance Run Crate (RO-Crate) folder",
+        (("results",), {"help": "the run's results/ folder (its sidecars are read)"}),
+        (("out",), {"help": "the crate folder to write (absent or empty)"}),
+    ),
 }
 
-
-def stage_params(
-    config: Mapping[str, Any], stage: str, scenario: str | None = None, hri: bool = False
-) -> dict[str, Any]:
-    """The part of `config` that `stage` reads: its section's keys in STAGES[stage].reads that
-    the config sets (an optional key left out stays out; `("*",)`: the whole section), plus the
-    scenario definitions it reads (`scenario`: the one it runs). `hri`: a shared stage as the HRI
-    rules run it, with the keys `hri.label` / `hri.pam` set in place of its section's."""
-    spec = STAGES[stage]
-    if spec.section is None:
-        return {}
-    section = config[spec.section]
-    if spec.reads == ("*",):
-        out = dict(section)
-    else:
-        out = {k: section[k] for k in spec.reads if k in section}
-    if hri and spec.section != "hri":
-        out.update(config.get("hri", {}).get(spec.section, {}))
-    if spec.scenarios == "one":
-        if scenario not in config["scenarios"]:
-            raise KeyError(f"{stage} runs one scenario: '{scenario}' is not in config scenarios")
-        out["scenario"] = {"slug": scenario, **config["scenarios"][scenario]}
-    elif spec.scenarios == "all":
-        out["scenarios"] = catalogue(config["scenarios"])
-    for dotted in spec.borrows:
-        section_name, key = dotted.split(".")
-        out[dotted] = config[section_name][key]
-    return out
+COMMANDS: dict[str, str] = {spec.command: name for name, spec in STAGES.items()}  # -> stage
 
 
-AVOID_ROLES = ("vision", "sa", "plan")  # the closed loop's PAMs (dpm/avoid/controllers.py)
-# What each controller's `dpm avoid` run reads beyond the episodes' keys (steps, episodes,
-# test_scenarios, the scenario, simulate.bar_speed): a key reruns only the controllers it steers.
-AVOID_READS: dict[str, tuple[str, ...]] = {
-    "none": (),
-    "reactive": ("fixed", "label.mc_passes", "label.quantile", "label.score"),
-    "random": ("random_rates", "candidates"),
-    "vision": ("taus", "horizon", "fixed"),
-    "sa": ("taus", "horizon", "candidates"),
-    "plan": ("taus", "horizon", "candidates"),
-    "oracle": ("horizon", "candidates"),
-}
-AVOID_EPISODES = ("steps", "episodes", "test_scenarios", "scenario", "simulate.bar_speed")
-
-
-def avoid_stage_params(
-    config: Mapping[str, Any], stage: str, scenario: str | None = None, role: str | None = None
-) -> dict[str, Any]:
-    """What a closed-loop rule (avoid.smk) passes where it differs from the bar experiment's:
-    simulate under the varied policy with `avoid.maneuvers`; train_pam of the `plan` role with
-    `avoid.plan_steps`; `avoid` (role: the controller) only the keys that controller reads
-    (AVOID_READS). Other stages: stage_params."""
-    params = stage_params(config, stage, scenario)
-    avoid = config["avoid"]
-    if stage == "avoid" and role is not None:
-        keep = {*AVOID_EPISODES, *AVOID_READS[role]}
-        params = {k: v for k, v in params.items() if k in keep}
-    elif stage == "simulate":
-        params.update(policy="varied", maneuvers=avoid["maneuvers"], episodes=avoid["data"])
-        # the scenario's own episode counts are the bar experiment's: the closed loop's rule
-        params["scenario"] = {k: v for k, v in params["scenario"].items() if k != "episodes"}
-    elif stage == "train_pam" and role == "plan" and avoid["plan_steps"] > 1:
-        params["plan_steps"] = avoid["plan_steps"]
-    return params
-
-
-CURVE_POINT = re.compile(r"^n(\d+)_s(\d+)$")  # a learning-curve point's name: n{subjects}_s{steps}
-
-
-def curve_epochs(curve: Mapping[str, Any], n: int, s: int, window: int, horizons: int) -> int:
-    """Epochs that show a learning-curve model (n subjects of s steps) about `hri.curve.samples`
-    training samples, within [1, max_epochs] (dpm/hri/curve.py)."""
-    per_epoch = n * max(s - window - horizons, 1)
-    return int(min(curve["max_epochs"], max(1, -(-curve["samples"] // per_epoch))))
-
-
-def curve_stage_params(
-    config: Mapping[str, Any], stage: str, point: tuple[int, int] | None = None
-) -> dict[str, Any]:
-    """What a learning-curve rule (hri_curve.smk) passes where it differs from the HRI rules':
-    simulate_hri with the curve's extra subjects counted and its session length; train_pam
-    with the epochs of `point` (n subjects, s steps). Other stages: stage_params(hri=True)."""
-    hri, curve = config["hri"], config["hri"]["curve"]
-    params = stage_params(config, stage, hri=stage != "simulate_hri")
-    if stage == "simulate_hri":
-        extra = max(0, max(curve["subjects"]) - hri["folds"]["train"])
-        params.update(subjects=hri["subjects"] + extra, steps=curve["steps"])
-    elif stage == "train_pam" and point is not None:
-        params["epochs"] = curve_epochs(curve, *point, params["window"], params["horizons"])
-    return params
-
-
-def _module_file(name: str, root: Path) -> Path | None:
-    if name == "dpm":
-        return root / "__init__.py"
-    rel = Path(*name.split(".")[1:])
-    for candidate in (root / rel / "__init__.py", root / rel.with_suffix(".py")):
-        if candidate.is_file():
-            return candidate
-    return None
-
-
-def _imported(name: str, path: Path, top_level_only: bool, root: Path) -> set[str]:
-    """dpm modules named by `path`'s import statements (function-local ones too, unless
-    `top_level_only`: a package's __init__ reached as a parent runs only its top level)."""
-    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-    found: set[str] = set()
-    for module, level, names in _import_statements(path.read_text(), top_level_only):
-        base = module
-        if level:
-            parent = package.split(".")[: len(package.split(".")) - level + 1]
-            base = ".".join(parent + ([module] if module else []))
-        if names is None:  # `import a.b`
-            found.add(module)
-            continue
-        found.add(base)
-        found |= {f"{base}.{alias}" for alias in names}  # `from pkg import mod`
-    return {m for m in found if m.split(".")[0] == "dpm" and _module_file(m, root)}
-
-
-@cache  # keyed by the text: the Snakefile hashes every stage, and most files reach many
-def _import_statements(
-    source: str, top_level_only: bool
-) -> tuple[tuple[str, int, tuple[str, ...] | None], ...]:
-    """(module, relative level, imported names or None for `import m`) of each import."""
-    tree = ast.parse(source)
-    nodes = tree.body if top_level_only else ast.walk(tree)
-    out: list[tuple[str, int, tuple[str, ...] | None]] = []
-    for node in nodes:
-        if isinstance(node, ast.Import):
-            out += [(alias.name, 0, None) for alias in node.names]
-        elif isinstance(node, ast.ImportFrom):
-            names = tuple(alias.name for alias in node.names)
-            out.append((node.module or "", node.level, names))
-    return tuple(out)
-
-
-@cache
-def sources(module: str, root: Path = PACKAGE_DIR) -> tuple[Path, ...]:
-    """Every file that importing and running `module` can execute or read: the dpm modules it
-    imports, transitively, each one's parent packages, and the non-Python code (DATA_SUFFIXES)
-    kept beside a package's modules outside any subpackage (dpm/pam/fast/native/)."""
-    files: set[Path] = set()
-    todo: list[tuple[str, bool]] = [(module, False)]
-    seen: set[tuple[str, bool]] = set()
-    while todo:
-        name, top_only = todo.pop()
-        path = _module_file(name, root)
-        if (name, top_only) in seen or path is None:
-            continue
-        seen.add((name, top_only))
-        files.add(path)
-        todo += [(m, False) for m in _imported(name, path, top_only, root)]
-        parts = name.split(".")
-        todo += [(".".join(parts[:i]), True) for i in range(1, len(parts))]
-        files |= _data_files(path.parent)
-    return tuple(sorted(files))
-
-
-@cache
-def _data_files(package: Path) -> frozenset[Path]:
-    out: set[Path] = set()
-    for path in package.rglob("*"):
-        if path.suffix not in DATA_SUFFIXES:
-            continue
-        inner = path.parent
-        while inner != package and not (inner / "__init__.py").is_file():
-            inner = inner.parent
-        if inner == package:
-            out.add(path)
-    return frozenset(out)
+def by_command(command: str) -> tuple[str, StageSpec]:
+    """(stage name, declaration) of `dpm <command>`."""
+    name = COMMANDS[command]
+    return name, STAGES[name]

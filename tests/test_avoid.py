@@ -14,9 +14,9 @@ from dpm.avoid.episode import Decision, World, run
 from dpm.avoid.plans import KINDS, Progress, candidates, plan
 from dpm.config import load_config
 from dpm.errors import InputError
+from dpm.params import stage_params
 from dpm.robot import TARGET_HIGH
 from dpm.simulate.maneuvers import task_target
-from dpm.stages import stage_params
 
 DURATIONS = {"hold": 3, "retract": 2, "reverse": 3}
 CONFIG = load_config(["config.yaml"])

@@ -18,8 +18,8 @@ from dpm.config import derive_seed, load_config
 from dpm.errors import InputError
 from dpm.pam.branches import BranchSamples, Pooled
 from dpm.pam.data import Samples, normalisation
+from dpm.params import stage_params
 from dpm.simulate.maneuvers import CODES, spec_from_params
-from dpm.stages import stage_params
 
 CONFIG = load_config(["config.yaml"])
 BAR1 = CONFIG["scenarios"]["bar1_cw"]

@@ -107,7 +107,7 @@ def test_a_model_without_plan_conditioning_is_refused_by_the_plan_controller(pro
 def test_a_tau_outside_0_1_is_refused_naming_the_key(project):
     from dpm.config import parse_params
     from dpm.errors import InputError
-    from dpm.stages import avoid_stage_params
+    from dpm.params import avoid_stage_params
 
     config = tiny_config(project)
     config["avoid"]["taus"] = [0.5, 1.5]

@@ -382,7 +382,7 @@ def test_test_subjects_never_reach_a_choice(hri_project: Path) -> None:
 
 
 def test_heldout_subjects_drawn_outside_the_training_ranges() -> None:
-    from dpm.hri import session_params, subject_index
+    from dpm.hri.stage import session_params, subject_index
     from dpm.hri.subjects import draw_subject
 
     params = tiny_params()
@@ -488,7 +488,7 @@ def test_curve_split_refuses_a_test_subject(hri_project: Path, capsys) -> None:
 
 def test_curve_epochs_show_every_model_about_the_same_samples() -> None:
     from dpm.hri.curve_points import points
-    from dpm.stages import curve_epochs as epochs_for
+    from dpm.params import curve_epochs as epochs_for
 
     curve = {"subjects": [4, 36], "steps": 500, "long": {"subjects": 9, "steps": [500, 3000]},
              "samples": 27000, "max_epochs": 30}  # fmt: skip

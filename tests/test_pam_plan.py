@@ -102,7 +102,7 @@ def test_plan_steps_1_is_the_thesis_model_byte_for_byte(tmp_path) -> None:
     assert "plan_steps" not in cfg.to_dict() and PAMConfig.from_dict(cfg.to_dict()) == cfg
     # the config's pam section leaves the key out: today's params, and so their hash
     from dpm.config import load_config
-    from dpm.stages import stage_params
+    from dpm.params import stage_params
 
     config = load_config([], root=Path(__file__).resolve().parents[1])
     assert config is not None and "plan_steps" not in stage_params(config, "train_pam")

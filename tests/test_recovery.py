@@ -14,7 +14,7 @@ import pytest
 from workflow_helpers import RESULTS, TINY, audit, env_for, tiny_config
 
 from dpm.io import sha256
-from dpm.stages import stage_params
+from dpm.params import stage_params
 
 pytestmark = pytest.mark.slow
 JOB_RECORDS = ("logs", "benchmarks")  # Snakemake's, not artifacts: no sidecars, not in the crate

@@ -1,5 +1,6 @@
-"""dpm/stages.py: each stage's params are exactly the keys it reads, its code hash exactly the
-files its imports reach (the rerun tests on a whole workflow are in tests/test_reruns.py)."""
+"""The stage registry (dpm/stages.py, dpm/params.py, dpm/imports.py): each stage's params are
+exactly the keys it reads, its code hash exactly the files its imports reach (the rerun tests on
+a whole workflow are in tests/test_reruns.py)."""
 
 import json
 import re
@@ -8,13 +9,13 @@ import shutil
 import pytest
 import yaml
 
-from dpm import stages
-from dpm.cli import COMMANDS
 from dpm.config import PROJECT_ROOT, parse_params, stage_of
 from dpm.config import schema as config_schema
 from dpm.errors import InputError
+from dpm.imports import PACKAGE_DIR, sources
+from dpm.params import stage_params
 from dpm.provenance import Stage, code_hash
-from dpm.stages import STAGES, sources, stage_params
+from dpm.stages import COMMANDS, STAGES
 
 # Keys the workflow itself reads to shape the DAG (which jobs exist), not any stage's command.
 # keys the workflow reads: the DAG's shape, and hri.label / hri.pam, which the HRI rules put
@@ -33,7 +34,7 @@ def _config():
 
 def _copy(tmp_path):
     pkg = tmp_path / "dpm"
-    shutil.copytree(stages.PACKAGE_DIR, pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(PACKAGE_DIR, pkg, ignore=shutil.ignore_patterns("__pycache__"))
     return pkg
 
 
@@ -75,16 +76,24 @@ def test_a_package_init_reached_as_a_parent_runs_only_its_top_level(tmp_path):
     assert "report.py" not in label and "__init__.py" in label
 
 
-def test_every_stage_is_registered_with_a_main_and_a_section():
-    for command in COMMANDS:
-        if command in ("audit", "crate", "predict"):
-            continue
-        assert STAGES[stage_of(command)].section is not None
-    for name, spec in STAGES.items():
-        for module in spec.modules:
-            assert sources(module), f"{name}: {module} has no source"
+def test_every_stage_is_registered_with_an_entry_and_a_section():
+    import importlib
+
+    assert set(COMMANDS.values()) == set(STAGES)  # one command a stage, one stage a command
+    for command, name in COMMANDS.items():
+        spec = STAGES[name]
+        assert callable(getattr(importlib.import_module(spec.module), spec.function)), command
+        assert sources(spec.module), f"{name}: {spec.module} has no source"
+        if command not in ("audit", "crate", "predict"):
+            assert stage_of(command) == name and spec.section is not None
     with pytest.raises(KeyError), Stage("no_such_stage", {}, inputs=[], outputs=[]):
         pass
+
+
+def test_no_package_dispatches_again():
+    # the registry names every entry function: no package __init__ picks one by args.command
+    for init in PACKAGE_DIR.rglob("__init__.py"):
+        assert "args.command" not in init.read_text(), init
 
 
 def test_every_declared_key_is_named_in_the_stage_code():
@@ -93,7 +102,7 @@ def test_every_declared_key_is_named_in_the_stage_code():
     for name, spec in STAGES.items():
         if spec.reads == ("*",):
             continue
-        text = "".join(p.read_text() for m in spec.modules for p in sources(m) if p.suffix == ".py")
+        text = "".join(p.read_text() for p in sources(spec.module) if p.suffix == ".py")
         for key in spec.reads:
             assert re.search(rf"[\"']{key}[\"']", text), f"{name} declares {key}, never reads it"
 

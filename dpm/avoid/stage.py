@@ -123,7 +123,7 @@ def main(args: argparse.Namespace) -> int:
         stream = load_stream(args.model, args.controller, args.controller == "plan")
     resolution = stream.header["config"]["resolution"] if stream is not None else None
     speeds = [b.get("speed", params["simulate.bar_speed"]) for b in definition["bars"]]
-    horizon = params.get("horizon", 0)  # what each controller reads: dpm.stages.AVOID_READS
+    horizon = params.get("horizon", 0)  # what each controller reads: dpm.params.AVOID_READS
     length = max(stream.plan_steps if stream is not None else 1, horizon + 1)
     inputs = [p for p in (args.model, args.ddm, args.thresholds, args.choice) if p]
     with Stage("avoid", params, inputs=inputs, outputs=[args.out], seeds={"seed": args.seed}):

@@ -7,10 +7,10 @@ same for every point, and never train:
   at `steps` steps (a subject is the same whatever the number of subjects: subjects.py).
 - `long: {subjects: 9, steps: [500, 1500, 3000]}`: the first 9 of the train fold, each session
   cut to its first s steps (a shorter recording of the same people).
-Every model sees about `samples` training samples (dpm.stages.curve_epochs: ceil(samples / the
+Every model sees about `samples` training samples (dpm.params.curve_epochs: ceil(samples / the
 set's samples) epochs, within [1, max_epochs]), so a bigger set does not also mean more gradient
 steps; each stops early on the validation subjects as the grid's models do. The rules' params
-come from dpm.stages.curve_stage_params, which `dpm audit` checks the sidecars against.
+come from dpm.params.curve_stage_params, which `dpm audit` checks the sidecars against.
 
 `dpm hri-curve-split` stacks one point's training sessions (cut to --steps), refusing a
 validation or test subject; `dpm hri-curve` writes tables/hri_curve.csv and
@@ -33,10 +33,10 @@ from dpm.hri.folds import read_folds, stack
 from dpm.hri.scores import HRI, anticipation, feint_alarms
 from dpm.hri.tables import exact_thresholds
 from dpm.io import load_npz, load_safetensors, save_csv, save_figure, save_npz
+from dpm.params import CURVE_POINT as POINT
 from dpm.provenance import Stage
 from dpm.render.common import SHAPES, bootstrap_from
 from dpm.robot import CONTROL_DT
-from dpm.stages import CURVE_POINT as POINT
 
 COLUMNS = [
     "subjects", "steps", "train_minutes", "configuration", "samples", "epochs", "MCC_test",

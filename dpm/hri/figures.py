@@ -226,7 +226,7 @@ def feint_curve_figure(hri: HRI) -> Any:
 
 
 def main(args: argparse.Namespace) -> int:
-    params = parse_params(args.params, "hri_render")
+    params = parse_params(args.params, "hri_figures")
     out_dir = Path(args.out_dir)
     outputs = [out_dir / f"hri_{name}.png" for name in FIGURES]
     inputs = [*args.data, *args.labels, *args.predictions]
@@ -238,7 +238,7 @@ def main(args: argparse.Namespace) -> int:
         feint_alarms_figure,
         feint_curve_figure,
     )
-    with Stage("hri_render", params, inputs=inputs, outputs=outputs):
+    with Stage("hri_figures", params, inputs=inputs, outputs=outputs):
         hri = load(args.data, args.labels, args.predictions)
         for make, path in zip(makers, outputs, strict=True):
             save_figure(path, make(hri))

@@ -232,13 +232,13 @@ def exact_thresholds(frame: pd.DataFrame) -> pd.DataFrame:
 
 
 def main(args: argparse.Namespace) -> int:
-    params = parse_params(args.params, "hri_render")
+    params = parse_params(args.params, "hri_tables")
     folds = read_folds(args.folds)
     out_dir = Path(args.out_dir)
     outputs = [out_dir / f"hri_{name}.csv" for name in TABLES]
     inputs = [args.folds, *args.data, *args.labels, *args.predictions]
     boot = bootstrap_from({"bootstrap": json.loads(args.bootstrap)}, args.seed)
-    with Stage("hri_render", params, inputs=inputs, outputs=outputs, seeds={"seed": args.seed}):
+    with Stage("hri_tables", params, inputs=inputs, outputs=outputs, seeds={"seed": args.seed}):
         hri = load(args.data, args.labels, args.predictions, boot)
         tables = build_tables(hri, folds)
         for name, path in zip(TABLES, outputs, strict=True):

@@ -1,6 +1,6 @@
 # Helpers of avoid.smk: the closed loop's scenario, controllers, models and the params its rules
-# pass (dpm.stages.avoid_stage_params, which `dpm audit` checks the sidecars against).
-from dpm.stages import AVOID_ROLES, avoid_stage_params
+# pass (dpm.params.avoid_stage_params, which `dpm audit` checks the sidecars against).
+from dpm.params import AVOID_ROLES, avoid_stage_params
 
 AVOID = config["avoid"]
 AVOID_SCENARIO = AVOID["scenario"]

@@ -12,7 +12,7 @@ from dpm.config import pam_configurations, validate_config
 from dpm.errors import InputError
 from dpm.provenance import code_hash
 from dpm.scenarios import splits, training
-from dpm.stages import stage_params
+from dpm.params import stage_params
 
 # One readable line naming the key first; then snakemake's own schema check (same schema).
 try:

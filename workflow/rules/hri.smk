@@ -225,10 +225,10 @@ rule hri_tables:
         mem_mb=3000,
         runtime=10,
     params:
-        cfg=params_of("hri_render"),
+        cfg=params_of("hri_tables"),
         seed=config["seed"],
         bootstrap=json.dumps(config["evaluate"]["bootstrap"], sort_keys=True),
-        code=code_hash("hri_render"),
+        code=code_hash("hri_tables"),
         out_dir=lambda wildcards, output: os.path.dirname(output[0]),
     shell:
         "dpm hri-tables --params {params.cfg:q} --seed {params.seed}"
@@ -259,8 +259,8 @@ rule hri_figures:
         mem_mb=3000,
         runtime=10,
     params:
-        cfg=params_of("hri_render"),
-        code=code_hash("hri_render"),
+        cfg=params_of("hri_figures"),
+        code=code_hash("hri_figures"),
         out_dir=lambda wildcards, output: os.path.dirname(output[0]),
     shell:
         "dpm hri-figures --params {params.cfg:q} --data {input.data} --labels {input.labels}"

@@ -7,7 +7,7 @@ from dpm.hri.folds import SPLITS as HRI_SPLITS
 from dpm.hri.folds import HELDOUT as HRI_HELDOUT
 from dpm.errors import InputError
 from dpm.hri.folds import assign as hri_assign
-from dpm.stages import stage_params
+from dpm.params import stage_params
 
 try:  # fold sizes that do not add up: one line naming the key, as common.smk's check
     HRI_FOLDS = hri_assign(config["hri"], config["seed"])

@@ -1,8 +1,8 @@
 # Helpers of hri_curve.smk: the curve's points, its training pool and the params its rules
-# pass (dpm.stages.curve_stage_params, which `dpm audit` checks the sidecars against).
+# pass (dpm.params.curve_stage_params, which `dpm audit` checks the sidecars against).
 from dpm.hri.curve_points import check as curve_check
 from dpm.hri.curve_points import point_name, points as curve_points, pool as curve_pool
-from dpm.stages import curve_stage_params
+from dpm.params import curve_stage_params
 
 HRI_CURVE = config["hri"]["curve"]
 try:  # a point this config cannot build: one line naming the key
