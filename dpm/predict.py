@@ -26,12 +26,13 @@ from dpm.provenance import Stage
 def main(args: argparse.Namespace) -> int:
     torch.set_num_threads(args.threads)
     model, header = load_model(args.model)
+    chosen = run_precision(header, device().type, where=args.model)
     data = load_npz(args.data)
     check_data(header, data, args.data)
     params = {"model": header["name"], "batch_size": args.batch_size}
     with Stage("predict", params, inputs=[args.model, args.data], outputs=[args.out]) as stage:
-        stage.numerics = model.numerics(run_precision(header, device().type))
-        out = predict(model, header, data, args.batch_size)
+        stage.numerics = model.numerics(chosen)
+        out = predict(model, header, data, args.batch_size, chosen.precision)
         out["horizons"] = np.arange(1, header["horizons"] + 1, dtype=np.int32)
         save_npz(args.out, out)
     return 0

@@ -14,7 +14,7 @@ import torch
 from dpm import hardware
 from dpm.cli import main as cli_main
 from dpm.io import load_safetensors
-from dpm.pam.inference import load_model, predict
+from dpm.pam.inference import load_model, predict, run_precision
 from dpm.pam.synthetic import synthetic_episodes
 from tests.test_pam_train import PARAMS, _argv
 
@@ -118,8 +118,9 @@ def test_evaluating_a_bf16_model_without_bf16_runs_fp32_and_says_so(
     monkeypatch.setattr(hardware, "cpu_flags", lambda: frozenset(AVX2))
     capsys.readouterr()
     model, header = load_model(path)
-    assert "trained in bf16, run in fp32" in capsys.readouterr().err
-    fallback = predict(model, header, data)["prob"]
+    chosen = run_precision(header, "cpu", where=path)  # what a stage decides, once
+    assert chosen.precision == "fp32" and "trained in bf16, run in fp32" in capsys.readouterr().err
+    fallback = predict(model, header, data, precision=chosen.precision)["prob"]
     as_fp32 = predict(model, {**header, "precision": "fp32"}, data)["prob"]
     np.testing.assert_array_equal(fallback, as_fp32)
     assert not np.array_equal(fallback, native)

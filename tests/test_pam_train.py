@@ -139,7 +139,8 @@ def test_training_learns_to_anticipate_and_selects_on_val(mode: str) -> None:
     cfg = model_config(settings(params), "ConvLSTM", "none", "D", 16)
     model, rec = train(params, cfg, tr, va, seed=0)
     assert rec["best_epoch"] == int(np.argmin(rec["val_loss"])) + 1
-    assert val_loss(model, settings(params), va) == pytest.approx(rec["best_val_loss"], abs=1e-5)
+    ran = {**settings(params), "precision": rec["numerics"]["precision"]}  # as training chose
+    assert val_loss(model, ran, va) == pytest.approx(rec["best_val_loss"], abs=1e-5)
     header = {
         "modality": "D",
         "window": 9,

@@ -52,7 +52,7 @@ def settings(controller: str, split: str, params: dict[str, Any], choice: dict |
 
 def load_stream(path: str | None, controller: str, plan_steps_needed: bool) -> Any:
     """The learned controller's StreamingPAM, checked against its role."""
-    from dpm.pam.inference import StreamingPAM, load_model, plan_steps
+    from dpm.pam.inference import StreamingPAM, load_model, plan_steps, run_precision
 
     if path is None:
         raise InputError(f"--model: the '{controller}' controller needs a PAM model file")
@@ -68,8 +68,7 @@ def load_stream(path: str | None, controller: str, plan_steps_needed: bool) -> A
             f"{path}: the 'plan' controller needs a plan-conditioned model (pam.plan_steps >= 2); "
             f"{header.get('name', 'this model')} reads the next action only"
         )
-    stream = StreamingPAM(model, header)
-    return stream
+    return StreamingPAM(model, header, run_precision(header, "cpu", where=path).precision)
 
 
 def controller_for(

@@ -66,6 +66,7 @@ def main(args: argparse.Namespace) -> int:
 
     torch.set_num_threads(max(1, int(args.threads)))
     model, header = load_model(args.model)
+    chosen = run_precision(header, device().type, where=args.model)  # once: every split's run
     for data_path, labels_path, out in zip(args.data, args.labels, args.out, strict=True):
         data = load_npz(data_path, {"contact": ("E", "T"), "states": ("E", "T", 28)})
         labels = load_npz(labels_path, {"label": ("E", "T")})
@@ -77,10 +78,10 @@ def main(args: argparse.Namespace) -> int:
         argv = _one_split_argv(args, data_path, labels_path, out)
         inputs = [args.model, data_path, labels_path]
         with Stage("evaluate", params, inputs=inputs, outputs=[out], argv=argv) as stage:
-            stage.numerics = model.numerics(run_precision(header, device().type))
+            stage.numerics = model.numerics(chosen)
             with torch.no_grad():
                 batch = params.get("batch_size", DEFAULT_BATCH)
-                pred = predict(model, header, data, batch_size=batch)
+                pred = predict(model, header, data, batch, chosen.precision)
             arrays = build_predictions(pred, data, labels, f"{args.model} on {data_path}")
             arrays["config"] = np.array(str(header.get("name", "")))
             arrays["scenario"] = np.array(str(data.get("scenario", "")))

@@ -3,12 +3,14 @@
 The API the evaluation stage uses (names fixed):
 - `load_model(path, implementation=None) -> (model, header)`: the switch as the model was
   trained unless given (model.implementation: DPM_IMPLEMENTATION overrides both).
-- `predict(model, header, data, batch_size=256) -> {prob [N,k] f32, episode [N] i32, t [N] i32}`
-  over every valid sample (j <= t <= T-1-k), ordered by (episode, t).
+- `run_precision(header, device_type, where=None) -> Choice`: the precision the model runs in
+  here. A stage decides it once and passes it down (numerics, predict, StreamingPAM).
+- `predict(model, header, data, batch_size=256, precision=None) -> {prob [N,k] f32, episode
+  [N] i32, t [N] i32}` over every valid sample (j <= t <= T-1-k), ordered by (episode, t).
 - `saliency(model, header, data, episode, t) -> [j+1, R, R]`: |d p_t+1 / d input frames|.
-- `StreamingPAM(model, header)`: one new frame + state + action -> p_t+1..p_t+k, carrying the
-  recurrent state instead of re-running the window; `candidates` + `commit` score several
-  candidate plans from one carried state (a controller choosing what to do next).
+- `StreamingPAM(model, header, precision=None)`: one new frame + state + action ->
+  p_t+1..p_t+k, carrying the recurrent state instead of re-running the window; `candidates` +
+  `commit` score several candidate plans from one carried state (a controller choosing).
 - `plan_steps(header) -> int`: m, the actions of the plan the model reads per step (1 = the
   thesis' single next action; a plan model's header records it).
 
@@ -61,16 +63,19 @@ def load_model(path: str | Path, implementation_: str | None = None) -> tuple[PA
             f"{path}: weights do not match the header's architecture ({first})"
         ) from None
     model.to(device()).eval()
-    chosen = run_precision(header, device().type)
-    if chosen.precision != header.get("precision", "fp32"):
-        print(f"{path}: {chosen.reason}", file=sys.stderr)
     return model, header
 
 
-def run_precision(header: dict[str, Any], device_type: str = "cpu") -> hardware.Choice:
+def run_precision(
+    header: dict[str, Any], device_type: str = "cpu", where: str | None = None
+) -> hardware.Choice:
     """The precision the model of `header` runs in on this machine: as trained, but a bf16
-    model runs in fp32 where bf16 is not native (dpm.hardware.for_inference)."""
-    return hardware.for_inference(header.get("precision", "fp32"), device_type)
+    model runs in fp32 where bf16 is not native (dpm.hardware.for_inference). With `where`
+    (the model's file), one line on stderr says so when it is not as trained."""
+    chosen = hardware.for_inference(header.get("precision", "fp32"), device_type)
+    if where is not None and chosen.precision != header.get("precision", "fp32"):
+        print(f"{where}: {chosen.reason}", file=sys.stderr)
+    return chosen
 
 
 def check_data(header: dict[str, Any], data: dict[str, np.ndarray], where: str = "data") -> None:
@@ -139,28 +144,28 @@ def _batches(samples: Samples, batch_size: int) -> list[np.ndarray]:
     ]
 
 
-def _window_logits(model: PAM, header: dict, samples: Samples, batch_size: int) -> np.ndarray:
+def _window_logits(model: PAM, samples: Samples, batch_size: int, run_as: str) -> np.ndarray:
     out = []
-    use_sa = header["conditioning"] == "SA"
+    use_sa = model.cfg.conditioning == "SA"
     dev = _device_of(model)
-    with torch.inference_mode(), precision(run_precision(header, dev.type).precision, dev.type):
+    with torch.inference_mode(), precision(run_as, dev.type):
         for idx in _batches(samples, batch_size):
             frames, index, sa = samples.window_batch(idx)
             sa_t = torch.from_numpy(sa).to(dev) if use_sa else None
             x, ix = torch.from_numpy(frames).to(dev), torch.from_numpy(index).to(dev)
             out.append(model.forward_windows(x, ix, sa_t).float().cpu().numpy())
-    return np.concatenate(out) if out else np.zeros((0, header["horizons"]), np.float32)
+    return np.concatenate(out) if out else np.zeros((0, samples.horizons), np.float32)
 
 
-def _sequence_logits(model: PAM, header: dict, samples: Samples, batch_size: int) -> np.ndarray:
+def _sequence_logits(model: PAM, samples: Samples, batch_size: int, run_as: str) -> np.ndarray:
     """One pass per episode (batched over episodes); rows in (episode, t) order."""
-    use_sa = header["conditioning"] == "SA"
-    j, k, steps = header["window"], header["horizons"], samples.steps
+    use_sa = model.cfg.conditioning == "SA"
+    j, k, steps = samples.window, samples.horizons, samples.steps
     ts = np.arange(steps)
     per = max(1, batch_size // steps)
     out = []
     dev = _device_of(model)
-    with torch.inference_mode(), precision(run_precision(header, dev.type).precision, dev.type):
+    with torch.inference_mode(), precision(run_as, dev.type):
         for e0 in range(0, samples.episodes, per):
             e = np.arange(e0, min(e0 + per, samples.episodes))[:, None]
             frames = torch.from_numpy(samples._frames(e, ts[None, :])).to(dev)
@@ -170,37 +175,37 @@ def _sequence_logits(model: PAM, header: dict, samples: Samples, batch_size: int
     return np.concatenate(out)
 
 
-def _logits(model: PAM, header: dict, samples: Samples, batch_size: int) -> np.ndarray:
-    if header.get("mode", "window") == "sequence":
-        return _sequence_logits(model, header, samples, batch_size)
-    return _window_logits(model, header, samples, batch_size)
+def _logits(model: PAM, samples: Samples, batch_size: int, run_as: str, mode: str) -> np.ndarray:
+    """Every sample's logits as the model was trained (`mode`: window | sequence), computed in
+    `run_as` (fp32 | bf16: the caller's one choice)."""
+    if mode == "sequence":
+        return _sequence_logits(model, samples, batch_size, run_as)
+    return _window_logits(model, samples, batch_size, run_as)
 
 
 def predict(
-    model: PAM, header: dict[str, Any], data: dict[str, np.ndarray], batch_size: int = 256
+    model: PAM,
+    header: dict[str, Any],
+    data: dict[str, np.ndarray],
+    batch_size: int = 256,
+    precision: str | None = None,
 ) -> dict[str, np.ndarray]:
+    """`precision`: what the stage chose (run_precision); None: chosen here, from the header."""
     samples = _samples(header, data)
-    logits = _logits(model, header, samples, batch_size)
+    run_as = precision or run_precision(header, _device_of(model).type).precision
+    logits = _logits(model, samples, batch_size, run_as, header.get("mode", "window"))
     prob = 1.0 / (1.0 + np.exp(-logits.astype(np.float64)))
     return {"prob": prob.astype(np.float32), "episode": samples.episode, "t": samples.t}
 
 
 def val_loss(model: PAM, params: dict[str, Any], samples: Samples, batch_size: int = 256) -> float:
-    """Eq. 3.8 on a labelled split, computed through the prediction path (model selection)."""
-    header = {
-        "modality": samples.modality,
-        "window": samples.window,
-        "horizons": samples.horizons,
-        "conditioning": model.cfg.conditioning,
-        # as trained: auto resolved
-        "precision": hardware.choose(params["precision"], _device_of(model).type).precision,
-        "mode": params["mode"],
-    }
-    logits = torch.from_numpy(_logits(model, header, samples, batch_size))
+    """Eq. 3.8 on a labelled split, computed through the prediction path (model selection), in
+    the precision training chose (`params["precision"]`: fp32 | bf16, dpm/pam/train.py)."""
+    logits = _logits(model, samples, batch_size, params["precision"], params["mode"])
     assert samples.labels is not None
     ty = samples.t[:, None] + np.arange(1, samples.horizons + 1)[None, :]
     y = torch.from_numpy(samples.labels[samples.episode[:, None], ty].astype(np.float32))
-    return float(weighted_bce(logits, y, params["pos_weight"]))
+    return float(weighted_bce(torch.from_numpy(logits), y, params["pos_weight"]))
 
 
 def saliency(
@@ -251,10 +256,11 @@ class StreamingPAM:
     new StreamingPAM after changing the weights.
     """
 
-    def __init__(self, model: PAM, header: dict[str, Any]) -> None:
+    def __init__(self, model: PAM, header: dict[str, Any], precision: str | None = None) -> None:
         self.model, self.header = model, header
         self.plan_steps = plan_steps(header)
-        self.precision = run_precision(header).precision  # the stream runs on the CPU
+        # the stage's choice (run_precision); the stream runs on the CPU
+        self.precision = precision or run_precision(header).precision
         self.net = model.for_streaming(self.precision)
         self.reset()
 

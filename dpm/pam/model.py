@@ -359,7 +359,10 @@ def device() -> torch.device:
 
 @contextlib.contextmanager
 def precision(mode: str, device_type: str = "cpu") -> Iterator[None]:
-    """'bf16': autocast (convs and linears in bfloat16, gate arithmetic in fp32); 'fp32'."""
+    """'bf16': autocast (convs and linears in bfloat16, gate arithmetic in fp32); 'fp32'. A
+    request such as `auto` is resolved once by the stage (dpm.hardware) before it gets here."""
+    if mode not in ("fp32", "bf16"):
+        raise ValueError(f"precision {mode!r}: fp32 or bf16 (resolve 'auto' with dpm.hardware)")
     if mode == "bf16":
         with torch.autocast(device_type, dtype=torch.bfloat16):
             yield
