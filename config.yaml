@@ -162,7 +162,7 @@ avoid:           # thesis ch. 5 (future work): the arm moves out of the way of w
   # counterfactual training data (dpm avoid-branch): varied episodes of avoid.steps whose state,
   # at a random `rate` of their steps, is copied and every candidate rolled out (absent: none)
   branches: {episodes: 24, rate: 0.1}
-  plan_steps: 10                         # m: the plan model reads a_t .. a_t+m-1 (pam.plan_steps)
+  pam: {plan: {plan_steps: 10}}          # each role's pam keys: the plan model reads a_t..a_t+9
   models: {vision: ConvLSTM-D, sa: ConvLSTM-SA-D, plan: ConvLSTM-SA-D}   # each role's PAM
   controllers: [none, reactive, random, vision, sa, plan, oracle]
   steps: 200                             # control steps of a closed-loop episode (40 s)

@@ -64,7 +64,6 @@ def random_model(
         "normalisation": normalisation(data),
         "precision": "fp32",
         "mode": "window",
-        "plan_steps": m,
     }
     return model, header
 

@@ -44,7 +44,7 @@ avoid:   # episodes short and few (the tests check behaviour, not rates); reacti
   steps: 40
   test_scenarios: [bar1_cw]   # the two-bar scenarios run the same code
   episodes: {val: 1, test: 2}
-  plan_steps: 3
+  pam: {plan: {plan_steps: 3}}
   taus: [0.5, 1.0]
   random_rates: [0.05, 0.2]
   bootstrap: {samples: 50, level: 0.95}

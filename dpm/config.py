@@ -37,6 +37,13 @@ def schema() -> dict[str, Any]:
     return root
 
 
+def section_defaults(section: str) -> dict[str, Any]:
+    """The schema's `default:` of each optional key of `section`: the one place a default is
+    written (a stage fills what the config leaves out from here)."""
+    props = schema()["properties"][section]["properties"]
+    return {k: copy.deepcopy(v["default"]) for k, v in props.items() if "default" in v}
+
+
 def _first_error(instance: Any, sub_schema: dict[str, Any], prefix: str) -> str | None:
     """One line: every unknown or missing key at once (an unknown one with the nearest valid
     name), else the first other violation."""

@@ -65,9 +65,10 @@ def avoid_stage_params(
     config: Mapping[str, Any], stage: str, scenario: str | None = None, role: str | None = None
 ) -> dict[str, Any]:
     """What a closed-loop rule (avoid.smk) passes where it differs from the bar experiment's:
-    simulate under the varied policy with `avoid.maneuvers`; train_pam of the `plan` role with
-    `avoid.plan_steps`; `avoid` (role: the controller) only the keys that controller reads
-    (AVOID_READS). Other stages: stage_params."""
+    simulate under the varied policy with `avoid.maneuvers`; train_pam of a role (vision, sa,
+    plan) with that role's overlay `avoid.pam.<role>` (the plan model's plan_steps); `avoid`
+    (role: the controller) only the keys that controller reads (AVOID_READS). Other stages:
+    stage_params."""
     params = stage_params(config, stage, scenario)
     avoid = config["avoid"]
     if stage == "avoid" and role is not None:
@@ -77,8 +78,8 @@ def avoid_stage_params(
         params.update(policy="varied", maneuvers=avoid["maneuvers"], episodes=avoid["data"])
         # the scenario's own episode counts are the bar experiment's: the closed loop's rule
         params["scenario"] = {k: v for k, v in params["scenario"].items() if k != "episodes"}
-    elif stage == "train_pam" and role == "plan" and avoid["plan_steps"] > 1:
-        params["plan_steps"] = avoid["plan_steps"]
+    elif stage == "train_pam" and role is not None:
+        params.update(avoid.get("pam", {}).get(role, {}))
     return params
 
 

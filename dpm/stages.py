@@ -350,7 +350,7 @@ STAGES: dict[str, StageSpec] = {
         req("--predictions", ".../predictions/<model>/<scenario>/{val,test}.npz", "+"),
         req("--table", "avoid_models.csv"),
         section="avoid",
-        reads=("bootstrap", "plan_steps"),
+        reads=("bootstrap",),
         seeded=True,
     ),
     "avoid_video": stage(

@@ -79,7 +79,8 @@ def test_the_closed_loop_tables_have_their_columns(project):
     models = pd.read_csv(tables / "avoid_models.csv")
     used = {"vision", "sa", "plan"} & set(config["controllers"])
     assert used <= set(models["model"]) and any(models["trained_on"] == "constant")
-    assert (models.loc[models["model"] == "plan", "plan_steps"] == config["plan_steps"]).all()
+    m = config["pam"]["plan"]["plan_steps"]  # the role overlay, as the model header records it
+    assert (models.loc[models["model"] == "plan", "plan_steps"] == m).all()
     choice = json.loads((project / RESULTS / "avoid" / "choice.json").read_text())
     assert choice["plan"] in config["taus"]  # chosen among the validation sweep's taus
     assert (project / RESULTS / "figures" / "avoid_tradeoff.png").stat().st_size > 10_000

@@ -120,7 +120,7 @@ def plan_model(tmp_path_factory):
 
 def test_a_plan_model_trains_records_m_and_predicts(plan_model) -> None:
     model, header = plan_model
-    assert header["plan_steps"] == 3 and header["config"]["plan_steps"] == 3
+    assert "plan_steps" not in header and header["config"]["plan_steps"] == 3  # written once
     assert len(header["normalisation"]["sa_mean"]) == 35  # the plan reuses the actions' stats
     assert model.sa is not None and model.sa.dim == 28 + 21
     data, _ = synthetic_episodes(2, T, R, seed=4)

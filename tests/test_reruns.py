@@ -149,8 +149,8 @@ def test_a_controllers_key_reruns_that_controllers_runs_onward(project):
 
 
 def test_plan_steps_retrains_the_plan_model_alone(project):
-    m = tiny_config(project)["avoid"]["plan_steps"]
-    jobs = _plan(project, {"avoid": {"plan_steps": m + 1}})
+    m = tiny_config(project)["avoid"]["pam"]["plan"]["plan_steps"]
+    jobs = _plan(project, {"avoid": {"pam": {"plan": {"plan_steps": m + 1}}}})
     assert jobs["avoid_train_pam"] == 1 and jobs["avoid_evaluate"] == 1
     assert jobs["avoid_val"] == 1  # the plan controller's own run
     upstream = {"simulate", "avoid_simulate", "avoid_branch", "avoid_label", "train_pam"}

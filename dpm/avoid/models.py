@@ -45,9 +45,7 @@ def _pairs(paths: list[str]) -> dict[str, dict[str, str]]:
     return out
 
 
-def row(
-    model: str, val: dict, test: dict, bootstrap: dict, seed: int, plan_steps: int
-) -> dict[str, Any]:
+def row(model: str, val: dict, test: dict, bootstrap: dict, seed: int) -> dict[str, Any]:
     threshold, _ = best_threshold(val["label"].astype(bool), val["prob"])
     y, p = test["label"].astype(bool), test["prob"]
     at_val = summary(y, p, threshold)
@@ -62,7 +60,7 @@ def row(
         "model": model,
         "configuration": str(test["config"]) if "config" in test else model,
         "trained_on": "constant" if constant else "varied",
-        "plan_steps": 1 if constant or model != "plan" else plan_steps,
+        "plan_steps": int(test["plan_steps"]) if "plan_steps" in test else 1,  # the model's m
         "MCC_test": at_val["MCC"],
         "MCC_test_lo": lo,
         "MCC_test_hi": hi,
@@ -79,7 +77,7 @@ def main(args: argparse.Namespace) -> int:
     rows = []
     for model, splits in _pairs(args.predictions).items():
         val, test = (load_npz(splits[s], PRED_SHAPES) for s in ("val", "test"))
-        rows.append(row(model, val, test, params["bootstrap"], args.seed, params["plan_steps"]))
+        rows.append(row(model, val, test, params["bootstrap"], args.seed))
     with Stage(
         "avoid_models",
         params,

@@ -52,7 +52,7 @@ def settings(controller: str, split: str, params: dict[str, Any], choice: dict |
 
 def load_stream(path: str | None, controller: str, plan_steps_needed: bool) -> Any:
     """The learned controller's StreamingPAM, checked against its role."""
-    from dpm.pam.inference import StreamingPAM, load_model, plan_steps, run_precision
+    from dpm.pam.inference import StreamingPAM, load_model, run_precision
 
     if path is None:
         raise InputError(f"--model: the '{controller}' controller needs a PAM model file")
@@ -63,7 +63,7 @@ def load_stream(path: str | None, controller: str, plan_steps_needed: bool) -> A
             f"{path}: the '{controller}' controller needs conditioning {want}, "
             f"the model has {header['conditioning']}"
         )
-    if plan_steps_needed and plan_steps(header) < 2:
+    if plan_steps_needed and model.cfg.plan_steps < 2:
         raise InputError(
             f"{path}: the 'plan' controller needs a plan-conditioned model (pam.plan_steps >= 2); "
             f"{header.get('name', 'this model')} reads the next action only"

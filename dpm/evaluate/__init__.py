@@ -84,6 +84,7 @@ def main(args: argparse.Namespace) -> int:
                 pred = predict(model, header, data, batch, chosen.precision)
             arrays = build_predictions(pred, data, labels, f"{args.model} on {data_path}")
             arrays["config"] = np.array(str(header.get("name", "")))
+            arrays["plan_steps"] = np.array(model.cfg.plan_steps, np.int32)  # m, from the header
             arrays["scenario"] = np.array(str(data.get("scenario", "")))
             save_npz(out, arrays)
     return 0

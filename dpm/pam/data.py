@@ -99,7 +99,7 @@ def scale_sa(states: np.ndarray, actions: np.ndarray, norm: dict[str, Any]) -> n
 
 
 def plan_sa(
-    states: np.ndarray, actions: np.ndarray, norm: dict[str, Any], plan_steps: int = 1
+    states: np.ndarray, actions: np.ndarray, norm: dict[str, Any], plan_steps: int
 ) -> np.ndarray:
     """Episodes' states [..., T, 28] and actions [..., T, 7] -> [..., T, 28 + 7m] float32: step
     t's s_t and plan a_t..a_t+m-1 (zeros past the end), standardised (Eq. 3.5; ch. 5)."""

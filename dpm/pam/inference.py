@@ -112,20 +112,14 @@ def _resolution(header: dict[str, Any]) -> int | None:
 
 def plan_steps(header: dict[str, Any]) -> int:
     """m, the plan's actions per step (thesis ch. 5); 1 (the thesis) where the header omits it."""
-    return int(header.get("plan_steps", header.get("config", {}).get("plan_steps", 1)))
+    return PAMConfig.from_dict(header["config"]).plan_steps  # absent from a thesis model's
 
 
-def _samples(header: dict[str, Any], data: dict[str, np.ndarray], labels=None) -> Samples:
+def _samples(model: PAM, header: dict[str, Any], data: dict[str, np.ndarray]) -> Samples:
+    """The recording's samples as `model` reads them (its plan_steps m: its own config)."""
     check_data(header, data)
-    return Samples(
-        data,
-        labels,
-        header["modality"],
-        header["window"],
-        header["horizons"],
-        header["normalisation"],
-        plan_steps(header),
-    )
+    j, k, norm = header["window"], header["horizons"], header["normalisation"]
+    return Samples(data, None, header["modality"], j, k, norm, model.cfg.plan_steps)
 
 
 def _device_of(model: PAM) -> torch.device:
@@ -191,7 +185,7 @@ def predict(
     precision: str | None = None,
 ) -> dict[str, np.ndarray]:
     """`precision`: what the stage chose (run_precision); None: chosen here, from the header."""
-    samples = _samples(header, data)
+    samples = _samples(model, header, data)
     run_as = precision or run_precision(header, _device_of(model).type).precision
     logits = _logits(model, samples, batch_size, run_as, header.get("mode", "window"))
     prob = 1.0 / (1.0 + np.exp(-logits.astype(np.float64)))
@@ -222,7 +216,7 @@ def saliency(
     fp32, the window of j+1 frames (also for sequence-mode models); for DF the two channels'
     gradients are combined as their Euclidean norm.
     """
-    samples = _samples(header, data)
+    samples = _samples(model, header, data)
     hit = np.flatnonzero((samples.episode == episode) & (samples.t == t))
     if len(hit) == 0:
         raise InputError(f"saliency: no sample (episode {episode}, t {t})")
@@ -258,7 +252,7 @@ class StreamingPAM:
 
     def __init__(self, model: PAM, header: dict[str, Any], precision: str | None = None) -> None:
         self.model, self.header = model, header
-        self.plan_steps = plan_steps(header)
+        self.plan_steps = model.cfg.plan_steps
         # the stage's choice (run_precision); the stream runs on the CPU
         self.precision = precision or run_precision(header).precision
         self.net = model.for_streaming(self.precision)

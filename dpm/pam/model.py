@@ -46,7 +46,7 @@ SA_ONLY = "SA-only"  # the no-frames baseline's name (cell and modality `none`)
 IMPLEMENTATIONS = ("fast", "plain")
 
 
-def sa_dim(plan_steps: int = 1) -> int:
+def sa_dim(plan_steps: int) -> int:
     """Values per step the SA encoder reads: s_t and the plan's m actions (Eq. 3.5, ch. 5)."""
     return STATE_DIM + ACTION_DIM * plan_steps
 
@@ -138,7 +138,7 @@ class PAMConfig:
 class SAEncoder(nn.Module):
     """States and actions (or plans) of the window, standardised -> a feature vector per step."""
 
-    def __init__(self, kind: str, hidden: int, window: int, plan_steps: int = 1) -> None:
+    def __init__(self, kind: str, hidden: int, window: int, plan_steps: int) -> None:
         super().__init__()
         self.kind, self.hidden, self.steps = kind, hidden, window + 1
         self.dim = dim = sa_dim(plan_steps)

@@ -90,8 +90,6 @@ def header_for(name: str, cfg: PAMConfig, p: dict[str, Any], norm: dict, record:
         "horizons": cfg.horizons,
         "channels": list(cfg.channels),
         "resolution": cfg.resolution,
-        # only a plan model records it (as config.to_dict): a thesis model's bytes are unchanged
-        **({"plan_steps": cfg.plan_steps} if cfg.plan_steps > 1 else {}),
         "config": cfg.to_dict(),
         "normalisation": norm,
         "mode": p["mode"],

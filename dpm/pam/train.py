@@ -31,7 +31,7 @@ from torch import Tensor
 from tqdm import tqdm
 
 from dpm import hardware
-from dpm.config import deterministic_torch
+from dpm.config import deterministic_torch, section_defaults
 from dpm.errors import InputError
 from dpm.pam.augment import augment
 from dpm.pam.branches import Pooled
@@ -40,24 +40,11 @@ from dpm.pam.inference import val_loss
 from dpm.pam.loss import weighted_bce
 from dpm.pam.model import PAM, PAMConfig, device, implementation, precision
 
-DEFAULTS: dict[str, Any] = {
-    "dense": [256],
-    "sa_encoder": "gru",
-    "sa_hidden": 64,
-    "strides": None,
-    "patience": 5,
-    "mode": "window",
-    "sequence_length": 20,
-    "precision": "auto",
-    "implementation": "fast",
-    "augment": {},
-    "plan_steps": 1,  # the thesis: [s_t, a_t]; m > 1 conditions on the plan (ch. 5, data.py)
-}
-
 
 def settings(params: dict[str, Any]) -> dict[str, Any]:
-    """The pam section with defaults for the optional keys; the switch resolved (model.py)."""
-    out = {**DEFAULTS, **params}
+    """The pam section with the schema's defaults for the optional keys (plan_steps absent = 1,
+    the thesis' [s_t, a_t]); the switch resolved (model.py)."""
+    out = {**section_defaults("pam"), **params}
     out["implementation"] = implementation(out["implementation"])
     return out
 

@@ -3,7 +3,7 @@ $schema: "https://json-schema.org/draft/2020-12/schema"
 type: object
 additionalProperties: false
 description: the closed loop (thesis ch. 5, dpm/avoid); controllers compared on paired episodes
-required: [scenario, maneuvers, data, plan_steps, models, controllers, steps, test_scenarios,
+required: [scenario, maneuvers, data, models, controllers, steps, test_scenarios,
            episodes, horizon,
            taus, max_cost, random_rates, candidates, fixed, bootstrap]
 properties:
@@ -28,7 +28,23 @@ properties:
     properties:
       episodes: {type: integer, minimum: 1, description: "varied episodes that branch"}
       rate: {type: number, exclusiveMinimum: 0, maximum: 1, description: "branch points a step"}
-  plan_steps: {type: integer, minimum: 1, maximum: 50, description: "m of the plan model"}
+  pam:
+    type: object
+    additionalProperties: false
+    description: each role's keys of `pam` its training uses instead of the bar experiment's
+      (a role overlay, as hri.pam); the plan model's pam.plan_steps m is set here
+    properties:
+      vision: &overlay
+        type: object
+        additionalProperties: false
+        properties:
+          plan_steps: {type: integer, minimum: 1, maximum: 50}
+          epochs: {type: integer, minimum: 1}
+          lr: {type: number, exclusiveMinimum: 0}
+          patience: {type: integer, minimum: 1}
+          pos_weight: {type: number, exclusiveMinimum: 0}
+      sa: *overlay
+      plan: *overlay
   models:
     type: object
     additionalProperties: false

@@ -24,7 +24,8 @@ properties:
   batch_size: {type: integer, minimum: 1}
   lr: {type: number, exclusiveMinimum: 0}
   strides:
-    type: array
+    type: [array, "null"]
+    default: null
     minItems: 1
     items: {type: integer, minimum: 1, maximum: 2}
     description: input-path stride per layer (default 2 each); as long as channels (checked
@@ -51,42 +52,54 @@ properties:
       results/tables/seeds.csv (configs/seeds.yaml). Absent = [seed]
   dense:
     type: array
+    default: [256]
     items: {type: integer, minimum: 1}
     description: widths of the dense layers between the fused features and the k logits
-  sa_encoder: {enum: [gru, lstm, dense], description: encoder of the window's states/actions}
+  sa_encoder:
+    enum: [gru, lstm, dense]
+    default: gru
+    description: encoder of the window's states/actions
   augment:
     type: object
+    default: {}
     additionalProperties: false
     description: training-time augmentation of the frames (dpm/pam/augment.py); absent = none
     properties:
       shift: {type: integer, minimum: 0, description: "pixels: each window moved by up to +-s"}
       brightness: {type: number, minimum: 0, maximum: 1, description: grayscale gain and offset}
       depth_noise: {type: number, minimum: 0, description: "std on the depth's [0, 1] scale"}
-  sa_hidden: {type: integer, minimum: 1, description: width of the SA encoder's features}
+  sa_hidden: {type: integer, minimum: 1, default: 64, description: width of the SA encoder's features}
   plan_steps:
     type: integer
     minimum: 1
+    maximum: 50
+    default: 1
     description: >-
       m: the SA encoder reads s_t and the plan a_t..a_t+m-1 (the episode's next actions,
       zeros past its end; thesis ch. 5), 28 + 7m values a step; absent = 1, the thesis'
-      [s_t, a_t]. Recorded in the model header only when > 1
+      [s_t, a_t]. Recorded in the model header's config only when > 1; the closed loop's plan
+      model sets it through avoid.pam.plan
   patience:
     type: integer
     minimum: 1
+    default: 5
     description: early stopping after this many epochs without a lower bar1_cw val loss
   mode:
     enum: [window, sequence]
+    default: window
     description: window = the thesis' protocol (j+1 frames per sample); sequence = one pass
       over chunks scores every step (state sees the whole chunk)
-  sequence_length: {type: integer, minimum: 2, description: chunk length in sequence mode}
+  sequence_length: {type: integer, minimum: 2, default: 20, description: chunk length in sequence mode}
   precision:
     enum: [auto, bf16, fp32]
+    default: auto
     description: >-
       auto = bf16 where the hardware computes it natively (avx512_bf16 / AMX, a bf16 GPU),
       fp32 elsewhere; bf16 = autocast for convs and linears (emulated, 8-12x slower, on a
       CPU without bf16); recorded in the model's numerics
   implementation:
     enum: [fast, plain]
+    default: fast
     description: >-
       fast = the CPU fast path (dpm/pam/fast/) where it runs, plain = the plain cells
       everywhere; recorded in the model, so evaluation, saliency and the stream follow it
