@@ -46,7 +46,7 @@ from dpm.hri.curve import build_table
 from dpm.hri.scores import HRI, feint_alarms, interaction_groups, touches_ahead
 from dpm.hri.tables import NEAR
 from dpm.io import load_npz, load_safetensors, sha256
-from dpm.render.common import SHAPES, bootstrap_from
+from dpm.scoring import SHAPES, bootstrap_from
 
 POINT = "n36_s500"
 BOOTSTRAP = {"level": 0.95, "samples": 1000}  # config.yaml evaluate.bootstrap, as the curve's

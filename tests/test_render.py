@@ -21,7 +21,7 @@ from dpm import metrics
 from dpm.errors import InputError
 from dpm.io import sha256
 from dpm.render import figures, lead, tables
-from dpm.render.common import (
+from dpm.scoring import (
     Bootstrap,
     Predictions,
     load_predictions,

@@ -10,8 +10,8 @@ import pytest
 from render_synth import SCENARIOS
 
 from dpm.errors import InputError
-from dpm.render.common import Bootstrap, Predictions
 from dpm.render.seeds import replicate_of, seeds_table
+from dpm.scoring import Bootstrap, Predictions
 
 EPISODES, STEPS = 6, 40
 

@@ -34,9 +34,9 @@ from workflow_helpers import (
 
 from dpm import metrics
 from dpm.config import defaults, pam_configurations
-from dpm.render.common import load_predictions
 from dpm.render.tables import MAIN_COLUMNS
 from dpm.scenarios import catalogue, names
+from dpm.scoring import load_predictions
 
 pytestmark = pytest.mark.slow
 

@@ -34,8 +34,8 @@ from dpm.hri.scores import HRI, anticipation, feint_alarms
 from dpm.hri.tables import exact_thresholds
 from dpm.io import load_npz, load_safetensors, save_csv, save_figure, save_npz
 from dpm.provenance import Stage
-from dpm.render.common import SHAPES, bootstrap_from
 from dpm.robot import CONTROL_DT
+from dpm.scoring import SHAPES, bootstrap_from
 from dpm.stages import CURVE_POINT as POINT
 
 COLUMNS = [

@@ -25,8 +25,8 @@ from dpm.config import parse_params
 from dpm.hri.scores import HRI, anticipation, feint_alarms, interactions, load, step
 from dpm.io import save_figure
 from dpm.provenance import Stage
-from dpm.render.common import prob_grid
 from dpm.robot import CONTROL_DT
+from dpm.scoring import prob_grid
 
 FIGURES = ("approach", "ddm_score", "predictions", "ahead", "feint_alarms", "feint_curve")
 FLOOR = 1e-3  # where a score of 0 is drawn (log axis)

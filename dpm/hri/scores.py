@@ -1,7 +1,7 @@
 """The HRI predictions as the tables and figures see them (thesis §4.2.3-4.2.4).
 
 Predictions live at `.../{config}/{split}.npz` (hri.smk's layout). Protocols as for the bars
-(dpm/render/common.py): the MCC-maximising threshold chosen on the evaluated set itself (`set`,
+(dpm/scoring.py): the MCC-maximising threshold chosen on the evaluated set itself (`set`,
 the thesis') or on the validation subjects' predictions of the same configuration (`val`).
 "The best configuration" of a modality is the one with the highest validation MCC (ties by
 name): test subjects never choose a model.
@@ -27,8 +27,8 @@ from dpm.config import derive_seed
 from dpm.errors import InputError
 from dpm.hri.folds import HELDOUT, SPLITS
 from dpm.io import load_npz
-from dpm.render.common import SHAPES, Bootstrap, prob_grid
 from dpm.robot import CONTROL_DT
+from dpm.scoring import SHAPES, Bootstrap, prob_grid
 
 EVAL_SPLITS = (*SPLITS, HELDOUT)
 

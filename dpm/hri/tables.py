@@ -30,7 +30,7 @@ from dpm.io import save_csv
 from dpm.label.report import match_counts, prf
 from dpm.label.score import VARIANTS
 from dpm.provenance import Stage
-from dpm.render.common import bootstrap_from
+from dpm.scoring import bootstrap_from
 
 TABLES = (
     "train", "test", "horizons_D", "horizons_F", "subjects", "labels", "heldout", "feints"

@@ -6,7 +6,7 @@ spikes.png             Fig. 4.5: thresholded predictions per scenario, best conf
 anticipation.png       Fig. 4.11: contact onsets anticipated without a false alarm, lead times
 saliency.png           Fig. 4.8: gradient saliency of p_t+h for evaluate.saliency_config
 
-"Best" is the configuration with the highest validation MCC (dpm.render.common.ranking), test.csv's
+"Best" is the configuration with the highest validation MCC (dpm.scoring.ranking), test.csv's
 first row. Thresholds for the binarised figures (4.5, 4.11) are the `val` protocol's: chosen on
 bar1_cw val (DDM labels), then applied.
 """
@@ -25,7 +25,8 @@ from dpm.errors import InputError
 from dpm.io import load_npz, save_figure
 from dpm.provenance import Stage
 from dpm.render import plots
-from dpm.render.common import (
+from dpm.render.lead import ALWAYS, DEFAULT_QUIET, DEFAULT_TOLERANCE, lead_table
+from dpm.scoring import (
     Predictions,
     best_config,
     bootstrap_from,
@@ -37,7 +38,6 @@ from dpm.render.common import (
     target,
     timeline,
 )
-from dpm.render.lead import ALWAYS, DEFAULT_QUIET, DEFAULT_TOLERANCE, lead_table
 
 FIGURES = ("collision_example", "roc_horizons", "spikes", "anticipation", "saliency")
 

@@ -31,7 +31,7 @@ import pandas as pd
 
 from dpm import metrics
 from dpm.errors import InputError
-from dpm.render.common import Predictions, onsets, prob_grid, timeline
+from dpm.scoring import Predictions, onsets, prob_grid, timeline
 
 ALWAYS = "always-fires"
 DEFAULT_QUIET = 5
@@ -151,7 +151,7 @@ def lead_table(
 ) -> pd.DataFrame:
     """lead_times.csv: config (models in selection order, SA-only, persistence, always-fires)
     x scenario (test splits) x predictor (p_t+1..p_t+k, then `all`)."""
-    from dpm.render.common import ordered
+    from dpm.scoring import ordered
 
     configs = [*ordered(preds), ALWAYS]
     rows = []

@@ -27,7 +27,7 @@ from dpm.config import derive_seed, parse_params
 from dpm.errors import InputError
 from dpm.io import save_csv
 from dpm.provenance import Stage
-from dpm.render.common import (
+from dpm.scoring import (
     Bootstrap,
     Predictions,
     bootstrap_from,

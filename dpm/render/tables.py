@@ -25,7 +25,8 @@ import pandas as pd
 from dpm.config import parse_params
 from dpm.io import save_csv
 from dpm.provenance import Stage
-from dpm.render.common import (
+from dpm.render.lead import DEFAULT_QUIET, DEFAULT_TOLERANCE, lead_table
+from dpm.scoring import (
     LABELS,
     PROTOCOLS,
     Predictions,
@@ -34,7 +35,6 @@ from dpm.render.common import (
     ordered,
     ranking,
 )
-from dpm.render.lead import DEFAULT_QUIET, DEFAULT_TOLERANCE, lead_table
 
 TABLES = ("test", "train", "test_protocols", "horizons", "generalization", "lead_times")
 

@@ -11,7 +11,7 @@ a cursor at t with dots at t+h for the k predictions made at t. The first j and 
 have no window (docs/architecture.md, PAM sample) and show no trace or dots.
 
 The selected model is "the best configuration" of the tables: the highest validation MCC
-(dpm.render.common.best_config; for HRI, dpm.hri.scores.HRI.best of each modality, then the
+(dpm.scoring.best_config; for HRI, dpm.hri.scores.HRI.best of each modality, then the
 best of those by the same criterion), never chosen on the test episodes it is drawn on.
 """
 
@@ -31,7 +31,7 @@ from dpm.config import parse_params
 from dpm.errors import InputError
 from dpm.io import atomic_path, check_shapes, load_npz
 from dpm.provenance import Stage
-from dpm.render.common import best_config, load_predictions, parse_path, prob_grid
+from dpm.scoring import best_config, load_predictions, parse_path, prob_grid
 
 PANEL = 192  # px: each camera image is upscaled by the integer factor that reaches at least this
 HEADER = 22  # px: the title line above the images

@@ -1,4 +1,7 @@
-"""Predictions as the tables and figures see them: loading, indexing, protocols, intervals.
+"""Scoring predictions: loading, indexing, protocols, intervals, the best configuration.
+
+The layer above dpm/metrics.py that the tables and figures (dpm/render/), the HRI experiment
+(dpm/hri/) and the benchmarks share.
 
 A predictions file lives at `.../{config}/{scenario}/{split}.npz` (the evaluate rule's layout);
 the three path parts say which it is. Protocols (docs/architecture.md, evaluate): the
