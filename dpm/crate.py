@@ -6,7 +6,8 @@ folder OUT: every artifact and sidecar copied, with `ro-crate-metadata.json` des
 - the workflow (the project's Snakefile: File, SoftwareSourceCode, ComputationalWorkflow, HowTo;
   language Snakemake) with one tool (SoftwareApplication `dpm <command>`) and one HowToStep per
   stage, and config.yaml plus the overlays the run used;
-- every artifact a File with its `sha256`, `contentSize` and `encodingFormat`;
+- every artifact, sidecar and config file a File with its `sha256`, `contentSize` and
+  `encodingFormat`;
 - every stage run a CreateAction: instrument its tool, object the input files and the stage's
   params and seeds (PropertyValue), result the files it wrote, start and end time, resource
   usage (wall and CPU seconds, peak memory), the command line, the git commit; the software it
@@ -17,6 +18,8 @@ folder OUT: every artifact and sidecar copied, with `ro-crate-metadata.json` des
 An RO-Crate 1.1 conforming to https://w3id.org/ro/wfrun/provenance/0.5 (with the process and
 workflow run crate 0.5 profiles and Workflow RO-Crate), built with the `rocrate` library.
 `rocrate-validator validate -p provenance-run-crate-0.5 OUT` checks it.
+Its `datePublished` is the run's last end time, so the same results give the same
+ro-crate-metadata.json bytes.
 """
 
 from __future__ import annotations
@@ -30,6 +33,9 @@ import tempfile
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
+
+from rocrate.model import ContextEntity, Entity, SoftwareApplication
+from rocrate.rocrate import ROCrate
 
 from dpm.errors import InputError
 from dpm.io import load_json, sha256
@@ -49,7 +55,15 @@ TERMS = {
 }
 SOFTWARE = ("python", "numpy", "torch", "mujoco", "snakemake")
 USAGE = {"wall_s": "wall-clock seconds", "cpu_s": "CPU seconds", "max_rss_mb": "peak RSS, MB"}
-FORMATS = {".npz": "application/x-npz", ".safetensors": "application/octet-stream"}
+# what Python's own table lacks; the system's mime.types are not read, so the crate is the
+# same on every machine
+FORMATS = {
+    ".npz": "application/x-npz",
+    ".safetensors": "application/octet-stream",
+    ".yaml": "application/yaml",
+    ".md": "text/markdown",
+}
+MIME = mimetypes.MimeTypes()
 
 
 def runs(results: Path, root: Path) -> list[dict[str, Any]]:
@@ -68,20 +82,19 @@ def runs(results: Path, root: Path) -> list[dict[str, Any]]:
     return sorted(grouped.values(), key=lambda r: (r.get("started", ""), r["stage"]))
 
 
-def build(results: Path, out: Path) -> Any:
+def build(results: Path, out: Path) -> ROCrate:
     """The crate of the run under `results` (its project root is results' parent)."""
-    from rocrate.model.contextentity import ContextEntity
-    from rocrate.rocrate import ROCrate
-
     results = results.resolve()
     root = results.parent
-    if not (root / "Snakefile").is_file():
-        raise InputError(f"{root}: no Snakefile next to {results.name}/ (not a dpm project)")
+    for name in ("Snakefile", "config.yaml"):
+        if not (root / name).is_file():
+            raise InputError(f"{root}: no {name} next to {results.name}/ (not a dpm project)")
     records = runs(results, root)
     crate = ROCrate(version=RO_CRATE)
     crate.metadata.extra_terms.update(TERMS)
-    crate.name = f"dpm run: {results}"
+    crate.name = f"dpm run: {results.name}/"
     crate.description = "Provenance of a dpm workflow run, from its .prov.json sidecars."
+    crate.datePublished = max(r.get("ended", "") for r in records)
     spdx = _license(root)
     if spdx:
         crate.license = crate.add(
@@ -97,8 +110,8 @@ def build(results: Path, out: Path) -> Any:
         profile = {"@type": "CreativeWork", "name": f"{name.title()} Run Crate", "version": "0.5"}
         crate.root_dataset.append_to("conformsTo", crate.add(ContextEntity(crate, uri, profile)))
 
-    def entity(identifier: str, props: dict[str, Any]) -> Any:
-        return crate.get(identifier) or crate.add(ContextEntity(crate, identifier, props))
+    def entity(identifier: str, props: dict[str, Any], kind: type = ContextEntity) -> Entity:
+        return crate.get(identifier) or crate.add(kind(crate, identifier, props))
 
     types = ["File", "SoftwareSourceCode", "ComputationalWorkflow", "HowTo"]
     workflow = crate.add_workflow(
@@ -111,26 +124,25 @@ def build(results: Path, out: Path) -> Any:
     engine = entity(
         "#snakemake",
         {
-            "@type": "SoftwareApplication",
             "name": "Snakemake",
             "url": "https://snakemake.readthedocs.io",
             "softwareVersion": records[0].get("versions", {}).get("snakemake", "unknown"),
         },
+        SoftwareApplication,
     )
-    configs = [crate.add_file(root / "config.yaml", dest_path="config.yaml")]
+    configs = [_add(crate, root, "config.yaml")]
     configs += _overlays(crate, records, root)
 
-    files: dict[str, Any] = {}
+    files: dict[str, Entity] = {}
 
-    def file(rel: str) -> Any:
+    def file(rel: str) -> Entity:
         if rel not in files:
-            path = root / rel
-            if not path.is_file():
-                raise InputError(f"{path}: recorded in a sidecar but missing")
-            files[rel] = crate.add_file(path, dest_path=rel, properties=_file_props(path))
+            if not (root / rel).is_file():
+                raise InputError(f"{root / rel}: recorded in a sidecar but missing")
+            files[rel] = _add(crate, root, rel)
         return files[rel]
 
-    by_command: dict[str, list[Any]] = defaultdict(list)
+    by_command: dict[str, list[Entity]] = defaultdict(list)
     for n, rec in enumerate(records):
         stage = rec["stage"]
         command = _command(rec)
@@ -138,10 +150,7 @@ def build(results: Path, out: Path) -> Any:
         inputs = [file(p) for p in rec.get("inputs", {})]
         outputs = [file(p) for p in rec["outputs"]]
         for side in rec["sidecars"]:
-            sidecar = crate.add_file(
-                root / side, dest_path=side, properties=_file_props(root / side)
-            )
-            sidecar["about"] = files[side.removesuffix(".prov.json")]
+            _add(crate, root, side)["about"] = files[side.removesuffix(".prov.json")]
         values = _values(entity, f"#run-{n}", rec)
         action = crate.add_action(
             tool,
@@ -175,8 +184,8 @@ def build(results: Path, out: Path) -> Any:
                 {
                     "@type": "ControlAction",
                     "name": f"orchestrate dpm {command}",
-                    "instrument": {"@id": step.id},
-                    "object": [{"@id": a.id} for a in actions],
+                    "instrument": step,
+                    "object": actions,
                 },
             )
         )
@@ -198,16 +207,16 @@ def build(results: Path, out: Path) -> Any:
         {
             "@type": "OrganizeAction",
             "name": "Snakemake orchestration",
-            "instrument": {"@id": engine.id},
-            "result": {"@id": run.id},
-            "object": [{"@id": c.id} for c in controls],
+            "instrument": engine,
+            "result": run,
+            "object": controls,
         },
     )
     _write_atomically(crate, out)
     return crate
 
 
-def _write_atomically(crate: Any, out: Path) -> None:
+def _write_atomically(crate: ROCrate, out: Path) -> None:
     """Write the crate into a temporary sibling folder, then rename it onto `out`."""
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
@@ -233,18 +242,19 @@ def _license(root: Path) -> str | None:
     return value if isinstance(value, str) and value else None
 
 
-def _file_props(path: Path) -> dict[str, Any]:
-    fmt = (
-        FORMATS.get(path.suffix) or mimetypes.guess_type(path.name)[0] or "application/octet-stream"
-    )
-    return {"sha256": sha256(path), "contentSize": path.stat().st_size, "encodingFormat": fmt}
+def _add(crate: ROCrate, root: Path, rel: str) -> Entity:
+    """The project file `rel` as a File with its sha256, size and format."""
+    path = root / rel
+    fmt = FORMATS.get(path.suffix) or MIME.guess_type(path.name)[0] or "application/octet-stream"
+    props = {"sha256": sha256(path), "contentSize": path.stat().st_size, "encodingFormat": fmt}
+    return crate.add_file(path, dest_path=rel, properties=props)
 
 
-def _overlays(crate: Any, records: list[dict[str, Any]], root: Path) -> list[Any]:
+def _overlays(crate: ROCrate, records: list[dict[str, Any]], root: Path) -> list[Entity]:
     """The configs/*.yaml overlay under which the recorded params are the configured ones."""
     found = matching_profiles(records, root)
     overlays = found[0] if found else ()
-    return [crate.add_file(root / o, dest_path=o) for o in overlays]
+    return [_add(crate, root, o) for o in overlays]
 
 
 def _command(rec: dict[str, Any]) -> str:
@@ -253,7 +263,7 @@ def _command(rec: dict[str, Any]) -> str:
     return argv[1] if len(argv) > 1 else rec["stage"]
 
 
-def _tool(crate: Any, entity: Any, workflow: Any, rec: dict[str, Any]) -> Any:
+def _tool(crate: ROCrate, entity: Any, workflow: Entity, rec: dict[str, Any]) -> Entity:
     """The command's SoftwareApplication (with its HowToStep), made on first use."""
     command = _command(rec)
     tool_id = f"#tool-{command}"
@@ -263,7 +273,8 @@ def _tool(crate: Any, entity: Any, workflow: Any, rec: dict[str, Any]) -> Any:
     needs = [
         entity(
             f"#software-{name}-{versions[name]}",
-            {"@type": "SoftwareApplication", "name": name, "softwareVersion": versions[name]},
+            {"name": name, "softwareVersion": versions[name]},
+            SoftwareApplication,
         )
         for name in SOFTWARE
         if name in versions
@@ -271,11 +282,11 @@ def _tool(crate: Any, entity: Any, workflow: Any, rec: dict[str, Any]) -> Any:
     tool = entity(
         tool_id,
         {
-            "@type": "SoftwareApplication",
             "name": f"dpm {command}",
             "softwareVersion": versions.get("dpm", "unknown"),
-            "softwareRequirements": [{"@id": s.id} for s in needs],
+            "softwareRequirements": needs,
         },
+        SoftwareApplication,
     )
     workflow.append_to("hasPart", tool)
     step = entity(
@@ -283,14 +294,14 @@ def _tool(crate: Any, entity: Any, workflow: Any, rec: dict[str, Any]) -> Any:
         {
             "@type": "HowToStep",
             "name": f"rule running dpm {command}",
-            "workExample": {"@id": tool.id},
+            "workExample": tool,
         },
     )
     workflow.append_to("step", step)
     return tool
 
 
-def _values(entity: Any, prefix: str, rec: dict[str, Any]) -> list[Any]:
+def _values(entity: Any, prefix: str, rec: dict[str, Any]) -> list[Entity]:
     """The stage's params and seeds as PropertyValue entities (non-scalars as JSON)."""
     out = []
     items = [(f"params.{k}", v) for k, v in sorted(rec.get("params", {}).items())]

@@ -13,7 +13,7 @@ from rocrate.rocrate import ROCrate
 
 from dpm import crate
 from dpm.errors import InputError
-from dpm.io import save_json, save_npz, sha256
+from dpm.io import load_json, save_json, save_npz, sha256
 from dpm.provenance import Stage
 
 
@@ -40,7 +40,7 @@ def test_every_artifact_is_a_file_with_its_sha256_and_its_action(run):
     back = ROCrate("crate")
     files = {e.id: e for e in back.get_entities() if "File" in e.type}
     artifacts = ["results/data/raw.npz", "results/labels/a.npz", "results/tables/b.json"]
-    for path in artifacts + [f"{a}.prov.json" for a in artifacts]:
+    for path in artifacts + [f"{a}.prov.json" for a in artifacts] + ["config.yaml"]:
         assert files[path]["sha256"] == sha256(path) == sha256(Path("crate", path))
     actions = [e for e in back.get_entities() if e.type == "CreateAction"]
     label = next(a for a in actions if a.get("instrument") and a["instrument"].id == "#tool-label")
@@ -54,6 +54,15 @@ def test_every_artifact_is_a_file_with_its_sha256_and_its_action(run):
     assert tool["name"] == "dpm label" and tool["softwareVersion"]
     assert {s["name"] for s in tool["softwareRequirements"]} >= {"python", "numpy", "torch"}
     assert back.mainEntity.id == "Snakefile"
+
+
+def test_the_same_results_give_the_same_metadata_bytes(run):
+    for out in ("a", "b"):
+        crate.main(argparse.Namespace(results="results", out=out))
+    first, second = (Path(out, "ro-crate-metadata.json").read_bytes() for out in ("a", "b"))
+    assert first == second
+    ended = max(load_json(side)["ended"] for side in Path("results").rglob("*.prov.json"))
+    assert ROCrate("a").root_dataset["datePublished"] == ended
 
 
 def test_roc_validator_accepts_the_crate_offline(run):
