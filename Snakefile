@@ -1,5 +1,7 @@
 # dpm: Deep Predictive Models of physical perturbations. This file is only an index: the
-# default config, the stage rule files, and the target rule. See docs/architecture.md.
+# default config, the helpers (common.smk), the stage rule files (the HRI, learning-curve and
+# closed-loop variants of the shared stages after the stages), and the target rule. See
+# docs/architecture.md.
 
 
 configfile: "config.yaml"
@@ -25,4 +27,4 @@ include: "workflow/rules/avoid.smk"
 rule all:
     default_target: True
     input:
-        all_targets(),
+        PLAN.targets(),

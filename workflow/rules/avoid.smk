@@ -4,15 +4,12 @@
 # closed loop's PAMs (vision, sa, plan: pam.plan_steps = avoid.plan_steps); each controller then
 # runs closed-loop episodes, tau swept on validation, and is scored on the test scenarios
 # against the uncontrolled arm on the same bars: tables/avoid.csv, figures/avoid_tradeoff.png.
+# The params are avoid_stage_params', which `dpm audit` checks the sidecars against.
 
 
-include: "avoid_common.smk"
-
-
-rule avoid_simulate:
+use rule simulate as avoid_simulate with:
     output:
-        data=res("avoid/data/{scenario}/{split}.npz"),
-        data_prov=res("avoid/data/{scenario}/{split}.npz.prov.json"),
+        **prov(data=res("avoid/data/{scenario}/{split}.npz")),
     log:
         res("logs/avoid/simulate/{scenario}_{split}.log"),
     benchmark:
@@ -20,25 +17,13 @@ rule avoid_simulate:
     wildcard_constraints:
         scenario=AVOID_SCENARIO,
         split="train|val|test",
-    conda:
-        "../../envs/dpm.yaml"
-    threads: 1
-    resources:
-        mem_mb=1500,
-        runtime=60,
     params:
         cfg=lambda wildcards: avoid_params("simulate", wildcards.scenario),
-        seed=config["seed"],
-        code=code_hash("simulate"),
-    shell:
-        "LP_NUM_THREADS={threads} dpm simulate --params {params.cfg:q} --seed {params.seed}"
-        " --scenario {wildcards.scenario} --split {wildcards.split} --out {output.data} > {log} 2>&1"
 
 
 rule avoid_branch:
     output:
-        data=res("avoid/data/{scenario}/branches.npz"),
-        data_prov=res("avoid/data/{scenario}/branches.npz.prov.json"),
+        **prov(data=res("avoid/data/{scenario}/branches.npz")),
     log:
         res("logs/avoid/branch/{scenario}.log"),
     benchmark:
@@ -60,122 +45,76 @@ rule avoid_branch:
         " --scenario {wildcards.scenario} --out {output.data} > {log} 2>&1"
 
 
-rule avoid_label:
+use rule label as avoid_label with:
     input:
         ddm=res("models/ddm.safetensors"),
         thresholds=res("labels/thresholds.json"),
         data=res("avoid/data/{scenario}/{split}.npz"),
     output:
-        labels=res("avoid/labels/{scenario}/{split}.npz"),
-        labels_prov=res("avoid/labels/{scenario}/{split}.npz.prov.json"),
+        **prov(labels=res("avoid/labels/{scenario}/{split}.npz")),
     log:
         res("logs/avoid/label/{scenario}_{split}.log"),
     benchmark:
         res("benchmarks/avoid/label/{scenario}_{split}.tsv")
-    priority: PRIORITY["label"]
-    conda:
-        "../../envs/dpm.yaml"
-    threads: THREADS
-    resources:
-        mem_mb=2000,
-        runtime=20,
     params:
         cfg=avoid_params("label"),
-        seed=config["seed"],
-        code=code_hash("label"),
-    shell:
-        "dpm label --params {params.cfg:q} --seed {params.seed} --ddm {input.ddm}"
-        " --thresholds {input.thresholds} --data {input.data} --out {output.labels}"
-        " --threads {threads} > {log} 2>&1"
 
 
-rule avoid_train_pam:
+use rule train_pam as avoid_train_pam with:
     input:
-        unpack(avoid_branch_inputs),
+        unpack(lambda wildcards: PLAN.avoid_branches()),
         train_data=res(f"avoid/data/{AVOID_SCENARIO}/train.npz"),
         train_labels=res(f"avoid/labels/{AVOID_SCENARIO}/train.npz"),
         val_data=res(f"avoid/data/{AVOID_SCENARIO}/val.npz"),
         val_labels=res(f"avoid/labels/{AVOID_SCENARIO}/val.npz"),
     output:
-        model=res("avoid/models/{role}.safetensors"),
-        model_prov=res("avoid/models/{role}.safetensors.prov.json"),
+        **prov(model=res("avoid/models/{role}.safetensors")),
     log:
         res("logs/avoid/train_pam/{role}.log"),
     benchmark:
         res("benchmarks/avoid/train_pam/{role}.tsv")
     wildcard_constraints:
-        role="|".join(AVOID_USED) or "^$",
-    priority: PRIORITY["train_pam"]
-    conda:
-        "../../envs/dpm.yaml"
-    threads: THREADS
-    resources:
-        mem_mb=4000,
-        runtime=120,
+        role="|".join(PLAN.avoid_used) or "^$",
     params:
         cfg=lambda wildcards: avoid_params("train_pam", role=wildcards.role),
-        name=lambda wildcards: AVOID["models"][wildcards.role],
-        branches=avoid_branch_flags,
         seed=config["seed"],
-        code=code_hash("train_pam"),
-    shell:
-        "dpm train-pam --params {params.cfg:q} --seed {params.seed} --name {params.name}"
-        " --train-data {input.train_data} --train-labels {input.train_labels}"
-        " {params.branches} --val-data {input.val_data} --val-labels {input.val_labels}"
-        " --out {output.model} --threads {threads} > {log} 2>&1"
+        name=lambda wildcards: AVOID["models"][wildcards.role],
+        branches=lambda wildcards, input: (
+            f" --train-branches {input.branches} --train-branch-labels {input.branch_labels}"
+            if "branches" in input.keys()
+            else ""
+        ),
 
 
-rule avoid_evaluate:
+use rule evaluate as avoid_evaluate with:
     input:
-        model=avoid_model,
-        data=[res(f"avoid/data/{AVOID_SCENARIO}/{sp}.npz") for sp in ("val", "test")],
-        labels=[
-            res(f"avoid/labels/{AVOID_SCENARIO}/{sp}.npz") for sp in ("val", "test")
-        ],
+        model=lambda wildcards: PLAN.avoid_model(wildcards.model),
+        data=[res(f"avoid/data/{AVOID_SCENARIO}/{sp}.npz") for sp in AVOID_SPLITS],
+        labels=[res(f"avoid/labels/{AVOID_SCENARIO}/{sp}.npz") for sp in AVOID_SPLITS],
     output:
-        pred=[
-            res(f"avoid/predictions/{{model}}/{AVOID_SCENARIO}/{sp}.npz")
-            for sp in ("val", "test")
-        ],
-        pred_prov=[
-            res(f"avoid/predictions/{{model}}/{AVOID_SCENARIO}/{sp}.npz.prov.json")
-            for sp in ("val", "test")
-        ],
+        **prov(
+            pred=[
+                res(f"avoid/predictions/{{model}}/{AVOID_SCENARIO}/{sp}.npz")
+                for sp in AVOID_SPLITS
+            ]
+        ),
     log:
         res("logs/avoid/evaluate/{model}.log"),
     benchmark:
         res("benchmarks/avoid/evaluate/{model}.tsv")
     wildcard_constraints:
-        model="|".join(re.escape(m) for m in AVOID_SCORED),
-    priority: PRIORITY["evaluate"]
-    conda:
-        "../../envs/dpm.yaml"
-    threads: THREADS
-    resources:
-        mem_mb=3000,
-        runtime=30,
-    params:
-        cfg=params_of("evaluate"),
-        code=code_hash("evaluate"),
-    shell:
-        "dpm evaluate --params {params.cfg:q} --model {input.model} --data {input.data}"
-        " --labels {input.labels} --out {output.pred} --threads {threads} > {log} 2>&1"
+        model=alternatives(PLAN.avoid_scored),
 
 
 rule avoid_models:
     input:
         pred=[
             res(f"avoid/predictions/{m}/{AVOID_SCENARIO}/{sp}.npz")
-            for m in AVOID_SCORED
-            for sp in ("val", "test")
+            for m in PLAN.avoid_scored
+            for sp in AVOID_SPLITS
         ],
     output:
-        table=report(
-            res("tables/avoid_models.csv"),
-            caption="../report/avoid_models.rst",
-            category="Closed loop",
-        ),
-        table_prov=res("tables/avoid_models.csv.prov.json"),
+        **prov(table=reported("tables/avoid_models.csv", "Closed loop")),
     log:
         res("logs/avoid/models.log"),
     benchmark:
@@ -195,18 +134,19 @@ rule avoid_models:
         " --predictions {input.pred} --table {output.table} > {log} 2>&1"
 
 
+# A controller's closed-loop episodes, on avoid.scenario's val split (tau swept there) or on a
+# test scenario (avoid_test, which also reads the validation choice).
 rule avoid_val:
     input:
-        unpack(avoid_inputs),
+        unpack(lambda wildcards: PLAN.avoid_inputs(wildcards.controller)),
     output:
-        run=res("avoid/runs/{controller}/{scenario}/val.npz"),
-        run_prov=res("avoid/runs/{controller}/{scenario}/val.npz.prov.json"),
+        **prov(run=res("avoid/runs/{controller}/{scenario}/val.npz")),
     log:
         res("logs/avoid/run/{controller}_{scenario}_val.log"),
     benchmark:
         res("benchmarks/avoid/run/{controller}_{scenario}_val.tsv")
     wildcard_constraints:
-        controller="|".join(AVOID_CONTROLLERS),
+        controller="|".join(PLAN.avoid_controllers),
         scenario=AVOID_SCENARIO,
     conda:
         "../../envs/dpm.yaml"
@@ -215,30 +155,42 @@ rule avoid_val:
         mem_mb=2000,
         runtime=60,
     params:
-        cfg=lambda wildcards: avoid_params(
-            "avoid", wildcards.scenario, wildcards.controller
-        ),
+        cfg=lambda w: avoid_params("avoid", w.scenario, w.controller),
         seed=config["seed"],
-        flags=avoid_flags,
+        split="val",
+        # --model / --ddm / --thresholds / --choice: what the controller reads
+        flags=lambda wildcards, input: " ".join(f"--{k} {v}" for k, v in input.items()),
         code=code_hash("avoid"),
     shell:
         "LP_NUM_THREADS={threads} dpm avoid --params {params.cfg:q} --seed {params.seed}"
-        " --controller {wildcards.controller} --scenario {wildcards.scenario} --split val"
+        " --controller {wildcards.controller} --scenario {wildcards.scenario} --split {params.split}"
         " {params.flags} --out {output.run} --threads {threads} > {log} 2>&1"
+
+
+use rule avoid_val as avoid_test with:
+    input:
+        unpack(lambda wildcards: PLAN.avoid_inputs(wildcards.controller, test=True)),
+    output:
+        **prov(run=res("avoid/runs/{controller}/{scenario}/test.npz")),
+    log:
+        res("logs/avoid/run/{controller}_{scenario}_test.log"),
+    benchmark:
+        res("benchmarks/avoid/run/{controller}_{scenario}_test.tsv")
+    wildcard_constraints:
+        controller="|".join(PLAN.avoid_controllers),
+        scenario="|".join(PLAN.avoid_test),
+    params:
+        split="test",
 
 
 rule avoid_tau:
     input:
-        runs=avoid_runs("val"),
+        runs=PLAN.avoid_runs("val"),
     output:
-        choice=res("avoid/choice.json"),
-        choice_prov=res("avoid/choice.json.prov.json"),
-        sweep=report(
-            res("tables/avoid_sweep.csv"),
-            caption="../report/avoid_sweep.rst",
-            category="Closed loop",
+        **prov(
+            choice=res("avoid/choice.json"),
+            sweep=reported("tables/avoid_sweep.csv", "Closed loop"),
         ),
-        sweep_prov=res("tables/avoid_sweep.csv.prov.json"),
     log:
         res("logs/avoid/tau.log"),
     benchmark:
@@ -257,57 +209,16 @@ rule avoid_tau:
         " --sweep {output.sweep} > {log} 2>&1"
 
 
-rule avoid_test:
-    input:
-        unpack(avoid_test_inputs),
-    output:
-        run=res("avoid/runs/{controller}/{scenario}/test.npz"),
-        run_prov=res("avoid/runs/{controller}/{scenario}/test.npz.prov.json"),
-    log:
-        res("logs/avoid/run/{controller}_{scenario}_test.log"),
-    benchmark:
-        res("benchmarks/avoid/run/{controller}_{scenario}_test.tsv")
-    wildcard_constraints:
-        controller="|".join(AVOID_CONTROLLERS),
-        scenario="|".join(AVOID_TEST),
-    conda:
-        "../../envs/dpm.yaml"
-    threads: 1
-    resources:
-        mem_mb=2000,
-        runtime=60,
-    params:
-        cfg=lambda wildcards: avoid_params(
-            "avoid", wildcards.scenario, wildcards.controller
-        ),
-        seed=config["seed"],
-        flags=avoid_flags,
-        code=code_hash("avoid"),
-    shell:
-        "LP_NUM_THREADS={threads} dpm avoid --params {params.cfg:q} --seed {params.seed}"
-        " --controller {wildcards.controller} --scenario {wildcards.scenario} --split test"
-        " {params.flags} --out {output.run} --threads {threads}"
-        " > {log} 2>&1"
-
-
 rule avoid_report:
     input:
-        runs=avoid_runs("test"),
+        runs=PLAN.avoid_runs("test"),
         sweep=res("tables/avoid_sweep.csv"),
         choice=res("avoid/choice.json"),
     output:
-        table=report(
-            res("tables/avoid.csv"),
-            caption="../report/avoid.rst",
-            category="Closed loop",
+        **prov(
+            table=reported("tables/avoid.csv", "Closed loop"),
+            figure=reported("figures/avoid_tradeoff.png", "Closed loop"),
         ),
-        table_prov=res("tables/avoid.csv.prov.json"),
-        figure=report(
-            res("figures/avoid_tradeoff.png"),
-            caption="../report/avoid_tradeoff.rst",
-            category="Closed loop",
-        ),
-        figure_prov=res("figures/avoid_tradeoff.png.prov.json"),
     log:
         res("logs/avoid/report.log"),
     benchmark:
@@ -330,10 +241,9 @@ rule avoid_report:
 
 rule avoid_video:
     input:
-        run=res(f"avoid/runs/{AVOID_VIDEO}/{AVOID_SCENARIO}/test.npz"),
+        run=res(f"avoid/runs/{PLAN.avoid_video}/{AVOID_SCENARIO}/test.npz"),
     output:
-        videos=videos(avoid_videos(), "../report/avoid_video.rst", "Closed loop"),
-        videos_prov=[f"{v}.prov.json" for v in avoid_videos()],
+        **prov(videos=videos(PLAN.avoid_videos(), "avoid_video", "Closed loop")),
     log:
         res("logs/avoid/video.log"),
     benchmark:

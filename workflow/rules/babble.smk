@@ -3,20 +3,11 @@
 
 rule babble:
     output:
-        data=res("data/babble.npz"),
-        data_prov=res("data/babble.npz.prov.json"),
-        coverage=report(
-            res("figures/babble_coverage.png"),
-            caption="../report/babble_coverage.rst",
-            category="Motor babbling",
+        **prov(
+            data=res("data/babble.npz"),
+            coverage=reported("figures/babble_coverage.png", "Motor babbling"),
+            end_effector=reported("figures/babble_end_effector.png", "Motor babbling"),
         ),
-        coverage_prov=res("figures/babble_coverage.png.prov.json"),
-        end_effector=report(
-            res("figures/babble_end_effector.png"),
-            caption="../report/babble_end_effector.rst",
-            category="Motor babbling",
-        ),
-        end_effector_prov=res("figures/babble_end_effector.png.prov.json"),
     log:
         res("logs/babble.log"),
     benchmark:

@@ -5,14 +5,10 @@ rule train_ddm:
     input:
         babble=res("data/babble.npz"),
     output:
-        model=res("models/ddm.safetensors"),
-        model_prov=res("models/ddm.safetensors.prov.json"),
-        grid=report(
-            res("tables/ddm_grid.csv"),
-            caption="../report/ddm_grid.rst",
-            category="Deep Dynamics Model",
+        **prov(
+            model=res("models/ddm.safetensors"),
+            grid=reported("tables/ddm_grid.csv", "Deep Dynamics Model"),
         ),
-        grid_prov=res("tables/ddm_grid.csv.prov.json"),
     log:
         res("logs/train_ddm.log"),
     benchmark:

@@ -2,26 +2,26 @@
 # split, stored as predictions with their DDM-label and contact-truth targets. One job per
 # configuration: a job's start (torch import, model load) costs more than one split's inference.
 # {replicate}: '' or 'seed{s}/', as train_pam's.
+
+
 rule evaluate:
     input:
         model=res("models/pam/{replicate}{config}.safetensors"),
-        data=[res(f"data/{sc}/{sp}.npz") for sc, sp in scenario_splits()],
-        labels=[res(f"labels/{sc}/{sp}.npz") for sc, sp in scenario_splits()],
+        data=[res(f"data/{sc}/{sp}.npz") for sc, sp in PLAN.scenario_splits],
+        labels=[res(f"labels/{sc}/{sp}.npz") for sc, sp in PLAN.scenario_splits],
     output:
-        pred=[
-            res(f"predictions/{{replicate}}{{config}}/{sc}/{sp}.npz")
-            for sc, sp in scenario_splits()
-        ],
-        pred_prov=[
-            res(f"predictions/{{replicate}}{{config}}/{sc}/{sp}.npz.prov.json")
-            for sc, sp in scenario_splits()
-        ],
+        **prov(
+            pred=[
+                res(f"predictions/{{replicate}}{{config}}/{sc}/{sp}.npz")
+                for sc, sp in PLAN.scenario_splits
+            ]
+        ),
     log:
         res("logs/evaluate/{replicate}{config}.log"),
     benchmark:
         res("benchmarks/evaluate/{replicate}{config}.tsv")
     wildcard_constraints:
-        config="|".join(re.escape(c) for c in pam_configs()),
+        config=alternatives(PLAN.pam_configs),
         replicate=REPLICATE,
     priority: PRIORITY["evaluate"]
     conda:

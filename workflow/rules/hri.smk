@@ -4,13 +4,9 @@
 # Every rule after hri_folds reads the folds artifact or files made from it only.
 
 
-include: "hri_common.smk"
-
-
 rule hri_folds:
     output:
-        folds=res("hri/folds.json"),
-        folds_prov=res("hri/folds.json.prov.json"),
+        **prov(folds=res("hri/folds.json")),
     log:
         res("logs/hri/folds.log"),
     benchmark:
@@ -32,14 +28,13 @@ rule hri_folds:
 
 rule simulate_hri:
     output:
-        data=res("hri/subjects/{subject}.npz"),
-        data_prov=res("hri/subjects/{subject}.npz.prov.json"),
+        **prov(data=res("hri/subjects/{subject}.npz")),
     log:
         res("logs/hri/simulate/{subject}.log"),
     benchmark:
         res("benchmarks/hri/simulate/{subject}.tsv")
     wildcard_constraints:
-        subject="|".join(HRI_SUBJECTS + HRI_FOLDS[HRI_HELDOUT]),
+        subject="|".join(PLAN.hri_subjects + HRI_FOLDS["heldout"]),
     conda:
         "../../envs/dpm.yaml"
     threads: 1
@@ -60,8 +55,7 @@ rule hri_split:
         folds=res("hri/folds.json"),
         subjects=lambda w: [res(f"hri/subjects/{s}.npz") for s in HRI_FOLDS[w.split]],
     output:
-        data=res("hri/data/{split}.npz"),
-        data_prov=res("hri/data/{split}.npz.prov.json"),
+        **prov(data=res("hri/data/{split}.npz")),
     log:
         res("logs/hri/split/{split}.log"),
     benchmark:
@@ -82,127 +76,72 @@ rule hri_split:
         " --subjects {input.subjects} --out {output.data} > {log} 2>&1"
 
 
-rule hri_label_threshold:
-    input:
-        ddm=res("models/ddm.safetensors"),
-        babble=res("data/babble.npz"),
+# The shared stages on the folds' split files, with `hri.label` / `hri.pam` in place of the
+# bars' keys (params_of(..., hri=True)).
+use rule label_threshold as hri_label_threshold with:
     output:
-        thresholds=res("hri/labels/thresholds.json"),
-        thresholds_prov=res("hri/labels/thresholds.json.prov.json"),
+        **prov(thresholds=res("hri/labels/thresholds.json")),
     log:
         res("logs/hri/label_threshold.log"),
     benchmark:
         res("benchmarks/hri/label_threshold.tsv")
-    priority: PRIORITY["label"]
-    conda:
-        "../../envs/dpm.yaml"
-    threads: THREADS
-    resources:
-        mem_mb=2000,
-        runtime=10,
     params:
         cfg=hri_params("label_threshold"),
-        seed=config["seed"],
-        code=code_hash("label_threshold"),
-    shell:
-        "dpm label-threshold --params {params.cfg:q} --seed {params.seed} --ddm {input.ddm}"
-        " --babble {input.babble} --out {output.thresholds} --threads {threads} > {log} 2>&1"
 
 
-rule hri_label:
+use rule label as hri_label with:
     input:
         ddm=res("models/ddm.safetensors"),
         thresholds=res("hri/labels/thresholds.json"),
         data=res("hri/data/{split}.npz"),
     output:
-        labels=res("hri/labels/{split}.npz"),
-        labels_prov=res("hri/labels/{split}.npz.prov.json"),
+        **prov(labels=res("hri/labels/{split}.npz")),
     log:
         res("logs/hri/label/{split}.log"),
     benchmark:
         res("benchmarks/hri/label/{split}.tsv")
     wildcard_constraints:
         split="|".join(HRI_EVAL_SPLITS),
-    priority: PRIORITY["label"]
-    conda:
-        "../../envs/dpm.yaml"
-    threads: THREADS
-    resources:
-        mem_mb=2000,
-        runtime=20,
     params:
         cfg=hri_params("label"),
-        seed=config["seed"],
-        code=code_hash("label"),
-    shell:
-        "dpm label --params {params.cfg:q} --seed {params.seed} --ddm {input.ddm}"
-        " --thresholds {input.thresholds} --data {input.data} --out {output.labels}"
-        " --threads {threads} > {log} 2>&1"
 
 
-rule hri_train_pam:
+use rule train_pam as hri_train_pam with:
     input:
         train_data=res("hri/data/train.npz"),
         train_labels=res("hri/labels/train.npz"),
         val_data=res("hri/data/val.npz"),
         val_labels=res("hri/labels/val.npz"),
     output:
-        model=res("hri/models/{config}.safetensors"),
-        model_prov=res("hri/models/{config}.safetensors.prov.json"),
+        **prov(model=res("hri/models/{config}.safetensors")),
     log:
         res("logs/hri/train_pam/{config}.log"),
     benchmark:
         res("benchmarks/hri/train_pam/{config}.tsv")
     wildcard_constraints:
-        config="|".join(re.escape(c) for c in hri_configs()),
-    priority: PRIORITY["train_pam"]
-    conda:
-        "../../envs/dpm.yaml"
-    threads: THREADS
-    resources:
-        mem_mb=4000,
-        runtime=120,
+        config=alternatives(PLAN.hri_configs),
     params:
         cfg=hri_params("train_pam"),
         seed=config["seed"],
-        code=code_hash("train_pam"),
-    shell:
-        "dpm train-pam --params {params.cfg:q} --seed {params.seed} --name {wildcards.config}"
-        " --train-data {input.train_data} --train-labels {input.train_labels}"
-        " --val-data {input.val_data} --val-labels {input.val_labels}"
-        " --out {output.model} --threads {threads} > {log} 2>&1"
 
 
-rule hri_evaluate:
+use rule evaluate as hri_evaluate with:
     input:
         model=res("hri/models/{config}.safetensors"),
         data=[res(f"hri/data/{sp}.npz") for sp in HRI_EVAL_SPLITS],
         labels=[res(f"hri/labels/{sp}.npz") for sp in HRI_EVAL_SPLITS],
     output:
-        pred=[res(f"hri/predictions/{{config}}/{sp}.npz") for sp in HRI_EVAL_SPLITS],
-        pred_prov=[
-            res(f"hri/predictions/{{config}}/{sp}.npz.prov.json")
-            for sp in HRI_EVAL_SPLITS
-        ],
+        **prov(
+            pred=[
+                res(f"hri/predictions/{{config}}/{sp}.npz") for sp in HRI_EVAL_SPLITS
+            ]
+        ),
     log:
         res("logs/hri/evaluate/{config}.log"),
     benchmark:
         res("benchmarks/hri/evaluate/{config}.tsv")
     wildcard_constraints:
-        config="|".join(re.escape(c) for c in hri_configs()),
-    priority: PRIORITY["evaluate"]
-    conda:
-        "../../envs/dpm.yaml"
-    threads: THREADS
-    resources:
-        mem_mb=3000,
-        runtime=30,
-    params:
-        cfg=params_of("evaluate"),
-        code=code_hash("evaluate"),
-    shell:
-        "dpm evaluate --params {params.cfg:q} --model {input.model} --data {input.data}"
-        " --labels {input.labels} --out {output.pred} --threads {threads} > {log} 2>&1"
+        config=alternatives(PLAN.hri_configs),
 
 
 rule hri_tables:
@@ -210,10 +149,9 @@ rule hri_tables:
         folds=res("hri/folds.json"),
         data=[res(f"hri/data/{sp}.npz") for sp in HRI_EVAL_SPLITS],
         labels=[res(f"hri/labels/{sp}.npz") for sp in HRI_EVAL_SPLITS],
-        predictions=hri_predictions(),
+        predictions=PLAN.hri_predictions(),
     output:
-        **{t: hri_reported(res(f"tables/hri_{t}.csv"), t, "Tables") for t in HRI_TABLES},
-        **{f"{t}_prov": res(f"tables/hri_{t}.csv.prov.json") for t in HRI_TABLES},
+        **reported_all(HRI_TABLES, "tables/hri_{}.csv", HRI_REPORT, "Tables"),
     log:
         res("logs/hri/tables.log"),
     benchmark:
@@ -241,13 +179,9 @@ rule hri_figures:
     input:
         data=[res(f"hri/data/{sp}.npz") for sp in HRI_SPLITS],
         labels=[res(f"hri/labels/{sp}.npz") for sp in HRI_SPLITS],
-        predictions=hri_predictions(HRI_SPLITS),
+        predictions=PLAN.hri_predictions(HRI_SPLITS),
     output:
-        **{
-            f: hri_reported(res(f"figures/hri_{f}.png"), f, "Figures")
-            for f in HRI_FIGURES
-        },
-        **{f"{f}_prov": res(f"figures/hri_{f}.png.prov.json") for f in HRI_FIGURES},
+        **reported_all(HRI_FIGURES, "figures/hri_{}.png", HRI_REPORT, "Figures"),
     log:
         res("logs/hri/figures.log"),
     benchmark:

@@ -8,8 +8,7 @@ rule label_threshold:
         ddm=res("models/ddm.safetensors"),
         babble=res("data/babble.npz"),
     output:
-        thresholds=res("labels/thresholds.json"),
-        thresholds_prov=res("labels/thresholds.json.prov.json"),
+        **prov(thresholds=res("labels/thresholds.json")),
     log:
         res("logs/label_threshold.log"),
     benchmark:
@@ -36,8 +35,7 @@ rule label:
         thresholds=res("labels/thresholds.json"),
         data=res("data/{scenario}/{split}.npz"),
     output:
-        labels=res("labels/{scenario}/{split}.npz"),
-        labels_prov=res("labels/{scenario}/{split}.npz.prov.json"),
+        **prov(labels=res("labels/{scenario}/{split}.npz")),
     log:
         res("logs/label/{scenario}/{split}.log"),
     benchmark:
@@ -61,21 +59,13 @@ rule label:
 
 rule label_report:
     input:
-        data=[res(f"data/{sc}/{sp}.npz") for sc, sp in scenario_splits()],
-        labels=[res(f"labels/{sc}/{sp}.npz") for sc, sp in scenario_splits()],
+        data=[res(f"data/{sc}/{sp}.npz") for sc, sp in PLAN.scenario_splits],
+        labels=[res(f"labels/{sc}/{sp}.npz") for sc, sp in PLAN.scenario_splits],
     output:
-        table=report(
-            res("tables/labels.csv"),
-            caption="../report/labels.rst",
-            category="Deep Dynamics Model",
+        **prov(
+            table=reported("tables/labels.csv", "Deep Dynamics Model"),
+            figure=reported("figures/perturbation_score.png", "Deep Dynamics Model"),
         ),
-        table_prov=res("tables/labels.csv.prov.json"),
-        figure=report(
-            res("figures/perturbation_score.png"),
-            caption="../report/perturbation_score.rst",
-            category="Deep Dynamics Model",
-        ),
-        figure_prov=res("figures/perturbation_score.png.prov.json"),
     log:
         res("logs/label_report.log"),
     benchmark:

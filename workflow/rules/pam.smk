@@ -3,7 +3,6 @@
 # training scenarios (`train: true`; the thesis: bar1_cw) with early stopping on their val splits;
 # plus the model baselines (pam.baselines: SA-only, no frames). {replicate} is '' for the first of
 # pam.seeds (the plain paths) and 'seed{s}/' for each other seed (configs/seeds.yaml).
-import re
 
 
 rule train_pam:
@@ -13,14 +12,13 @@ rule train_pam:
         val_data=[res(f"data/{s}/val.npz") for s in TRAINING],
         val_labels=[res(f"labels/{s}/val.npz") for s in TRAINING],
     output:
-        model=res("models/pam/{replicate}{config}.safetensors"),
-        model_prov=res("models/pam/{replicate}{config}.safetensors.prov.json"),
+        **prov(model=res("models/pam/{replicate}{config}.safetensors")),
     log:
         res("logs/train_pam/{replicate}{config}.log"),
     benchmark:
         res("benchmarks/train_pam/{replicate}{config}.tsv")
     wildcard_constraints:
-        config="|".join(re.escape(c) for c in pam_configs()),
+        config=alternatives(PLAN.pam_configs),
         replicate=REPLICATE,
     priority: PRIORITY["train_pam"]
     conda:
@@ -31,10 +29,12 @@ rule train_pam:
         runtime=120,
     params:
         cfg=params_of("train_pam"),
-        seed=lambda wildcards: replicate_seed(wildcards.replicate),
+        seed=lambda wildcards: PLAN.replicate_seed(wildcards.replicate),
+        name=lambda wildcards: wildcards.config,
+        branches="",  # avoid_train_pam: ' --train-branches PATH --train-branch-labels PATH'
         code=code_hash("train_pam"),
     shell:
-        "dpm train-pam --params {params.cfg:q} --seed {params.seed} --name {wildcards.config}"
-        " --train-data {input.train_data} --train-labels {input.train_labels}"
+        "dpm train-pam --params {params.cfg:q} --seed {params.seed} --name {params.name}"
+        " --train-data {input.train_data} --train-labels {input.train_labels}{params.branches}"
         " --val-data {input.val_data} --val-labels {input.val_labels}"
         " --out {output.model} --threads {threads} > {log} 2>&1"

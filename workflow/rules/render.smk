@@ -1,15 +1,13 @@
 # Stage render: the thesis' Tables 4.1-4.6 (CSV) and Figures 4.2, 4.3, 4.5, 4.8, 4.11 (PNG)
 # from the stored predictions, and results/results.md from the tables; each is a report() output
 # with its caption in workflow/report/.
-import os
 
 
 rule tables:
     input:
-        predictions=predictions(),
+        predictions=PLAN.predictions(),
     output:
-        **{t: reported(res(f"tables/{t}.csv"), t, "Tables") for t in TABLES},
-        **{f"{t}_prov": res(f"tables/{t}.csv.prov.json") for t in TABLES},
+        **reported_all(TABLES, "tables/{}.csv", PAM, "Tables"),
     log:
         res("logs/tables.log"),
     benchmark:
@@ -36,14 +34,13 @@ rule seeds_table:
     input:
         predictions=[
             p
-            for r in replicates()
-            for p in predictions(
+            for r in PLAN.replicates
+            for p in PLAN.predictions(
                 pairs=[(TRAINING[0], "val"), (TRAINING[0], "test")], replicate=r
             )
         ],
     output:
-        table=reported(res("tables/seeds.csv"), "seeds", "Tables"),
-        table_prov=res("tables/seeds.csv.prov.json"),
+        **prov(table=reported("tables/seeds.csv", PAM, "Tables")),
     log:
         res("logs/seeds_table.log"),
     benchmark:
@@ -57,7 +54,7 @@ rule seeds_table:
     params:
         cfg=params_of("seeds_table"),
         seed=config["seed"],
-        seeds=" ".join(str(s) for s in pam_seeds()),
+        seeds=" ".join(str(s) for s in PLAN.seeds),
         code=code_hash("seeds_table"),
     shell:
         "dpm seeds-table --params {params.cfg:q} --seed {params.seed} --seeds {params.seeds}"
@@ -66,12 +63,11 @@ rule seeds_table:
 
 rule figures:
     input:
-        predictions=predictions(),
+        predictions=PLAN.predictions(),
         models=saliency_model(),
         data=res(f"data/{TRAINING[0]}/test.npz"),
     output:
-        **{f: reported(res(f"figures/{f}.png"), f, "Figures") for f in FIGURES},
-        **{f"{f}_prov": res(f"figures/{f}.png.prov.json") for f in FIGURES},
+        **reported_all(FIGURES, "figures/{}.png", PAM, "Figures"),
     log:
         res("logs/figures.log"),
     benchmark:
@@ -93,28 +89,21 @@ rule figures:
         " --threads {threads} > {log} 2>&1"
 
 
-# results.md: every table (the bar experiment's, then the HRI experiment's) with its caption,
-# the machine and the whole config, rendered from the CSVs (each checked against its sidecar);
-# and beside each CSV its caption as tables/{table}.md. The captions are inputs so that an edit
-# rerenders the page; they are documentation, not data, so the sidecar hashes only the tables.
-PAGE_TABLES = RESULTS_TABLES + [f"hri_{t}" for t in HRI_TABLES]
-PAGE_TABLES += ["avoid", "avoid_sweep", "avoid_models"]  # the closed loop (avoid.smk)
-
-
+# results.md: every table (the bar experiment's, the HRI experiment's, the closed loop's) with
+# its caption, the machine and the whole config, rendered from the CSVs (each checked against its
+# sidecar); and beside each CSV its caption as tables/{table}.md. The captions are inputs so that
+# an edit rerenders the page; they are documentation, not data, so the sidecar hashes only the
+# tables.
 rule results_page:
     input:
-        tables=[res(f"tables/{t}.csv") for t in PAGE_TABLES],
-        tables_prov=[res(f"tables/{t}.csv.prov.json") for t in PAGE_TABLES],
-        captions=[f"workflow/report/{t}.rst" for t in PAGE_TABLES],
+        tables=[res(f"tables/{t}.csv") for t in PLAN.page_tables()],
+        tables_prov=[res(f"tables/{t}.csv.prov.json") for t in PLAN.page_tables()],
+        captions=[f"workflow/report/{t}.rst" for t in PLAN.page_tables()],
     output:
-        page=report(
-            res("results.md"),
-            caption="../report/results.rst",
-            category="Results",
+        **prov(
+            page=reported("results.md", "Results"),
+            beside=[res(f"tables/{t}.md") for t in PLAN.page_tables()],
         ),
-        page_prov=res("results.md.prov.json"),
-        beside=[res(f"tables/{t}.md") for t in PAGE_TABLES],
-        beside_prov=[res(f"tables/{t}.md.prov.json") for t in PAGE_TABLES],
     log:
         res("logs/results_page.log"),
     benchmark:

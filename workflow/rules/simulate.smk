@@ -7,8 +7,7 @@
 
 rule simulate:
     output:
-        data=res("data/{scenario}/{split}.npz"),
-        data_prov=res("data/{scenario}/{split}.npz.prov.json"),
+        **prov(data=res("data/{scenario}/{split}.npz")),
     log:
         res("logs/simulate/{scenario}_{split}.log"),
     benchmark:
@@ -25,39 +24,32 @@ rule simulate:
     params:
         cfg=lambda wildcards: params_of("simulate", wildcards.scenario),
         seed=config["seed"],
+        split=lambda wildcards: wildcards.split,
+        figure="",  # simulate_test: ' --figure PATH'
         code=code_hash("simulate"),
     shell:
-        "LP_NUM_THREADS={threads} dpm simulate --params {params.cfg:q} --seed {params.seed} --scenario {wildcards.scenario}"
-        " --split {wildcards.split} --out {output.data} > {log} 2>&1"
+        "LP_NUM_THREADS={threads} dpm simulate --params {params.cfg:q} --seed {params.seed}"
+        " --scenario {wildcards.scenario} --split {params.split} --out {output.data}{params.figure}"
+        " > {log} 2>&1"
 
 
-rule simulate_test:
+use rule simulate as simulate_test with:
     output:
-        data=res("data/{scenario}/test.npz"),
-        data_prov=res("data/{scenario}/test.npz.prov.json"),
-        figure=report(
-            res("figures/scene_{scenario}.png"),
-            caption="../report/scene.rst",
-            category="Simulation",
-            subcategory="{scenario}",
+        **prov(
+            data=res("data/{scenario}/test.npz"),
+            figure=reported(
+                "figures/scene_{scenario}.png",
+                "Simulation",
+                "{scenario}",
+                caption="scene",
+            ),
         ),
-        figure_prov=res("figures/scene_{scenario}.png.prov.json"),
     log:
         res("logs/simulate/{scenario}_test.log"),
     benchmark:
         res("benchmarks/simulate/{scenario}_test.tsv")
     wildcard_constraints:
         scenario="|".join(SCENARIOS),
-    conda:
-        "../../envs/dpm.yaml"
-    threads: 1
-    resources:
-        mem_mb=1500,
-        runtime=60,
     params:
-        cfg=lambda wildcards: params_of("simulate", wildcards.scenario),
-        seed=config["seed"],
-        code=code_hash("simulate"),
-    shell:
-        "LP_NUM_THREADS={threads} dpm simulate --params {params.cfg:q} --seed {params.seed} --scenario {wildcards.scenario}"
-        " --split test --out {output.data} --figure {output.figure} > {log} 2>&1"
+        split="test",
+        figure=lambda wildcards, output: f" --figure {output.figure}",

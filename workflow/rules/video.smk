@@ -3,9 +3,6 @@
 # (dpm/render/video.py). Nothing else reads them: they are report outputs only.
 
 
-include: "video_common.smk"
-
-
 # One rule per scenario: each scenario declares its own number of test episodes, so each has
 # its own list of outputs (video_bar1_cw, video_bar2_cw_ccw, ...).
 for _scenario in SCENARIOS:
@@ -17,10 +14,11 @@ for _scenario in SCENARIOS:
             data=res(f"data/{_scenario}/test.npz"),
             labels=res(f"labels/{_scenario}/test.npz"),
             # every configuration on the primary training scenario's val chooses the model
-            predictions=predictions(pairs=[(TRAINING[0], "val"), (_scenario, "test")]),
+            predictions=PLAN.predictions(
+                pairs=[(TRAINING[0], "val"), (_scenario, "test")]
+            ),
         output:
-            videos=videos(scenario_videos(_scenario), "../report/video.rst", _scenario),
-            videos_prov=[f"{v}.prov.json" for v in scenario_videos(_scenario)],
+            **prov(videos=videos(PLAN.scenario_videos(_scenario), "video", _scenario)),
         log:
             res(f"logs/video/{_scenario}.log"),
         benchmark:
@@ -44,14 +42,9 @@ rule video_hri:
         data=[res(f"hri/data/{sp}.npz") for sp in HRI_SPLITS],
         labels=[res(f"hri/labels/{sp}.npz") for sp in HRI_SPLITS],
         # the validation subjects choose the model; the test subjects are drawn
-        predictions=[
-            res(f"hri/predictions/{c}/{sp}.npz")
-            for c in hri_configs()
-            for sp in ("val", "test")
-        ],
+        predictions=PLAN.hri_predictions(("val", "test")),
     output:
-        videos=videos(hri_videos(), "../report/video_hri.rst", "HRI test subjects"),
-        videos_prov=[f"{v}.prov.json" for v in hri_videos()],
+        **prov(videos=videos(PLAN.hri_videos(), "video_hri", "HRI test subjects")),
     log:
         res("logs/video/hri.log"),
     benchmark:
