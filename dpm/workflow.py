@@ -190,6 +190,27 @@ class Plan:
             return self.res(f"models/pam/{model.split('/', 1)[1]}.safetensors")
         return self.res(f"avoid/models/{model}.safetensors")
 
+    def video_inputs(self, name: str) -> dict[str, Any]:
+        """What the video rule of a scenario (name: its slug) or of the HRI test subjects
+        ("hri") reads: the data and labels it draws, and the predictions that choose the model
+        (every configuration on the primary training scenario's val, or on the HRI validation
+        subjects) beside those it draws."""
+        if name == "hri":
+            return {
+                "data": [self.res(f"hri/data/{sp}.npz") for sp in HRI_SPLITS],
+                "labels": [self.res(f"hri/labels/{sp}.npz") for sp in HRI_SPLITS],
+                "predictions": self.hri_predictions(("val", "test")),
+            }
+        return {
+            "data": self.res(f"data/{name}/test.npz"),
+            "labels": self.res(f"labels/{name}/test.npz"),
+            "predictions": self.predictions(pairs=[(self.training[0], "val"), (name, "test")]),
+        }
+
+    def videos(self, name: str) -> list[str]:
+        """The videos of a scenario's test episodes, or of the HRI test subjects ("hri")."""
+        return self.hri_videos() if name == "hri" else self.scenario_videos(name)
+
     def scenario_videos(self, scenario: str) -> list[str]:
         """One video per test episode of `scenario`."""
         n = episodes(self.scenarios[scenario], self.config["simulate"]["episodes"], "test")
