@@ -35,8 +35,8 @@ from dpm.hri.tables import exact_thresholds
 from dpm.io import load_npz, load_safetensors, save_csv, save_figure, save_npz
 from dpm.params import CURVE_POINT as POINT
 from dpm.provenance import Stage
-from dpm.render.common import SHAPES, bootstrap_from
 from dpm.robot import CONTROL_DT
+from dpm.scoring import SHAPES, bootstrap_from
 
 COLUMNS = [
     "subjects", "steps", "train_minutes", "configuration", "samples", "epochs", "MCC_test",
