@@ -90,7 +90,7 @@ pam:
   sa_hidden: 32
   # plan_steps: 3  # SA reads s_t and the plan a_t..a_t+2 (ch. 5); absent = 1, the thesis
   patience: 3      # early stopping on bar1_cw val loss
-  mode: window     # the thesis' protocol; `sequence` trains faster (docs/architecture.md)
+  mode: window     # the thesis' protocol; `sequence` trains faster (docs/models.md)
   sequence_length: 20
   precision: auto  # bf16 autocast where the hardware has it (avx512_bf16/AMX), else fp32
   implementation: fast   # fast (dpm/pam/fast/, CPU) | plain (dpm/pam/cells.py everywhere)

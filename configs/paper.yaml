@@ -17,7 +17,7 @@ pam:
     conditioning: [SA, none]
     modalities: [D, F, DF]
   # Fig. 3.5: 64x64x1 -> 64x64x32 (stride 1) -> 32x32x32 -> 16x16x64 -> 8x8x64 -> 4x4x128
-  # (the 32x32 layer's width is not printed; docs/architecture.md, "The paper stack")
+  # (the 32x32 layer's width is not printed; docs/models.md, "The paper stack")
   channels: [32, 32, 64, 64, 128]
   strides: [1, 2, 2, 2, 2]
   epochs: 30

@@ -3,8 +3,8 @@
 Why: torch's CPU tensors come from malloc. glibc serves blocks above its mmap threshold with a
 fresh mmap and gives them back on free, and it trims the heap's free top back to the OS; either
 way the next step's activations (a quick PAM step allocates and frees blocks of 1-21 MB every
-step) land on new pages, and the kernel zero-fills every 4 KiB page on first touch: 4000-10000
-page faults a quick ConvLSTM training step, 4-5 % of its time (measured, docs/performance.md).
+step) land on new pages, and the kernel zero-fills every 4 KiB page on first touch: thousands
+of page faults a quick ConvLSTM training step.
 Keeping freed blocks below 32 MB in the heap (glibc's largest allowed mmap threshold) and
 never trimming it makes the steps reuse warm pages; the peak memory is what the process held
 at its peak anyway. Other allocators / platforms: nothing to do, and nothing is done.

@@ -4,7 +4,7 @@ The layer above dpm/metrics.py that the tables and figures (dpm/render/), the HR
 (dpm/hri/) and the benchmarks share.
 
 A predictions file lives at `.../{config}/{scenario}/{split}.npz` (the evaluate rule's layout);
-the three path parts say which it is. Protocols (docs/architecture.md, evaluate): the
+the three path parts say which it is. Protocols (docs/experiments.md, Evaluate): the
 MCC-maximising threshold is chosen on the training scenario's validation split of the same
 configuration and label kind, then applied (`val`, the headline), or on the evaluated set itself
 (`set`, the thesis' protocol, §4.1.2). Labels: `ddm` (the DDM's self-supervised labels, the

@@ -4,7 +4,7 @@ The network predicts the change of state s_t+1 - s_t; inputs and outputs are sta
 the babbling training split's statistics (`Normalisation`). Dropout follows every hidden layer so
 that, kept on at inference, T stochastic passes give the MC-dropout moments of Eq. 3.2. The
 file format (`save_ddm` / `load_ddm`) is .safetensors with a JSON header holding the
-architecture, the normalisation and the training record (docs/architecture.md).
+architecture, the normalisation and the training record (docs/models.md).
 """
 
 from __future__ import annotations

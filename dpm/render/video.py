@@ -8,7 +8,7 @@ while the DDM's self-supervised label is (thesis §3.1, Eq. 3.4); under them a s
 the whole episode: the traces p_t+1 .. p_t+k of the selected model at their prediction time t
 (Fig. 4.2's predictors), its validation threshold (dashed), the contact and DDM-label rows, and
 a cursor at t with dots at t+h for the k predictions made at t. The first j and last k steps
-have no window (docs/architecture.md, PAM sample) and show no trace or dots.
+have no window (docs/models.md, Inputs) and show no trace or dots.
 
 The selected model is "the best configuration" of the tables: the highest validation MCC
 (dpm.scoring.best_config; for HRI, dpm.hri.scores.HRI.best of each modality, then the
