@@ -1,6 +1,6 @@
 """The tiny profile's whole DAG, timed, with the machine's calibration beside it.
 
-    python -m bench.tiny            # a throwaway copy of the checkout, `snakemake -j2` on tiny
+    python -m bench.tiny            # a throwaway clone of the checkout, `snakemake -j2` on tiny
     python -m bench.tiny --keep DIR # run in DIR (absent or empty) and keep its results-tiny/
 
 The tiny profile (configs/tiny.yaml) is what the test suite runs end to end; its budget (the
@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -41,19 +40,9 @@ QUICK = dict(
 )
 
 
-def copy_checkout(dest: Path) -> None:
-    """The tracked and not-ignored untracked files: what a fresh clone holds."""
-    names = subprocess.run(
-        ["git", "ls-files", "-co", "--exclude-standard"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout.split()
-    for rel in names:
-        if (ROOT / rel).is_file():
-            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(ROOT / rel, dest / rel)
+def clone(dest: Path) -> None:
+    """A fresh clone of the checkout's committed tree (what CI and a user run)."""
+    subprocess.run(["git", "clone", "-q", str(ROOT), str(dest)], check=True)
 
 
 def tiny_run(project: Path, jobs: int) -> float:
@@ -84,7 +73,7 @@ def main() -> None:
         project.mkdir(parents=True, exist_ok=True)
         if any(project.iterdir()):
             sys.exit(f"bench.tiny: {project} is not empty")
-        copy_checkout(project)
+        clone(project)
         wall = tiny_run(project, args.jobs)
     rate = speed.measure(argparse.Namespace(**QUICK), {"plain fp32": speed.VARIANTS["plain fp32"]})
     plain = rate["plain fp32"]["cpu"]
