@@ -53,12 +53,16 @@ AVOID_READS: dict[str, tuple[str, ...]] = {
     "none": (),
     "reactive": ("fixed", "label.mc_passes", "label.quantile", "label.score"),
     "random": ("random_rates", "candidates"),
+    "ssm": ("ssm_distances", "horizon", "candidates"),
     "vision": ("taus", "horizon", "fixed"),
-    "sa": ("taus", "horizon", "candidates"),
-    "plan": ("taus", "horizon", "candidates"),
-    "oracle": ("horizon", "candidates"),
+    "sa": ("taus", "horizon", "candidates", "rule", "lambdas"),
+    "plan": ("taus", "horizon", "candidates", "rule", "lambdas"),
+    "oracle": ("horizon", "candidates", "rule", "lambdas"),
 }
-AVOID_EPISODES = ("steps", "episodes", "test_scenarios", "scenario", "simulate.bar_speed")
+AVOID_EPISODES = (
+    *("steps", "episodes", "test_scenarios", "scenario", "simulate.bar_speed", "test_seed"),
+    "study",
+)
 
 
 def avoid_stage_params(

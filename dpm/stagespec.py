@@ -81,6 +81,8 @@ HRI_SESSION_KEYS = (
     *("subjects", "steps", "resolution", "feint_fraction", "divergence_steps", "state_noise"),
     *("force_range", "contact", "people", "timing", "heldout", "heldout_steps"),
 )
-AVOID_KEYS = ("steps", "episodes", "test_scenarios", "horizon")
-AVOID_PER_CONTROLLER = ("taus", "random_rates", "candidates", "fixed")  # dpm.params.AVOID_READS
+AVOID_KEYS = ("steps", "episodes", "test_scenarios", "horizon", "test_seed", "study")
+AVOID_PER_CONTROLLER = (  # dpm.params.AVOID_READS
+    *("taus", "random_rates", "candidates", "fixed", "rule", "lambdas", "ssm_distances"),
+)
 LABEL_KEYS = ("mc_passes", "quantile", "score")

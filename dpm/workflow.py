@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from dpm.avoid.study import check_study, swept, test_episodes
 from dpm.config import pam_configurations
 from dpm.errors import InputError
 from dpm.hri.curve_points import check as curve_check
@@ -93,6 +94,7 @@ class Plan:
         self.avoid_scenario = avoid["scenario"]
         self.avoid_controllers = avoid["controllers"]
         self.avoid_test = avoid["test_scenarios"]
+        check_study(avoid)  # a study overlay below its own minimum episodes: refused
         for slug in [self.avoid_scenario, *self.avoid_test]:
             if slug not in self.scenarios:
                 raise InputError(f"config key 'avoid': scenario '{slug}' is not in scenarios")
@@ -171,7 +173,7 @@ class Plan:
             }
         else:
             inputs = {}
-        if test and controller in (*AVOID_ROLES, "random"):
+        if test and swept(controller, self.avoid) is not None:
             inputs["choice"] = self.res("avoid/choice.json")
         return inputs
 
@@ -224,7 +226,11 @@ class Plan:
         """One video per test episode of avoid.scenario, of the plan-conditioned controller."""
         if self.avoid_video is None:
             return []
-        n = self.avoid["episodes"]["test"] if self.avoid_scenario in self.avoid_test else 0
+        n = (
+            test_episodes(self.avoid["episodes"], self.avoid_scenario)
+            if self.avoid_scenario in self.avoid_test
+            else 0
+        )
         return [self.res(f"videos/avoid/{self.avoid_video}/ep{e:02d}.mp4") for e in range(n)]
 
     @property

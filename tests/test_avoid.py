@@ -27,7 +27,7 @@ SPEEDS = [CONFIG["simulate"]["bar_speed"]]
 def test_candidates_on_the_task_come_in_tie_order_and_start_where_the_arm_is() -> None:
     at = Progress(7.0, task_target(7.0))
     opts = candidates(DURATIONS, at, 5)
-    assert [p.kind for p in opts] == list(KINDS)
+    assert [p.kind for p in opts] == list(KINDS[:4])
     for p in opts:  # every plan's first action leaves from the targets now
         assert np.allclose(p.steps[0].target - p.steps[0].action, at.target)
     task = opts[0]

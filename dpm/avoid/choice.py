@@ -1,5 +1,6 @@
-"""The closed loop's choices made on validation (`dpm avoid-tau`): each learned controller's tau,
-the random controller's rate, and the task-cost limit they were chosen under."""
+"""The closed loop's choices made on validation (`dpm avoid-tau`): each learned controller's tau
+(or lambda), the random controller's rate, ssm's distance d (m), the oracle's lambda (the
+cost-aware rule), and the task-cost limit they were chosen under."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from typing import Any
 from dpm.errors import InputError
 from dpm.io import load_json
 
-SETTINGS = ("vision", "sa", "plan", "random")  # what a test run may look up
+SETTINGS = ("vision", "sa", "plan", "random", "ssm", "oracle")  # what a test run may look up
 
 
 def load_choice(path: str) -> dict[str, Any]:

@@ -37,7 +37,16 @@ from dpm.avoid.plans import Plan, Progress, plan
 from dpm.config import derive_seed
 from dpm.errors import InputError
 
-CONTROLLERS: tuple[str, ...] = ("none", "reactive", "random", "vision", "sa", "plan", "oracle")
+CONTROLLERS: tuple[str, ...] = (
+    "none",
+    "reactive",
+    "random",
+    "ssm",
+    "vision",
+    "sa",
+    "plan",
+    "oracle",
+)
 LEARNED: dict[str, str] = {"vision": "none", "sa": "SA", "plan": "SA"}  # role -> conditioning
 
 
@@ -47,13 +56,52 @@ def check_tau(tau: float) -> float:
     return float(tau)
 
 
+def check_lambda(lam: float) -> float:
+    if not (np.isfinite(lam) and 0.0 <= lam <= 1.0):
+        raise InputError(f"config key 'avoid.lambdas': {lam} is outside [0, 1]")
+    return float(lam)
+
+
+def by_cost(options: list[Plan]) -> list[int]:
+    """The options' indices, the cheapest first (Plan.cost; ties: the offered order)."""
+    return sorted(range(len(options)), key=lambda i: (options[i].cost, i))
+
+
 def choose(options: list[Plan], risk: np.ndarray, tau: float) -> int:
-    """The rule of the learned and oracle controllers: the task (options[0]) while its risk is
-    at most tau, else the first candidate (KINDS order: the cheaper maneuvers first) whose risk
-    is at most tau; where none is, the task (no maneuver is predicted to escape: one would
-    cost the task and not the contact)."""
-    safe = np.nonzero(risk <= tau)[0]
-    return int(safe[0]) if len(safe) else 0
+    """The first-safe rule of the learned and oracle controllers: the cheapest option (task cost
+    computed ahead, Plan.cost; the task costs nothing on its loop, a catch-up less) whose risk
+    is at most tau; where none is, the task, options[0] (no maneuver is predicted to escape:
+    one would cost the task and not the contact)."""
+    for i in by_cost(options[: len(risk)]):
+        if risk[i] <= tau:
+            return i
+    return 0
+
+
+def choose_cost(options: list[Plan], risk: np.ndarray, lam: float, steps: int) -> int:
+    """The cost-aware rule: the option minimising lam x risk + cost / steps (the task cost as a
+    share of the episode; lam: the share of the episode a contact is worth); ties: the
+    cheaper, then the offered order."""
+    scored = [(lam * float(risk[i]) + options[i].cost / steps, i) for i in by_cost(options)]
+    return min(scored, key=lambda x: x[0])[1] if scored else 0
+
+
+class Rule:
+    """A controller's decision rule: first-safe at tau, or cost-aware at lambda (avoid.rule)."""
+
+    def __init__(self, rule: str, setting: float, steps: int) -> None:
+        if rule not in RULES:
+            raise InputError(f"config key 'avoid.rule': '{rule}' is not one of {', '.join(RULES)}")
+        self.rule, self.steps = rule, steps
+        self.setting = check_tau(setting) if rule == "first_safe" else check_lambda(setting)
+
+    def __call__(self, options: list[Plan], risk: np.ndarray) -> int:
+        if self.rule == "first_safe":
+            return choose(options, risk, self.setting)
+        return choose_cost(options, risk, self.setting, self.steps)
+
+
+RULES = ("first_safe", "cost_aware")
 
 
 class Task:
@@ -130,19 +178,20 @@ class Random(Task):
 
 
 class Oracle(Task):
-    """Risk 1 for a candidate whose first h + 1 steps touch a bar in MuJoCo, else 0."""
+    """Risk 1 for a candidate whose first h + 1 steps touch a bar in MuJoCo, else 0; chosen by
+    `rule` (default: first-safe, where tau plays no part with 0/1 risks)."""
 
-    def __init__(self, horizon: int) -> None:
-        self.horizon = horizon
+    def __init__(self, horizon: int, rule: Rule | None = None) -> None:
+        self.horizon, self.rule = horizon, rule
 
     def reset(self, episode: int, world: World) -> None:
         self.world = world
 
     def decide(self, obs: Observation, options: list[Plan], running: bool) -> Decision:
-        risk = np.array(
-            [float(self.world.rollout_contact(p.actions(self.horizon + 1))) for p in options]
-        )
-        return Decision(options[choose(options, risk, 0.5)], risk=risk)
+        touch = self.world.rollout_contacts([p.actions(self.horizon + 1) for p in options])
+        risk = np.array(touch, float)
+        index = self.rule(options, risk) if self.rule is not None else choose(options, risk, 0.5)
+        return Decision(options[index], risk=risk)
 
 
 class Learned(Task):
@@ -152,9 +201,16 @@ class Learned(Task):
     needs_frames = True
 
     def __init__(
-        self, role: str, stream: Any, tau: float, horizon: int, fixed: Mapping[str, Any] | None
+        self,
+        role: str,
+        stream: Any,
+        tau: float,
+        horizon: int,
+        fixed: Mapping[str, Any] | None,
+        rule: Rule | None = None,
     ) -> None:
-        self.role, self.stream, self.tau, self.horizon = role, stream, check_tau(tau), horizon
+        self.role, self.stream, self.horizon, self.rule = role, stream, horizon, rule
+        self.tau = check_tau(tau) if rule is None or rule.rule == "first_safe" else 1.0
         self.m = int(stream.plan_steps)
         if role == "vision" and fixed is None:
             raise InputError("--params: the 'vision' controller needs avoid.fixed")
@@ -179,6 +235,7 @@ class Learned(Task):
                 fired = self.fixed.maneuver(obs.progress, options)
                 return Decision(fired.plan, keep=fired.keep, risk=risk)
             return Decision(options[0], risk=risk)
-        index = choose(options, risk, self.tau) if warm and not running else 0
+        pick = self.rule if self.rule is not None else (lambda o, r: choose(o, r, self.tau))
+        index = pick(options, risk) if warm and not running else 0
         self.stream.commit(index)
         return Decision(options[index], keep=index > 0 and not running, risk=risk)

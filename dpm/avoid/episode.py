@@ -20,7 +20,7 @@ from typing import Any, Protocol
 import mujoco
 import numpy as np
 
-from dpm.avoid.plans import KINDS, Plan, Progress, candidates, code
+from dpm.avoid.plans import Offer, Plan, Progress, candidates, catalogue, code
 from dpm.robot import PHYSICS_DT, SUBSTEPS, Arm
 from dpm.simulate.episode import Camera, bar_speeds, start_angles
 from dpm.simulate.scene import scenario_arm
@@ -108,6 +108,7 @@ class World:
         self.camera = Camera(self.arm, resolution) if resolution else None
         self.bars: Bars | None = None
         self.t = 0
+        self._pool: list[Any] = []  # the twin's MuJoCo copies of rollout_contacts
 
     def start(self, steps: int, speeds: list[dict], seed: int) -> np.ndarray:
         """Reset for an episode of `steps` with seed `seed`; returns s_0."""
@@ -155,6 +156,53 @@ class World:
         predictor)."""
         return bool(self.rollout(actions, stop_at_contact=True)[1].any())
 
+    def rollout_contacts(self, plans: list[np.ndarray]) -> list[bool]:
+        """rollout_contact of each action sequence [n, 7], the sequences that begin with the
+        same actions sharing those steps' rollout (taken in byte order, so a shared prefix is
+        simulated once; a MuJoCo copy of the twin after each step resumes it: the same steps
+        as a fresh rollout, so the same answers, tests/test_avoid_escapes.py)."""
+        assert self.bars is not None
+        bars, twin = self.bars, self.twin
+        out = [False] * len(plans)
+        prev: np.ndarray | None = None
+        touched_at = -1  # the step of the previous sequence's first contact (-1: none)
+        snaps: list[tuple[Any, np.ndarray]] = []  # after step k: (MjData copy, targets)
+        for i in sorted(range(len(plans)), key=lambda i: plans[i].tobytes()):
+            actions = plans[i]
+            k = 0
+            if prev is not None:
+                n = min(len(prev), len(actions))
+                while k < n and np.array_equal(prev[k], actions[k]):
+                    k += 1
+            if 0 <= touched_at < k:  # the shared part already touches
+                out[i] = True
+                prev = actions
+                continue
+            k = min(k, len(snaps))
+            del snaps[k:]
+            if k == 0:
+                mujoco.mj_copyData(twin.data, twin.model, self.arm.data)
+                twin.target = self.arm.target.copy()
+            else:
+                mujoco.mj_copyData(twin.data, twin.model, snaps[k - 1][0])
+                twin.target = snaps[k - 1][1].copy()
+            touched_at = -1
+            for j in range(k, len(actions)):
+                t = self.t + j
+                twin.step(actions[j], substep=lambda kk, t=t: bars.place(twin, t, kk))
+                bars.settle(twin, t + 1)
+                if twin.contact:
+                    touched_at = j
+                    break
+                while len(self._pool) <= len(snaps):
+                    self._pool.append(mujoco.MjData(twin.model))
+                snap = self._pool[len(snaps)]
+                mujoco.mj_copyData(snap, twin.model, twin.data)
+                snaps.append((snap, twin.target.copy()))
+            out[i] = touched_at >= 0
+            prev = actions
+        return out
+
     def close(self) -> None:
         if self.camera is not None:
             self.camera.close()
@@ -170,11 +218,14 @@ def run(
     steps: int,
     speeds: list[dict],
     seed: int,
-    durations: dict[str, int],
+    durations: Mapping[str, Any] | list[Offer],
     length: int,
 ) -> tuple[dict[str, np.ndarray], list[float]]:
     """One closed-loop episode -> its arrays ([T, ...] each) and the decision latency of each
-    step (s: rendering and deciding; not an artifact: timings differ run to run)."""
+    step (s: rendering and deciding; not an artifact: timings differ run to run). `durations`:
+    the candidates offered (avoid.candidates); `risk` [T, C] and `chosen` [T] refer to their
+    catalogue (plans.catalogue: the task, then the offers; chosen -1: a plan of none of them)."""
+    names = catalogue(durations)
     state = world.start(steps, speeds, seed)
     controller.reset(episode, world)
     progress, running, last = Progress(), None, 0
@@ -195,7 +246,8 @@ def run(
         step = chosen.steps[0]
         # a plan taken with `keep` runs its committed part to the end, whatever comes
         keep = (decision.keep or running is not None) and chosen.commit > 1
-        running = Plan(chosen.kind, chosen.steps[1:], chosen.commit - 1) if keep else None
+        rest = Plan(chosen.kind, chosen.steps[1:], chosen.commit - 1, chosen.name, chosen.cost)
+        running = rest if keep else None
         # a task plan's leg back to the loop still belongs to the maneuver it ends
         on_loop = chosen.kind == "task" and step.phase == progress.phase + 1.0
         last = 0 if on_loop else (last if chosen.kind == "task" else code(chosen.kind))
@@ -203,8 +255,8 @@ def run(
         rec["actions"].append(step.action)
         rec["maneuver"].append(last)
         rec["task_phase"].append(progress.phase)
-        rec["risk"].append(_risk_row(options, decision.risk))
-        rec["chosen"].append(KINDS.index(chosen.kind))
+        rec["risk"].append(_risk_row(options, decision.risk, names))
+        rec["chosen"].append(names.index(chosen.name) if chosen.name in names else -1)
         rec["depth"].append(depth)
         rec["frame"].append(frame)
         next_state = world.step(step.action)
@@ -233,10 +285,11 @@ def run(
     return out, latency
 
 
-def _risk_row(options: list[Plan], risk: np.ndarray | None) -> np.ndarray:
-    """The options' risks in KINDS order (task, hold, reverse, retract), NaN where none."""
-    row = np.full(len(KINDS), np.nan)
+def _risk_row(options: list[Plan], risk: np.ndarray | None, names: list[str]) -> np.ndarray:
+    """The options' risks in catalogue order (the task, then the offers), NaN where none."""
+    row = np.full(len(names), np.nan)
     if risk is not None:
         for p, r in zip(options[: len(risk)], risk, strict=True):  # vision scores the task alone
-            row[KINDS.index(p.kind)] = r
+            if p.name in names:
+                row[names.index(p.name)] = r
     return row

@@ -1,7 +1,8 @@
 """What the closed loop achieved: tau chosen on validation, the controllers' table, the figure.
 
-`dpm avoid-tau`: from the validation runs, each learned controller's tau (the most contacts
-avoided at a task cost <= avoid.max_cost; where no tau is that cheap, the cheapest) and the
+`dpm avoid-tau`: from the validation runs, each learned controller's tau or lambda, ssm's
+distance and (cost-aware rule) the oracle's lambda (the most contacts avoided at a task cost
+<= avoid.max_cost; where no setting is that cheap, the cheapest) and the
 random controller's rate (the one whose cost matches the plan-conditioned controller's at its
 tau, interpolated between the swept rates) -> choice.json.
 
@@ -13,7 +14,9 @@ tau, interpolated between the swept rates) -> choice.json.
 - maneuvers: the share of steps off the task; peak and summed contact force (N);
 - 95 % intervals: whole episodes resampled, the same draws for every controller of a scenario,
   so a difference between two controllers has its own (paired) interval: `vs_plan` is the plan
-  controller's avoided share minus this one's.
+  controller's avoided share minus this one's; `of_oracle` this one's avoided share as a share
+  of the oracle's (the ceiling, DESIGN.md section 5), `cost_vs_oracle` its task cost minus the
+  oracle's.
 Tables: avoid.csv (test; one row per controller and scenario), avoid_sweep.csv (validation, one
 row per setting); figure avoid_tradeoff.png (contacts avoided against task cost, validation).
 """
@@ -110,6 +113,10 @@ def _interval(boot: np.ndarray, level: float) -> tuple[float, float]:
     return float(lo), float(hi)
 
 
+def _ratio(a: float, b: float) -> float:
+    return float(a / b) if np.isfinite(a) and np.isfinite(b) and b != 0 else float("nan")
+
+
 def choose_tau(sweep: list[dict[str, float]], max_cost: float) -> float:
     """The setting with the most avoided at cost <= max_cost (ties: the cheaper), else the
     cheapest setting."""
@@ -168,12 +175,13 @@ def tau_main(args: argparse.Namespace) -> int:
     base = episode_measures(runs["none"])
     rows = sweep_rows(runs, base)
     choice: dict[str, Any] = {}
-    for name in ("vision", "sa", "plan"):
-        mine = [r for r in rows if r["controller"] == name]
+    for name in ("vision", "sa", "plan", "ssm", "oracle"):
+        mine = [r for r in rows if r["controller"] == name and np.isfinite(r["setting"])]
         if mine:
             choice[name] = choose_tau(mine, params["max_cost"])
     if "random" in runs:
-        ref = "plan" if "plan" in choice else next(iter(choice), None)
+        learned = [n for n in ("plan", "sa", "vision") if n in choice]
+        ref = learned[0] if learned else next(iter(choice), None)
         mine = [r for r in rows if r["controller"] == "random"]
         target = (
             params["max_cost"]
@@ -206,6 +214,11 @@ def table_rows(
         if "plan" in runs
         else None
     )
+    oracle = (
+        paired({k: v[0] for k, v in episode_measures(runs["oracle"]).items()}, base, w)
+        if "oracle" in runs
+        else None
+    )
     rows = []
     for ctrl, run in runs.items():
         m = {k: v[0] for k, v in episode_measures(run).items()}
@@ -227,6 +240,14 @@ def table_rows(
             "peak_force": float(m["peak_force"].max()),
             "summed_force": float(m["force"].sum()),
         }
+        if oracle is not None:  # the ceiling: a share of what it avoids, the cost above its
+            with np.errstate(divide="ignore", invalid="ignore"):
+                share = p["avoided_boot"] / oracle["avoided_boot"]
+            row["of_oracle"] = _ratio(p["avoided_value"], oracle["avoided_value"])
+            row["of_oracle_lo"], row["of_oracle_hi"] = _interval(share, level)
+            row["cost_vs_oracle"] = p["cost_value"] - oracle["cost_value"]
+            over = p["cost_boot"] - oracle["cost_boot"]
+            row["cost_vs_oracle_lo"], row["cost_vs_oracle_hi"] = _interval(over, level)
         if plan is not None:
             diff = plan["avoided_boot"] - p["avoided_boot"]
             row["vs_plan"] = plan["avoided_value"] - p["avoided_value"]
@@ -262,8 +283,12 @@ def report_main(args: argparse.Namespace) -> int:
         outputs=[args.table, args.figure],
         seeds={"seed": args.seed},
     ):
-        save_csv(args.table, pd.DataFrame(rows))
+        save_csv(args.table, pd.DataFrame(rows))  # the same rows the figure's test points take
         from dpm.avoid.figure import tradeoff
 
-        save_figure(args.figure, tradeoff(sweep, choice, params["max_cost"]))
+        table = pd.DataFrame(rows)
+        main = params.get("scenario", next(iter(by_scenario)))
+        name = names.get(main, main)
+        test = table[table["scenario"] == name] if "scenario" in table else None
+        save_figure(args.figure, tradeoff(sweep, choice, params["max_cost"], test, name))
     return 0

@@ -3,10 +3,15 @@
     dpm avoid --params P --seed S --controller plan --scenario bar1_cw --split val \\
         --model results/avoid/models/plan.safetensors --out results/avoid/runs/plan/bar1_cw/val.npz
 
-On the validation split a learned controller runs once per tau of `avoid.taus` (random: per
-rate of `avoid.random_rates`); on a test split once, at the tau (rate) `dpm avoid-tau` chose on
-validation (--choice). The file holds every setting's episodes: arrays [S, E, T, ...] with
-`setting` [S] (tau or rate; NaN for controllers without one). Decision latency is printed to the
+On the validation split a learned controller runs once per tau of `avoid.taus` (with
+`avoid.rule: cost_aware`, per lambda of `avoid.lambdas`; the oracle too), random once per rate
+of `avoid.random_rates`, ssm once per distance of `avoid.ssm_distances`; on a test split once,
+at the setting `dpm avoid-tau` chose on validation (--choice). Test episodes' bars are drawn
+from derive_seed(seed, "avoid", scenario, "test", e), or, where `avoid.test_seed` is set (a
+study's sealed episodes), from derive_seed(seed, "avoid", "study", test_seed, scenario, e).
+The file holds every setting's episodes: arrays [S, E, T, ...] with `setting` [S] (tau, lambda,
+rate or distance; NaN for controllers without one) and `candidates` [C] (the names the risk
+columns and `chosen` refer to, plans.catalogue). Decision latency is printed to the
 log, not stored: timings differ from run to run and artifacts do not.
 """
 
@@ -26,19 +31,28 @@ from dpm.avoid.controllers import (
     Oracle,
     Random,
     Reactive,
+    Rule,
     Task,
+    check_lambda,
     check_tau,
 )
 from dpm.avoid.episode import World, run
+from dpm.avoid.plans import catalogue
+from dpm.avoid.ssm import SSM, check_distance, check_offers
+from dpm.avoid.study import check_study, episode_seed, rule_of, swept, test_episodes
 from dpm.config import derive_seed, parse_params
 from dpm.errors import InputError
 from dpm.io import save_npz
 from dpm.provenance import Stage
 
+CHECKS = {"taus": check_tau, "lambdas": check_lambda, "ssm_distances": check_distance}
+
 
 def settings(controller: str, split: str, params: dict[str, Any], choice: dict | None) -> list:
-    """The taus (learned), rates (random) or [NaN] this run sweeps."""
-    if controller not in ("random", *LEARNED):
+    """The taus or lambdas (learned, oracle), rates (random), distances (ssm) or [NaN] this
+    run sweeps."""
+    key = swept(controller, params)
+    if key is None:
         return [float("nan")]
     if split != "val":
         if choice is None or controller not in choice:
@@ -46,8 +60,10 @@ def settings(controller: str, split: str, params: dict[str, Any], choice: dict |
                 f"--choice: a {split} run of '{controller}' needs its validation choice"
             )
         return [float(choice[controller])]
-    values = params["random_rates"] if controller == "random" else params["taus"]
-    return [check_tau(v) for v in values] if controller != "random" else [float(v) for v in values]
+    if key not in params:
+        raise InputError(f"config key 'avoid.{key}': the '{controller}' controller sweeps it")
+    check = CHECKS.get(key, float)
+    return [check(v) for v in params[key]]
 
 
 def load_stream(path: str | None, controller: str, plan_steps_needed: bool) -> Any:
@@ -76,13 +92,20 @@ def controller_for(
 ) -> Any:
     if name == "none":
         return Task()
+    rule = None
+    if rule_of(params) == "cost_aware" and name in ("oracle", "sa", "plan"):
+        rule = Rule("cost_aware", setting, params["steps"])
     if name == "oracle":
-        return Oracle(params["horizon"])
+        return Oracle(params["horizon"], rule)
+    if name == "ssm":
+        check_offers(catalogue(params.get("candidates", {})))
+        return SSM(setting, params["horizon"])
     if name == "random":
         return Random(setting, derive_seed(args.seed, "avoid", "random", args.scenario, args.split))
     if name == "reactive":
         return Reactive(params["fixed"], 1, load_detector(args, params), args.seed)
-    return Learned(name, stream, setting, params["horizon"], params.get("fixed"))
+    tau = setting if rule is None else 1.0
+    return Learned(name, stream, tau, params["horizon"], params.get("fixed"), rule)
 
 
 def load_detector(args: argparse.Namespace, params: dict[str, Any]) -> tuple:
@@ -105,6 +128,7 @@ def load_detector(args: argparse.Namespace, params: dict[str, Any]) -> tuple:
 
 def main(args: argparse.Namespace) -> int:
     params = parse_params(args.params, "avoid")
+    check_study(params)
     if args.controller not in CONTROLLERS:
         raise InputError(
             f"--controller: '{args.controller}' is not one of {', '.join(CONTROLLERS)}"
@@ -133,7 +157,7 @@ def main(args: argparse.Namespace) -> int:
                 ctrl = controller_for(args.controller, value, params, args, stream)
                 eps = []
                 for e in range(n_episodes):
-                    seed = derive_seed(args.seed, "avoid", args.scenario, args.split, e)
+                    seed = episode_seed(args.seed, params, args.scenario, args.split, e)
                     ep, lat = run(
                         world,
                         ctrl,
@@ -152,6 +176,7 @@ def main(args: argparse.Namespace) -> int:
         arrays = {k: np.stack([r[k] for r in runs]) for k in runs[0]}
         arrays.update(
             setting=np.asarray(values, np.float64),
+            candidates=np.array(catalogue(params.get("candidates", {}))),
             controller=np.array(args.controller),
             scenario=np.array(args.scenario),
             split=np.array(args.split),
@@ -175,4 +200,4 @@ def episodes_of(params: dict[str, Any], scenario: str, split: str) -> int:
             f"--scenario/--split: {scenario}/{split} is not a closed-loop split (avoid.episodes:"
             f" val, or test of {', '.join(params['test_scenarios'])})"
         )
-    return int(params["episodes"]["test"])
+    return test_episodes(params["episodes"], scenario)

@@ -58,7 +58,7 @@ properties:
     type: array
     minItems: 1
     uniqueItems: true
-    items: {enum: [none, reactive, random, vision, sa, plan, oracle]}
+    items: {enum: [none, reactive, random, ssm, vision, sa, plan, oracle]}
   steps: {type: integer, minimum: 20, description: control steps of a closed-loop episode}
   test_scenarios:
     type: array
@@ -73,6 +73,40 @@ properties:
     properties:
       val: {type: integer, minimum: 1, description: "validation episodes (avoid.scenario)"}
       test: {type: integer, minimum: 1, description: "test episodes of each test scenario"}
+      test_of:
+        type: object
+        additionalProperties: {type: integer, minimum: 1}
+        description: test episodes of a scenario where it has its own count (slug -> episodes)
+  test_seed:
+    type: integer
+    minimum: 0
+    description: a study's own namespace of test episodes (derive_seed(seed, "avoid", "study",
+      test_seed, scenario, e)); absent, the development test episodes
+  study:
+    type: object
+    additionalProperties: false
+    required: [val, test]
+    description: the episodes a study's claims need (its power calculation, docs/results.md);
+      a config below them is refused naming the key
+    properties:
+      val: {type: integer, minimum: 1}
+      test: {type: integer, minimum: 1}
+      test_of: {type: object, additionalProperties: {type: integer, minimum: 1}}
+  rule:
+    enum: [first_safe, cost_aware]
+    default: first_safe
+    description: the oracle's and sa / plan controllers' choice (dpm/avoid/controllers.py);
+      cost_aware sweeps avoid.lambdas on validation instead of taus
+  lambdas:
+    type: array
+    minItems: 1
+    items: {type: number, minimum: 0, maximum: 1}
+    description: the cost-aware rule's lambda (the share of the episode a contact is worth)
+  ssm_distances:
+    type: array
+    minItems: 1
+    items: {type: number, exclusiveMinimum: 0, maximum: 1}
+    description: speed and separation monitoring's d (m) swept on validation
   horizon: {type: integer, minimum: 1, description: "h: risk = max(p_t+1 .. p_t+h)"}
   taus:
     type: array
@@ -88,11 +122,39 @@ properties:
     type: object
     additionalProperties: false
     minProperties: 1
-    description: maneuver kind -> duration (control steps) of the candidates offered
+    description: maneuver kind -> duration (control steps) of the candidates offered; wait,
+      scale and lift offer one candidate per item (dpm/avoid/plans.py)
     properties:
-      hold: {type: integer, minimum: 1}
-      retract: {type: integer, minimum: 0}
-      reverse: {type: integer, minimum: 1}
+      hold: {type: integer, minimum: 1, maximum: 200}
+      retract: {type: integer, minimum: 0, maximum: 200}
+      reverse: {type: integer, minimum: 1, maximum: 200}
+      wait:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items: {type: integer, minimum: 1, maximum: 200}
+        description: hold d steps, then carry on (one plan each d)
+      scale:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items:
+          type: array
+          minItems: 2
+          maxItems: 2
+          prefixItems: [{type: number, minimum: 0, maximum: 2}, {type: integer, minimum: 1, maximum: 200}]
+        description: "[r, d]: the task's clock at rate r for d steps (r < 1 slowed, 0 paused;
+          1 < r <= 2 a catch-up while behind schedule)"
+      lift:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items:
+          type: array
+          minItems: 2
+          maxItems: 2
+          prefixItems: [{type: number, exclusiveMinimum: 0, maximum: 1}, {type: integer, minimum: 0, maximum: 200}]
+        description: "[f, d]: a retract f of the way to the retract pose, held d steps"
   fixed:
     type: object
     additionalProperties: false

@@ -1,0 +1,30 @@
+# The closed loop's study (docs/results.md, "The closed loop: the study"): the cheap escapes
+# offered, speed and separation monitoring beside the learned controllers, and a test that
+# resolves, on sealed episodes of their own.
+#
+#     snakemake -j2 --configfile configs/avoid_study.yaml results-avoid-study/tables/avoid.csv
+#
+# Power (python -m bench.avoid_power: the paired episode bootstrap on 48 development episodes of
+# the uncontrolled arm, 5.1 contacts an episode on 1-Bar Clockwise, 8.4 on the two-bar ones):
+# 48 test episodes of 1-Bar Clockwise (about 240 contacts) give the avoided share a 95 %
+# interval of +-6.1 points at 60 % avoided, +-3.6 at 90 %; 24 validation episodes +-8.4 / +-5.1;
+# 16 episodes of a two-bar scenario +-7.7 / +-4.7 (a controller that also causes contacts has
+# wider ones: these are the floor). `avoid.study` states the minimum the claims need: a config below it is refused
+# naming the key (exit 2). Every choice (tau, lambda, d, rate) is made on validation; the test
+# episodes come from their own seed namespace (avoid.test_seed), never used in development.
+results: results-avoid-study
+avoid:
+  controllers: [none, reactive, random, ssm, vision, sa, plan, oracle]
+  # the cheap escapes (dpm/avoid/plans.py) beside the quick profile's hold / retract / reverse
+  candidates:
+    hold: 1
+    retract: 2
+    reverse: 3
+    wait: [1, 2, 3, 4, 5, 6]             # hold d steps, then carry on (one plan each)
+    scale: [[0.5, 4], [0.5, 8], [1.5, 6], [2.0, 6]]   # the task's clock at rate r for d steps
+    lift: [[0.3, 0], [0.5, 0], [0.5, 2]]   # a retract f of the way up, held d steps
+  lambdas: [0.02, 0.05, 0.1, 0.2, 0.5]   # the cost-aware rule's (avoid.rule: cost_aware)
+  max_cost: 0.05                         # the goal: >= 90 % avoided at <= 5 % task cost
+  test_seed: 1                           # the study's own test episodes
+  episodes: {val: 24, test: 16, test_of: {bar1_cw: 48}}
+  study: {val: 24, test: 16, test_of: {bar1_cw: 40}}
