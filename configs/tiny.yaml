@@ -38,7 +38,8 @@ scenarios:
     episodes: {test: 2}   # config.yaml's 20 for the quick headline: tiny keeps simulate's 2
 avoid:   # episodes short and few (the tests check behaviour, not rates); reactive, random,
   # vision and sa run in tests/test_avoid.py's own episodes (each controller here is two jobs)
-  controllers: [none, plan, oracle]
+  controllers: [none, ssm, plan, oracle]
+  ssm_distances: [0.1, 0.3]
   data: {train: 2, val: 1, test: 1}
   branches: {episodes: 1, rate: 0.2}
   steps: 40

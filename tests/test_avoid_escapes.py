@@ -192,7 +192,12 @@ def test_ssm_stops_inside_d_slows_inside_2d_and_runs_on_outside():
 
         assert pick(1.2 * gap) == "hold"  # inside d: stop
         assert pick(0.7 * gap) == "scale0.5x4"  # inside 2d: the slowest rate offered below 1
-        assert pick(0.4 * gap) == "task"  # outside 2d, on schedule: the task
+        assert pick(0.4 * gap) == "task"  # outside 2d: the task
+        behind = Observation(0, world.arm.state(), None, None, Progress(0.0, at.target, 5))
+        ssm = SSM(0.4 * gap, 6)
+        ssm.reset(0, world)
+        late = candidates(ESCAPES, behind.progress, 7)
+        assert ssm.decide(behind, late, False).plan.name == "task"  # behind: no catch-up
         # the sweep looks ahead at the bar's speed now: a longer look-ahead sees no farther
         assert separation(world, 12) <= gap <= separation(world, 1)
     finally:

@@ -72,6 +72,12 @@ def test_the_closed_loop_tables_have_their_columns(project):
         "vs_plan",
         "vs_plan_lo",
         "vs_plan_hi",
+        "of_oracle",
+        "of_oracle_lo",
+        "of_oracle_hi",
+        "cost_vs_oracle",
+        "cost_vs_oracle_lo",
+        "cost_vs_oracle_hi",
     ):
         assert col in avoid.columns, col
     none = avoid[avoid["controller"] == "none"].iloc[0]
@@ -83,6 +89,10 @@ def test_the_closed_loop_tables_have_their_columns(project):
     assert (models.loc[models["model"] == "plan", "plan_steps"] == m).all()
     choice = json.loads((project / RESULTS / "avoid" / "choice.json").read_text())
     assert choice["plan"] in config["taus"]  # chosen among the validation sweep's taus
+    assert choice["ssm"] in config["ssm_distances"]  # ssm's d, chosen the same way
+    oracle = avoid[avoid["controller"] == "oracle"].iloc[0]
+    assert oracle["cost_vs_oracle"] == 0.0
+    assert oracle["of_oracle"] == 1.0 or not np.isfinite(oracle["of_oracle"])
     assert (project / RESULTS / "figures" / "avoid_tradeoff.png").stat().st_size > 10_000
     videos = sorted((project / RESULTS / "videos" / "avoid" / "plan").glob("ep*.mp4"))
     assert len(videos) == config["episodes"]["test"]

@@ -132,12 +132,14 @@ def test_one_scenarios_definition_reruns_that_scenario_onward(project):
 
 def test_a_controllers_key_reruns_that_controllers_runs_onward(project):
     """avoid.taus steers the learned controllers only: their runs, the choice, the test runs
-    that read it (random's rate matches plan's cost) and the report rerun, not the
-    uncontrolled, reactive or oracle runs, and nothing upstream."""
+    that read it (random's rate matches plan's cost; ssm's test run reads its d from the same
+    choice file) and the report rerun, not the uncontrolled, reactive or oracle runs, and
+    nothing upstream."""
     jobs = _plan(project, {"avoid": {"taus": [0.4, 1.0]}})
     controllers = set(tiny_config(project)["avoid"]["controllers"])
     learned = len({"vision", "sa", "plan"} & controllers)
     chosen = learned + ("random" in controllers)  # random's rate follows plan's choice
+    chosen += "ssm" in controllers  # its test run reads choice.json
     assert jobs == {
         "avoid_val": learned,
         "avoid_tau": 1,

@@ -7,8 +7,8 @@ collision geometry now (its capsules, sampled along their axes; the hand's boxes
 
 - separation < d:        the task's clock stops (the offered hold: a protective stop);
 - d <= separation < 2d:  the clock runs at the slowest offered rate below 1 (reduced speed);
-- otherwise:             the task, or, where the arm is behind its schedule and a catch-up
-                         (scale r > 1) is offered, the catch-up (resuming at speed).
+- otherwise:             the task at its own speed (the lost time is not made up: ISO/TS
+                         15066's monitoring resumes the path, it does not speed it up).
 
 It re-decides every step (nothing committed). d is swept on validation (`avoid.ssm_distances`,
 m) and chosen as the learned controllers' tau is (dpm/avoid/report.py: the most contacts avoided
@@ -108,8 +108,7 @@ class SSM(Task):
             if slow:
                 return Decision(min(slow, key=lambda p: _advance(p, phase)))
             return Decision(options[0])
-        fast = [p for p in options if p.kind == "scale" and _advance(p, phase) > 1]
-        return Decision(fast[0] if fast else options[0])
+        return Decision(options[0])
 
 
 def check_offers(names: list[str]) -> None:

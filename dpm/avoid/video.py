@@ -22,6 +22,7 @@ from dpm.errors import InputError
 from dpm.io import load_npz
 from dpm.provenance import Stage
 from dpm.render.video import encode
+from dpm.simulate.maneuvers import CODES
 
 PANEL, HEADER, CHART, LEFT = 192, 22, 130, 56  # px
 COLOURS = {
@@ -29,14 +30,17 @@ COLOURS = {
     "hold": (40, 200, 230),
     "reverse": (230, 120, 40),
     "retract": (200, 80, 200),
-}  # BGR, one per candidate kind
+    "wait": (230, 200, 40),
+    "scale": (60, 160, 250),
+    "lift": (160, 100, 240),
+}  # BGR, one per candidate kind (every candidate of a kind in its colour)
 RED, WHITE, GREY = (40, 40, 230), (255, 255, 255), (150, 150, 150)
 FONT = 0  # cv2.FONT_HERSHEY_SIMPLEX
-CODE_KIND = {1: "hold", 2: "retract", 3: "reverse"}  # simulate.maneuvers.CODES, reversed
+CODE_KIND = {v: k for k, v in CODES.items()}  # simulate.maneuvers.CODES, reversed
 RUN_SHAPES: dict[str, tuple[int | str, ...]] = {
     "depth": ("S", "E", "T", "R", "R"),
     "frame": ("S", "E", "T", "R", "R"),
-    "risk": ("S", "E", "T", len(KINDS)),
+    "risk": ("S", "E", "T", "C"),
     "chosen": ("S", "E", "T"),
     "contact": ("S", "E", "T"),
     "maneuver": ("S", "E", "T"),
@@ -57,7 +61,12 @@ def _y(p: float) -> int:
     return 8 + round((1.0 - p) * (CHART - 44))
 
 
-def chart(ep: dict[str, np.ndarray], tau: float, width: int) -> np.ndarray:
+def kind_of(name: str) -> str:
+    """The kind of a catalogue name (plans.catalogue: 'wait3', 'scale0.5x4', ...)."""
+    return next(k for k in sorted(KINDS, key=len, reverse=True) if name.startswith(k))
+
+
+def chart(ep: dict[str, np.ndarray], tau: float, width: int, names: list[str]) -> np.ndarray:
     import cv2
 
     steps = len(ep["chosen"])
@@ -65,11 +74,13 @@ def chart(ep: dict[str, np.ndarray], tau: float, width: int) -> np.ndarray:
     if 0.0 <= tau <= 1.0:
         for x in range(LEFT, width - 6, 8):
             cv2.line(img, (x, _y(tau)), (min(x + 4, width - 7), _y(tau)), GREY, 1)
-    for i, kind in enumerate(KINDS):
+    for i, name in enumerate(names):
+        kind = kind_of(name)
         valid = np.flatnonzero(np.isfinite(ep["risk"][:, i]))
         if valid.size:
             pts = [(_x(t, steps, width), _y(float(ep["risk"][t, i]))) for t in valid]
             cv2.polylines(img, [np.array(pts, np.int32)], False, COLOURS[kind], 1, cv2.LINE_AA)
+    for i, kind in enumerate(dict.fromkeys(kind_of(n) for n in names)):
         cv2.putText(img, kind, (2, 12 + 12 * i), FONT, 0.33, COLOURS[kind], 1, cv2.LINE_AA)
     for row, name in enumerate(("maneuver", "contact")):
         top = CHART - 30 + 14 * row
@@ -84,7 +95,9 @@ def chart(ep: dict[str, np.ndarray], tau: float, width: int) -> np.ndarray:
     return img
 
 
-def images(ep: dict[str, np.ndarray], title: str, tau: float) -> Iterator[np.ndarray]:
+def images(
+    ep: dict[str, np.ndarray], title: str, tau: float, names: list[str]
+) -> Iterator[np.ndarray]:
     """The BGR frames of one episode."""
     import cv2
 
@@ -94,7 +107,7 @@ def images(ep: dict[str, np.ndarray], title: str, tau: float) -> Iterator[np.nda
     depth = ep["depth"].astype(np.float32)
     near = np.clip((depth.max() - depth) / max(float(np.ptp(depth)), 1e-6), 0, 1)
     depth_u8 = (near * 255).astype(np.uint8)
-    base = chart(ep, tau, width)
+    base = chart(ep, tau, width, names)
     for t in range(steps):
         img = np.zeros((height, width, 3), np.uint8)
         views = (
@@ -106,8 +119,10 @@ def images(ep: dict[str, np.ndarray], title: str, tau: float) -> Iterator[np.nda
             img[HEADER : HEADER + panel, i * panel : (i + 1) * panel] = big
         if ep["contact"][t]:
             cv2.rectangle(img, (1, HEADER + 1), (width - 2, HEADER + panel - 2), RED, 3)
-        kind = KINDS[int(ep["chosen"][t])]
-        text = f"{title}  t={t} ({t / 5:.1f} s)  takes: {kind}"
+        chosen = int(ep["chosen"][t])
+        name = names[chosen] if 0 <= chosen < len(names) else "its own plan"
+        kind = kind_of(name) if 0 <= chosen < len(names) else "task"
+        text = f"{title}  t={t} ({t / 5:.1f} s)  takes: {name}"
         cv2.putText(img, text, (4, 15), FONT, 0.4, COLOURS[kind], 1, cv2.LINE_AA)
         strip = base.copy()
         x = _x(t, steps, width)
@@ -126,9 +141,13 @@ def main(args: argparse.Namespace) -> int:
         )
     tau = float(run["setting"][0]) if "setting" in run else float("nan")
     controller = str(run.get("controller", "controller"))
+    # the risk columns' candidates (runs before the catalogue: the four kinds, KINDS order)
+    names = [str(n) for n in run["candidates"]] if "candidates" in run else list(KINDS[:4])
+    if len(names) != run["risk"].shape[-1]:
+        raise InputError(f"{args.run}: {run['risk'].shape[-1]} risk columns, {len(names)} names")
     with Stage("avoid_video", params, inputs=[args.run], outputs=args.out):
         for e, path in enumerate(args.out):
             ep = {k: run[k][0, e] for k in RUN_SHAPES}
             title = f"{controller} (tau {tau:.2f}, h {params['horizon']}) ep {e}"
-            encode(path, images(ep, title, tau), shape(ep["frame"].shape[-1]), 5.0)
+            encode(path, images(ep, title, tau, names), shape(ep["frame"].shape[-1]), 5.0)
     return 0
