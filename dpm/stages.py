@@ -339,7 +339,7 @@ STAGES: dict[str, StageSpec] = {
         req("--table", "avoid.csv"),
         req("--figure", "avoid_tradeoff.png"),
         section="avoid",
-        reads=("bootstrap", "max_cost", "scenario"),
+        reads=("bootstrap", "max_cost"),
         scenarios="all",
         seeded=True,
     ),

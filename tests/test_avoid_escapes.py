@@ -308,3 +308,38 @@ def test_a_studys_test_episodes_have_their_own_seeds():
         for e in range(40)
     }
     assert len(seeds) == 40 and not seeds & dev
+
+
+def _fake_run(contacts: list[int], phase: list[float], steps: int = 50) -> dict[str, np.ndarray]:
+    """A run file's arrays [1, E, T]: `contacts[e]` separate one-step contacts in episode e."""
+    c = np.zeros((1, len(contacts), steps), bool)
+    for e, n in enumerate(contacts):
+        c[0, e, 2 : 2 + 2 * n : 2] = True
+    z = np.zeros_like(c, np.float32)
+    return {
+        "contact": c,
+        "contact_force": z,
+        "maneuver": np.zeros_like(c, np.int8),
+        "final_phase": np.asarray([phase], np.float32),
+        "setting": np.array([np.nan]),
+    }
+
+
+def test_the_table_gives_each_controller_as_a_share_of_the_oracle_and_its_cost_over_it():
+    from dpm.avoid.report import table_rows
+
+    runs = {
+        "none": _fake_run([4, 4, 2, 6], [50, 50, 50, 50]),
+        "oracle": _fake_run([0, 1, 0, 0], [50, 49, 50, 50]),  # avoids 15 of 16
+        "ssm": _fake_run([2, 4, 1, 3], [40, 45, 50, 45]),  # avoids 6 of 16
+    }
+    rows = {r["controller"]: r for r in table_rows(runs, "bar1_cw", "1-Bar", BOOT, 0)}
+    assert rows["oracle"]["of_oracle"] == 1.0 and rows["oracle"]["cost_vs_oracle"] == 0.0
+    assert rows["ssm"]["of_oracle"] == pytest.approx((6 / 16) / (15 / 16))
+    assert rows["ssm"]["cost_vs_oracle"] == pytest.approx(20 / 200 - 1 / 200)
+    assert rows["ssm"]["of_oracle_lo"] <= rows["ssm"]["of_oracle"] <= rows["ssm"]["of_oracle_hi"]
+    lo, hi = rows["ssm"]["cost_vs_oracle_lo"], rows["ssm"]["cost_vs_oracle_hi"]
+    assert 0 < lo <= rows["ssm"]["cost_vs_oracle"] <= hi
+
+
+BOOT = {"samples": 200, "level": 0.95}

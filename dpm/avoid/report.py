@@ -146,6 +146,7 @@ def sweep_rows(runs: dict[str, dict], base: dict[str, np.ndarray]) -> list[dict[
             rows.append(
                 {
                     "controller": name,
+                    "scenario": str(run["scenario"]) if "scenario" in run else "",
                     "setting": float(setting),
                     "avoided": float(p["avoided_value"]),
                     "cost": float(p["cost_value"]),
@@ -287,7 +288,8 @@ def report_main(args: argparse.Namespace) -> int:
         from dpm.avoid.figure import tradeoff
 
         table = pd.DataFrame(rows)
-        main = params.get("scenario", next(iter(by_scenario)))
+        # the validation scenario's test runs (avoid.scenario: the sweep's own)
+        main = str(sweep["scenario"].iloc[0]) if "scenario" in sweep else next(iter(by_scenario))
         name = names.get(main, main)
         test = table[table["scenario"] == name] if "scenario" in table else None
         save_figure(args.figure, tradeoff(sweep, choice, params["max_cost"], test, name))
