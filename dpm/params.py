@@ -59,9 +59,15 @@ AVOID_READS: dict[str, tuple[str, ...]] = {
     "plan": ("taus", "horizon", "candidates", "rule", "lambdas"),
     "oracle": ("horizon", "candidates", "rule", "lambdas"),
 }
+# (avoid.study, the minimum episodes, is checked where the workflow is planned, dpm.workflow:
+# no run's output depends on it, so no run reads it)
 AVOID_EPISODES = (
-    *("steps", "episodes", "test_scenarios", "scenario", "simulate.bar_speed", "test_seed"),
-    "study",
+    "steps",
+    "episodes",
+    "test_scenarios",
+    "scenario",
+    "simulate.bar_speed",
+    "test_seed",
 )
 
 
