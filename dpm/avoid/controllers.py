@@ -5,6 +5,8 @@
             fixed maneuver: the post-contact strategy of the thesis' related work;
 - random:   the candidate maneuvers at random task steps, at a rate (matched to the learned
             controller's task cost on validation episodes);
+- ssm:      speed and separation monitoring (dpm/avoid/ssm.py): stop or slow the task while a
+            bar's sweep at its speed now comes within d of the arm;
 - vision:   a vision-only PAM (no states or actions): one fixed maneuver when its risk fires;
 - sa:       the thesis' PAM (states and the next action): every step, every candidate's next
             action through the streaming model at once;
@@ -12,17 +14,18 @@
 - oracle:   MuJoCo rollouts of every candidate from a copy of the state (the perfect predictor:
             this controller family's ceiling).
 
-Learned and oracle controllers choose by one rule: carry on with the task while its risk (the
-largest p over the first h horizons) is at most tau, else take the first candidate, in the order
-hold, reverse, retract (the cheaper first), whose risk is at most tau; where none is, carry on
-(no maneuver is predicted to escape: in contact, or too late, one costs the task and saves
-nothing). With the oracle's 0/1 risks this is "the least risky, ties in that order". A maneuver
-taken runs its own part (a hold or reverse its duration, a retract its way up: Plan.commit)
-before the next choice, so a retract is not turned back after one step; then the task resumes
-as soon as carrying on is safe again (the task plan's leg back). Every step the
-streaming model still takes the frame and the executed plan. Before the window is full (t < j)
-they carry on. The oracle's risks are exact, so it chooses every step (its maneuvers are not
-committed).
+Learned and oracle controllers choose by one rule (avoid.rule). First-safe (the default): the
+cheapest candidate, by its task cost computed ahead (Plan.cost: the task costs nothing on its
+loop, a catch-up less, hold < reverse < retract), whose risk (the largest p over the first h
+horizons) is at most tau; where none is, carry on (no maneuver is predicted to escape: in
+contact, or too late, one costs the task and saves nothing). With the oracle's 0/1 risks this
+is "the cheapest safe candidate". Cost-aware: the candidate minimising lambda x risk + cost /
+steps (lambda swept on validation instead of tau). A maneuver taken runs its own part (a hold,
+wait, scale or reverse its duration, a retract or lift its way up: Plan.commit) before the next
+choice, so a retract is not turned back after one step; then the task resumes as soon as
+carrying on is safe again (the task plan's leg back). Every step the streaming model still
+takes the frame and the executed plan. Before the window is full (t < j) they carry on. The
+oracle's risks are exact, so it chooses every step (its maneuvers are not committed).
 """
 
 from __future__ import annotations
