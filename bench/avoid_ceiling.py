@@ -7,8 +7,9 @@ The oracle (MuJoCo rollouts of every candidate offered; the first-safe rule, the
 candidate, or with --lam the cost-aware rule at that lambda) and `none` on the closed loop's
 episodes of config.yaml's seed (the development episodes, derive_seed(seed, "avoid", scenario,
 split, e)), without the workflow: per episode the contact onsets and the task clock at the end,
-then the avoided share, the task cost and the candidates the oracle took (control steps). What `configs/avoid_ceiling.yaml` measures for one
-set, here for any subset (docs/results.md, The closed loop: cheap escapes).
+then the avoided share, the task cost and the candidates the oracle took (control steps). What
+`configs/avoid_ceiling.yaml` measures for one set, here for any subset (docs/results.md, The
+closed loop: cheap escapes).
 """
 
 from __future__ import annotations
