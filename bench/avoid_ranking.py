@@ -58,6 +58,11 @@ def risks(model_path: str, branches: str, labels: str, horizon: int) -> dict[str
 
 def decide(r: dict[str, np.ndarray], tau: float) -> dict[str, int]:
     rank = {CODES[kind]: i for i, kind in enumerate(ORDER)}
+    if not set(np.unique(r["kind"]).tolist()) <= set(rank):
+        raise SystemExit(
+            "bench.avoid_ranking: branches of the cheap escapes (wait / scale / lift): the rule"
+            " orders candidates by their computed cost, which a branch file does not store"
+        )
     counts = dict.fromkeys(("false_alarm", "unavoidable", "escapable", "escaped", "missed"), 0)
     for point in np.unique(r["point"]):
         sel = sorted(np.flatnonzero(r["point"] == point), key=lambda i: rank[int(r["kind"][i])])

@@ -119,9 +119,7 @@ def test_varied_episodes_contain_each_kind_and_record_them() -> None:
     assert codes.shape == phase.shape == (2, 200) and codes.dtype == np.int8
     assert phase.dtype == np.float32 and np.all(phase[:, 0] == 0)
     for e in range(2):
-        # every kind varied episodes draw (the closed loop's cheap escapes are never drawn)
-        drawn = {CODES["task"], *(CODES[k] for k in MANEUVERS["kinds"])}
-        assert set(np.unique(codes[e])) == drawn, e
+        assert set(np.unique(codes[e])) == set(CODES.values()), e
     # the clock: +1 after a task step, -1 after a reverse step, still during hold and retract
     step = {0: 1.0, 1: 0.0, 2: 0.0, 3: -1.0}
     expect = np.vectorize(step.get)(codes[:, :-1])

@@ -15,7 +15,7 @@ truth is kept only for the audit. The episode itself goes on under its own plan.
 File (`avoid/data/{scenario}/branches.npz`): branches [N, T] with T = j + k + 2: states, actions
 (the window's executed actions, then the candidate's a_b .. a_b+k, zero where its plan has
 ended: the arm holds, as Plan.actions pads; the last step's action is never used), contact,
-contact_force; `point` [N] (which branch point), `kind` [N] (maneuvers.CODES of the candidate);
+contact_force; `point` [N] (which branch point), `kind` [N] (plans.ESCAPE_CODES of the candidate);
 per point [P]: depth and frame [P, j+1, R, R] (the window's frames), `episode`, `t`; `window`
 (j). Seeds: derive_seed(seed, "avoid_branch", scenario, episode) for the bars, with "maneuvers"
 and "points" appended for the policy and the branch points.

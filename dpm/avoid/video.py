@@ -16,13 +16,12 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from dpm.avoid.plans import KINDS
+from dpm.avoid.plans import ESCAPE_CODES, KINDS
 from dpm.config import parse_params
 from dpm.errors import InputError
 from dpm.io import load_npz
 from dpm.provenance import Stage
 from dpm.render.video import encode
-from dpm.simulate.maneuvers import CODES
 
 PANEL, HEADER, CHART, LEFT = 192, 22, 130, 56  # px
 COLOURS = {
@@ -36,7 +35,7 @@ COLOURS = {
 }  # BGR, one per candidate kind (every candidate of a kind in its colour)
 RED, WHITE, GREY = (40, 40, 230), (255, 255, 255), (150, 150, 150)
 FONT = 0  # cv2.FONT_HERSHEY_SIMPLEX
-CODE_KIND = {v: k for k, v in CODES.items()}  # simulate.maneuvers.CODES, reversed
+CODE_KIND = {v: k for k, v in ESCAPE_CODES.items()}  # plans.ESCAPE_CODES, reversed
 RUN_SHAPES: dict[str, tuple[int | str, ...]] = {
     "depth": ("S", "E", "T", "R", "R"),
     "frame": ("S", "E", "T", "R", "R"),

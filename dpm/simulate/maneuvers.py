@@ -36,17 +36,7 @@ from dpm.robot import HOME, JOINT_NAMES, TARGET_HIGH, TARGET_LOW
 from dpm.simulate.policy import AMPLITUDE, PERIOD, policy_offsets
 
 # The episode file's `maneuver` codes; 0 is the task itself.
-# 4-6: the closed loop's cheap escapes (dpm/avoid/plans.py: wait, scale, lift); varied episodes
-# draw only the first three.
-CODES: dict[str, int] = {
-    "task": 0,
-    "hold": 1,
-    "retract": 2,
-    "reverse": 3,
-    "wait": 4,
-    "scale": 5,
-    "lift": 6,
-}
+CODES: dict[str, int] = {"task": 0, "hold": 1, "retract": 2, "reverse": 3}
 KINDS: tuple[str, ...] = ("hold", "retract", "reverse")
 MAX_STEP = 0.1  # rad per joint per control step: the legs of a retract
 STEP_LIMIT = float(2 * AMPLITUDE.max() * np.sin(np.pi / PERIOD))  # the policy's largest step
@@ -97,12 +87,9 @@ def task_target(phase: float) -> np.ndarray:
     return HOME + task_offset(phase)
 
 
-def check_path(
-    kind: str, offsets: np.ndarray, start: np.ndarray, limit: float = STEP_LIMIT
-) -> None:
+def check_path(kind: str, offsets: np.ndarray, start: np.ndarray) -> None:
     """InputError naming the maneuver when a target of its path (offsets from HOME, [n, 7])
-    leaves the joint limits less their margin, or a step from `start` on is above `limit`
-    (STEP_LIMIT; a task run faster, dpm/avoid/plans.py's catch-up, r x STEP_LIMIT)."""
+    leaves the joint limits less their margin, or a step from `start` on is above STEP_LIMIT."""
     targets = HOME + offsets
     out = (targets < TARGET_LOW - 1e-12) | (targets > TARGET_HIGH + 1e-12)
     if out.any():
@@ -113,11 +100,11 @@ def check_path(
             f"{TARGET_HIGH[j]:.4f}] (dpm/robot's limits less their margin)"
         )
     steps = np.abs(np.diff(np.vstack([start, offsets]), axis=0))
-    if steps.size and steps.max() > limit + 1e-9:
+    if steps.size and steps.max() > STEP_LIMIT + 1e-9:
         t, j = np.unravel_index(int(np.argmax(steps)), steps.shape)
         raise InputError(
             f"maneuver '{kind}': step {t + 1} moves joint {JOINT_NAMES[j]} by "
-            f"{steps[t, j]:.4f} rad, more than {limit:.4f} (does it start off the task?)"
+            f"{steps[t, j]:.4f} rad, more than {STEP_LIMIT:.4f} (does it start off the task?)"
         )
 
 
