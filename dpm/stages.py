@@ -291,7 +291,7 @@ STAGES: dict[str, StageSpec] = {
         "avoid",
         "dpm.avoid.stage:main",
         "closed-loop episodes of one controller on one scenario split (thesis ch. 5)",
-        req("--controller", "none, reactive, random, vision, sa, plan or oracle"),
+        req("--controller", "none, reactive, random, ssm, vision, sa, plan or oracle"),
         req("--scenario", "scenario slug, e.g. bar1_cw"),
         req("--split", "val (tau swept) or test (at the choice)"),
         req("--out", "runs .npz"),
@@ -304,7 +304,7 @@ STAGES: dict[str, StageSpec] = {
         reads=(*AVOID_KEYS, *AVOID_PER_CONTROLLER),
         scenarios="one",
         borrows=("simulate.bar_speed", *(f"label.{k}" for k in LABEL_KEYS)),
-        optional=(*AVOID_PER_CONTROLLER, "horizon"),
+        optional=(*AVOID_PER_CONTROLLER, "horizon", "test_seed", "study"),
         seeded=True,
     ),
     "avoid_branch": stage(
