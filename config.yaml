@@ -109,6 +109,11 @@ hri:             # thesis §4.2: simulated subjects touch or feint the moving ar
   rotate: 0                              # rotating folds: turn the subject order by r test folds
   steps: 500                             # 100 s at 5 Hz per subject; thesis ~3000 (10 min)
   resolution: 32
+  camera:                                # the robot's own view of where people approach and
+    eye: [0.4, 0.0, 1.6]                 # touch (thesis §4.2, Fig. 4.7-4.8): head height,
+    target: [0.5, -1.0, 1.05]            # facing the approach sectors; a palm ~3.4 px across
+    fovy: 38.0                           # near contact (tables/hri_visibility.csv)
+  arm_grey: 0.95                         # links light, clothing dark, skin between
   grid: {cells: [ConvLSTM, ConvGRU], conditioning: [SA, none], modalities: [D, F]}  # Tab. 4.7/4.8
   feint_fraction: 0.45                   # thesis: 40-50 % of the interactions
   divergence_steps: [3, 10]              # a feint leaves its touch's plan d steps before contact
@@ -124,13 +129,13 @@ hri:             # thesis §4.2: simulated subjects touch or feint the moving ar
     leg_ratio: [0.50, 0.55]              # hip height / stature
     girth: [0.12, 0.19]                  # torso radius, m
     walk_speed: [0.8, 1.4]               # m/s
-    sector: [-80, -20]                   # deg: centre of a subject's approach sector
-    sector_width: 30                     # deg
+    sector: [-85, -65]                   # deg: centre of a subject's approach sector (the
+    sector_width: 20                     # deg   camera looks along -84 deg)
     right_handed: 0.85
     reach_s: [0.9, 1.6]                  # s
     push_depth: [0.04, 0.07]             # m: how far a push presses into the arm
-    grey: [0.15, 0.85]                   # clothing grey levels
-    skin: [0.45, 0.80]
+    grey: [0.10, 0.35]                   # clothing grey levels (below skin, far below the links)
+    skin: [0.50, 0.70]
   timing:
     idle_s: [0.2, 0.6]                   # s
     walk_m: [0.6, 1.0]                   # m, in and out

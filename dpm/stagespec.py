@@ -79,7 +79,8 @@ PAM_KEYS = (  # plan_steps: optional, absent = 1, the thesis' params (and their 
 )
 HRI_SESSION_KEYS = (
     *("subjects", "steps", "resolution", "feint_fraction", "divergence_steps", "state_noise"),
-    *("force_range", "contact", "people", "timing", "heldout", "heldout_steps"),
+    *("force_range", "contact", "people", "timing", "heldout", "heldout_steps", "camera"),
+    "arm_grey",
 )
 AVOID_KEYS = ("steps", "episodes", "test_scenarios", "horizon")
 AVOID_PER_CONTROLLER = ("taus", "random_rates", "candidates", "fixed")  # dpm.params.AVOID_READS

@@ -13,6 +13,7 @@ from typing import Any
 
 from dpm.config import pam_configurations
 from dpm.errors import InputError
+from dpm.hri.ceiling import VARIANTS as CEILING_VARIANTS
 from dpm.hri.curve_points import check as curve_check
 from dpm.hri.curve_points import point_name
 from dpm.hri.curve_points import points as curve_points
@@ -38,6 +39,7 @@ HRI_TABLES += ("feints",)
 HRI_FIGURES = ("approach", "ddm_score", "predictions", "ahead", "feint_alarms", "feint_curve")
 # held-out kinds of people (beyond the thesis): simulated and evaluated, in no fold
 HRI_EVAL_SPLITS = (*HRI_SPLITS, HRI_HELDOUT)
+HRI_CEILINGS = CEILING_VARIANTS  # the ideal observer's rows of the HRI tables (dpm hri-ceiling)
 CURVE_SCORED = ("val", "test")  # the learning curve scores every point on these HRI splits
 AVOID_SPLITS = ("val", "test")  # the closed loop's PAMs are scored on these splits
 
@@ -129,6 +131,10 @@ class Plan:
         return [
             self.res(f"hri/predictions/{c}/{sp}.npz") for c in self.hri_configs for sp in splits
         ]
+
+    def hri_ceiling_predictions(self, splits=HRI_EVAL_SPLITS) -> list[str]:
+        """The ideal observer's predictions (dpm hri-ceiling), one folder a variant."""
+        return [self.res(f"hri/predictions/{v}/{sp}.npz") for v in HRI_CEILINGS for sp in splits]
 
     def curve_sessions(self, point: str) -> list[str]:
         """A curve point's training sessions: the pool's first n (train fold, then extras)."""
@@ -251,6 +257,7 @@ class Plan:
         out += [res(f"figures/{f}.png") for f in FIGURES] + [res("results.md")]
         out += [res("tables/seeds.csv")] if self.seeds_table else []
         out += [res(f"tables/hri_{t}.csv") for t in HRI_TABLES]
+        out += [res("tables/hri_visibility.csv")]
         out += [res(f"figures/hri_{f}.png") for f in HRI_FIGURES]
         out += [v for sc in self.scenarios for v in self.scenario_videos(sc)]
         out += self.hri_videos()

@@ -18,17 +18,19 @@ from dpm.config import derive_seed
 from dpm.hri.body import SEGMENTS, body_xml, pose
 from dpm.hri.nominal import NominalArm
 from dpm.hri.plan import Interaction, Person, plan_interactions
+from dpm.hri.privileged import Recorder
 from dpm.hri.subjects import Subject, draw_subject
 from dpm.robot import CONTROL_DT, PHYSICS_DT, SUBSTEPS, Arm, CameraSpec
 from dpm.robot.mjcf import CAMERA_FAR, CAMERA_NEAR
 from dpm.simulate.episode import Camera
 from dpm.simulate.policy import policy_actions
 
-# The bar camera (dpm/simulate/scene.py: 3.4 m up, 62 deg) sees the whole bar workspace, where a
-# person is ~4 x 5 pixels and a reaching hand about one at 32 x 32 (the PAMs then learned nothing:
-# test AUC 0.50). Like Baxter's head camera in §4.2, this one sits behind and above the arm's
-# base and looks at where people touch it (touched points x 0.2-0.85 m, y -1.0 to -0.4 m).
-HRI_CAMERA = CameraSpec(eye=(-0.2, 0.0, 2.0), target=(0.7, -1.2, 0.8), fovy=55.0)
+
+def camera_spec(params: dict[str, Any]) -> CameraSpec:
+    """The HRI camera (`hri.camera`): the robot's own view of the space in front of it."""
+    cam = params["camera"]
+    return CameraSpec(eye=tuple(cam["eye"]), target=tuple(cam["target"]), fovy=float(cam["fovy"]))
+
 
 PLAN_KEYS = ("t_contact", "t_div", "t_reach", "t_release", "t_back")
 
@@ -50,11 +52,15 @@ def run_session(
     steps: int,
     render: bool = True,
 ) -> dict[str, np.ndarray]:
-    """States, actions, frames, contact truth of `steps` control steps (no leading E axis)."""
+    """States, actions, frames, contact truth and the privileged state (dpm/hri/privileged.py)
+    of `steps` control steps (no leading E axis)."""
     arm = Arm(
-        camera=HRI_CAMERA, extra_bodies=body_xml(subject.build, subject.side, params["contact"])
+        camera=camera_spec(params),
+        extra_bodies=body_xml(subject.build, subject.side, params["contact"]),
     )
     m, d = arm.model, arm.data
+    links = m.geom_contype == 1  # the arm's links and gripper (hri.arm_grey)
+    m.geom_rgba[links, :3] = params["arm_grey"]
     mocap = np.array([m.body_mocapid[m.body(f"person_{n}").id] for n in SEGMENTS])
     person = Person(subject, plan, nominal)
     camera = Camera(arm, params["resolution"]) if render else None
@@ -68,10 +74,12 @@ def run_session(
     p0, q0 = poses(np.zeros(1))
     d.mocap_pos[mocap], d.mocap_quat[mocap] = p0[0], q0[0]
     mujoco.mj_forward(m, d)
+    recorder = Recorder(m, d, params["resolution"])
     out: dict[str, list[Any]] = {k: [] for k in ("states", "depth", "frame", "contact", "force")}
     try:
         for t in range(steps):
             out["states"].append(state)
+            recorder.record()
             if camera is not None:
                 depth, gray = camera.shoot()
                 out["depth"].append(depth)
@@ -95,6 +103,7 @@ def run_session(
         "contact": np.asarray(out["contact"], bool),
         "contact_force": np.asarray(out["force"], np.float32),
     }
+    ep.update(recorder.arrays())
     if camera is not None:
         ep["depth"] = np.asarray(out["depth"], np.float16)
         ep["frame"] = np.asarray(out["frame"], np.uint8)

@@ -1,17 +1,24 @@
-"""Interaction plans (thesis §4.2): walk in, reach for the moving arm, touch or feint, walk away.
+"""Interaction plans (thesis §4.2): wait, walk in, reach for the moving arm, touch or feint,
+walk away.
 
-One interaction: idle, walk in (a minimum-jerk profile along a straight line, average speed the
-subject's), settle, reach, then either
+One interaction is one movement, as the thesis' participants made it ("move towards the robot
+and touch its arm"): the person waits at their resting spot (`idle_s` plus a uniform offset of
+up to one policy period, so contact times spread over the arm's phase), walks in (a
+minimum-jerk profile along a straight line, average speed the subject's) and lifts the hand the
+moment they arrive (no standing still between arriving and reaching), then either
 - touch: the palm's path is a minimum-jerk blend, s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5, from
   where it hangs onto a point on the arm's *nominal* path, PRESS_REST of `push_depth` into the
   link's surface, arriving at the contact time t_c with the point's velocity; it follows that
   point through the hold, pushing in to the whole depth and back (the arm gives way), then
-  blends back; or
+  blends back, and the person steps back to the resting spot; or
 - feint: exactly the touch's plan up to t_div = t_c - d control steps (d drawn from
-  `hri.divergence_steps`), then the same path under a time warp that slows it to rest within
-  STOP_S (C2-continuous), and a minimum-jerk return to the hanging pose.
-Then walk away, wait. Contact times t_c are continuous and carry a uniform offset of up to one
-policy period, so they spread over the arm's phase. A feint whose palm would come within
+  `hri.divergence_steps`), then it turns back: during the reach, the palm's path under a time
+  warp that slows it to rest within STOP_S (C2-continuous) and a minimum-jerk return to the
+  hanging pose; during the approach (t_div earlier than STOP_S before arrival: a walk feint),
+  the walk under the same warp, stopping short of the stand spot, the hand never lifted. Then
+  the person walks away from where they turned.
+Then walk back to the resting spot (`walk_m` from the stand spot, in the subject's approach
+sector, which the HRI camera faces) and wait (`wait_s`). A feint whose palm would come within
 CLEARANCE of the nominal arm is redrawn, so feints never touch; so is one whose touch (a feint's
 own paired touch too) would meet the arm more than APPROACH_S early (mid-reach, at speed). The
 kind (touch or feint) is drawn once per interaction and kept through redraws, so feints are
@@ -32,7 +39,6 @@ from dpm.hri.subjects import Subject
 from dpm.robot import CONTROL_DT
 from dpm.simulate.policy import PERIOD
 
-SETTLE_S = 0.3  # standing still between arrival and the reach
 STOP_S = 0.4  # a feint's palm comes to rest this long after t_div
 CLEARANCE = 0.04  # m: a feint's palm stays at least this far from the nominal arm's surface
 APPROACH_S = 0.3  # a touch's palm is clear of the nominal arm until this long before t_c
@@ -86,6 +92,12 @@ class Interaction:
     wait_s: float
 
     @property
+    def walk_feint(self) -> bool:
+        """A feint that turns back during the approach, before the hand lifts: it stops
+        walking (within STOP_S of t_div, short of its stand spot) and walks away."""
+        return self.feint and self.t_div < self.t_arrive - STOP_S
+
+    @property
     def t_release(self) -> float:
         return self.t_contact + self.hold_s
 
@@ -95,7 +107,9 @@ class Interaction:
 
     @property
     def t_back(self) -> float:
-        """The palm hangs again."""
+        """The palm hangs again (a walk feint's hand never lifted: where it stops walking)."""
+        if self.walk_feint:
+            return self.t_stop
         return (self.t_stop if self.feint else self.t_release) + self.reach_s
 
     @property
@@ -110,6 +124,27 @@ class Interaction:
     def h_away(self) -> float:
         d = np.subtract(self.p_retreat, self.p_stand)
         return float(np.arctan2(d[1], d[0]))
+
+    def walk_clock(self, t: np.ndarray) -> np.ndarray:
+        """The approach's clock: t itself, or a walk feint's slowed to rest within STOP_S of
+        t_div (C2-continuous, as the feint's palm in Person.hand)."""
+        t = np.asarray(t, float)
+        if not self.walk_feint:
+            return t
+        warped = self.t_div + STOP_S * _stop_warp((t - self.t_div) / STOP_S)
+        return np.where(t < self.t_div, t, warped)
+
+    @property
+    def p_turn(self) -> tuple[float, float]:
+        """Where the person turns to walk away: the stand spot, or where a walk feint stopped."""
+        if not self.walk_feint:
+            return self.p_stand
+        x = (self.walk_clock(np.array([self.t_stop]))[0] - self.t_walk) / (
+            self.t_arrive - self.t_walk
+        )
+        s = float(minjerk(np.array([x]))[0])
+        a, b = np.asarray(self.p_from), np.asarray(self.p_stand)
+        return tuple(map(float, a + s * (b - a)))
 
     def as_touch(self) -> Interaction:
         """The touch a feint shares its plan with until t_div."""
@@ -167,16 +202,19 @@ class Person:
             it, m = self.plan[i], which == i
             tt = t[m]
             r, h, sw = np.empty((len(tt), 2)), np.empty(len(tt)), np.zeros(len(tt))
+            turn = np.subtract(it.p_retreat, it.p_turn)
+            h_away = float(np.arctan2(turn[1], turn[0]))
             legs = (
-                (it.t_walk, it.t_arrive, it.p_from, it.p_stand, it.h_from, it.h_face),
-                (it.t_back, it.t_away, it.p_stand, it.p_retreat, it.h_face, it.h_away),
+                (it.t_walk, it.t_arrive, it.p_from, it.p_stand, it.h_from, it.h_face, True),
+                (it.t_back, it.t_away, it.p_turn, it.p_retreat, it.h_face, h_away, False),
             )
             r[:], h[:] = it.p_from, it.h_from
-            for start, end, a, b, ha, hb in legs:
+            for start, end, a, b, ha, hb, approach in legs:
                 a, b = np.asarray(a), np.asarray(b)
-                x = (tt - start) / max(end - start, 1e-6)
-                walking = (tt >= start) & (tt < end)
-                done = tt >= end
+                clock = it.walk_clock(tt) if approach else tt
+                x = (clock - start) / max(end - start, 1e-6)
+                walking = (tt >= start) & (clock < end)
+                done = clock >= end
                 dist = float(np.linalg.norm(b - a))
                 hw = float(np.arctan2(*(b - a)[::-1])) if dist > 1e-3 else hb
                 s = minjerk(x[walking])
@@ -189,7 +227,7 @@ class Person:
                 r[done], h[done] = b, hb
             root[m], heading[m], swing[m] = r, h, sw
             reaching = (tt >= it.t_reach) & (tt < it.t_back)
-            if reaching.any():
+            if reaching.any() and not it.walk_feint:
                 idx = np.flatnonzero(m)[reaching]
                 palm[idx] = self.hand(it, tt[reaching])
         return root, heading, swing, palm
@@ -235,14 +273,14 @@ def plan_interactions(
         d_steps = int(rng.integers(lo_d, hi_d + 1))
         g = nominal.targets[geom]
         local = np.array([0.0, 0.0, along * nominal.half[g]])
-        tc = t0 + idle + SETTLE_S + reach_s + phase
+        tc = t0 + idle + phase + reach_s
         for _ in range(200):  # the stand spot depends on t_c, the walk time on the spot
             target = nominal.point(g, local, np.array([tc]))[0]
             root, face, shoulder = _stand(b, subject.side, target, azimuth)
             start = root + walk_m * np.array([np.cos(azimuth), np.sin(azimuth)])
             src = start if p_from is None else p_from
             walk_s = float(np.linalg.norm(root - src)) / subject.walk_speed
-            need = t0 + idle + walk_s + SETTLE_S + reach_s + phase
+            need = t0 + idle + phase + walk_s + reach_s
             if need <= tc + 1e-3:
                 break
             tc = need
@@ -254,8 +292,8 @@ def plan_interactions(
         it = Interaction(
             feint=feint,
             t0=t0,
-            t_walk=t0 + idle,
-            t_arrive=t0 + idle + walk_s,
+            t_walk=tc - reach_s - walk_s,
+            t_arrive=tc - reach_s,
             t_reach=tc - reach_s,
             t_contact=tc,
             t_div=tc - d_steps * CONTROL_DT,
@@ -293,6 +331,8 @@ def _clear(person: Person, it: Interaction) -> bool:
     meet at a walking hand's speed, not mid-reach) and never sinks deeper into it than its push
     depth; a feint's palm stays CLEARANCE away from the reach to its return."""
     nominal = person.nominal
+    if it.walk_feint:  # the hand never lifts
+        return True
     end = it.t_back if it.feint else it.t_contact - APPROACH_S
     margin = CLEARANCE if it.feint else 0.0
     t = np.arange(it.t_reach, end, 0.01)

@@ -16,9 +16,29 @@ properties:
       train: {type: integer, minimum: 1}
       val: {type: integer, minimum: 1}
       test: {type: integer, minimum: 1}
+  arm_grey:
+    type: number
+    minimum: 0
+    maximum: 1
+    default: 0.95
+    description: grey level of the arm's links in the HRI scene (the bars' arm keeps its
+      orange, luma 0.735, which the skin and clothing ranges overlapped); apart from `people.skin`
+      and `people.grey` so links, skin and clothing differ in grayscale
   rotate: {type: integer, minimum: 0, description: "rotating folds, turn by r test folds"}
   steps: {type: integer, minimum: 60, description: "control steps (5 Hz) per subject session"}
   resolution: {type: integer, minimum: 16, maximum: 256, description: "camera R = C, pixels"}
+  camera:
+    type: object
+    additionalProperties: false
+    required: [eye, target, fovy]
+    description: the HRI camera (thesis §4.2, Fig. 4.7-4.8), the robot's own view of the space in
+      front of it where people approach and touch; world metres (the arm's base at the origin,
+      its right arm working at x 0.2-0.85 m, y -1.0 to -0.4 m); the bar experiment keeps its own
+    default: {eye: [0.4, 0.0, 1.6], target: [0.5, -1.0, 1.05], fovy: 38.0}
+    properties:
+      eye: {type: array, minItems: 3, maxItems: 3, items: {type: number}, description: "m"}
+      target: {type: array, minItems: 3, maxItems: 3, items: {type: number}, description: "m"}
+      fovy: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 180, description: "deg"}
   grid:
     type: object
     additionalProperties: false

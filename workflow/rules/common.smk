@@ -15,7 +15,7 @@ from dpm.errors import InputError
 from dpm.provenance import code_hash
 from dpm.params import avoid_stage_params, curve_stage_params, stage_params
 from dpm.workflow import AVOID_SPLITS, CURVE_SCORED, FIGURES, HRI_EVAL_SPLITS, Plan
-from dpm.workflow import HRI_FIGURES, HRI_SPLITS, HRI_TABLES, TABLES
+from dpm.workflow import HRI_CEILINGS, HRI_FIGURES, HRI_SPLITS, HRI_TABLES, TABLES
 
 
 def refuse(exc):

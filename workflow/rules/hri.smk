@@ -144,12 +144,82 @@ use rule evaluate as hri_evaluate with:
         config=alternatives(PLAN.hri_configs),
 
 
+# The ideal observer (DESIGN §5): one predictor a horizon on the simulator's privileged state,
+# predictions for every split in evaluate's layout, so hri_tables scores it as the models.
+rule hri_ceiling:
+    input:
+        data=[res(f"hri/data/{sp}.npz") for sp in HRI_EVAL_SPLITS],
+        labels=[res(f"hri/labels/{sp}.npz") for sp in HRI_EVAL_SPLITS],
+    output:
+        **prov(
+            pred=[
+                res(f"hri/predictions/{{ceiling}}/{sp}.npz") for sp in HRI_EVAL_SPLITS
+            ]
+        ),
+    log:
+        res("logs/hri/ceiling/{ceiling}.log"),
+    benchmark:
+        res("benchmarks/hri/ceiling/{ceiling}.tsv")
+    wildcard_constraints:
+        ceiling=alternatives(HRI_CEILINGS),
+    conda:
+        "../../envs/dpm.yaml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    params:
+        cfg=params_of("hri_ceiling"),
+        seed=config["seed"],
+        code=code_hash("hri_ceiling"),
+    shell:
+        "OMP_NUM_THREADS={threads} dpm hri-ceiling --params {params.cfg:q} --seed {params.seed}"
+        " --variant {wildcards.ceiling} --data {input.data} --labels {input.labels}"
+        " --out {output.pred} > {log} 2>&1"
+
+
+# What the camera sees of the cue (the palm before contact), from the simulator.
+rule hri_visibility:
+    input:
+        folds=res("hri/folds.json"),
+        subjects=[
+            res(f"hri/subjects/{s}.npz")
+            for s in PLAN.hri_subjects + HRI_FOLDS["heldout"]
+        ],
+    output:
+        **prov(
+            table=reported(
+                "tables/hri_visibility.csv",
+                HRI_REPORT,
+                "Tables",
+                caption="hri_visibility",
+            )
+        ),
+    log:
+        res("logs/hri/visibility.log"),
+    benchmark:
+        res("benchmarks/hri/visibility.tsv")
+    conda:
+        "../../envs/dpm.yaml"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    params:
+        cfg=params_of("hri_visibility"),
+        code=code_hash("hri_visibility"),
+    shell:
+        "dpm hri-visibility --params {params.cfg:q} --folds {input.folds}"
+        " --subjects {input.subjects} --out {output.table} > {log} 2>&1"
+
+
 rule hri_tables:
     input:
         folds=res("hri/folds.json"),
         data=[res(f"hri/data/{sp}.npz") for sp in HRI_EVAL_SPLITS],
         labels=[res(f"hri/labels/{sp}.npz") for sp in HRI_EVAL_SPLITS],
         predictions=PLAN.hri_predictions(),
+        ceiling=PLAN.hri_ceiling_predictions(),
     output:
         **reported_all(HRI_TABLES, "tables/hri_{}.csv", HRI_REPORT, "Tables"),
     log:
@@ -171,7 +241,7 @@ rule hri_tables:
     shell:
         "dpm hri-tables --params {params.cfg:q} --seed {params.seed}"
         " --bootstrap {params.bootstrap:q} --folds {input.folds} --data {input.data}"
-        " --labels {input.labels} --predictions {input.predictions}"
+        " --labels {input.labels} --predictions {input.predictions} {input.ceiling}"
         " --out-dir {params.out_dir} > {log} 2>&1"
 
 
