@@ -59,8 +59,8 @@ def run_session(
         extra_bodies=body_xml(subject.build, subject.side, params["contact"]),
     )
     m, d = arm.model, arm.data
-    links = m.geom_contype == 1  # the arm's links and gripper (hri.arm_grey)
-    m.geom_rgba[links, :3] = params["arm_grey"]
+    if params["arm_grey"] is not None:  # the arm's links and gripper
+        m.geom_rgba[m.geom_contype == 1, :3] = params["arm_grey"]
     mocap = np.array([m.body_mocapid[m.body(f"person_{n}").id] for n in SEGMENTS])
     person = Person(subject, plan, nominal)
     camera = Camera(arm, params["resolution"]) if render else None

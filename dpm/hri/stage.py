@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from dpm.config import parse_params
+from dpm.config import parse_params, section_defaults
 from dpm.errors import InputError
 from dpm.hri.episode import simulate_subject
 from dpm.io import save_npz
@@ -52,6 +52,8 @@ def session_params(params: dict[str, Any], name: str) -> dict[str, Any]:
 def main(args: argparse.Namespace) -> int:
     """`dpm simulate-hri`: one subject's session .npz and its provenance sidecar."""
     params = parse_params(args.params, "simulate_hri")
+    defaults = section_defaults("hri")
+    params = {**{k: defaults[k] for k in ("camera", "arm_grey")}, **params}
     index = subject_index(args.subject, params)
     with Stage("simulate_hri", params, inputs=[], outputs=[args.out], seeds={"seed": args.seed}):
         arrays = simulate_subject(session_params(params, args.subject), args.seed, index)

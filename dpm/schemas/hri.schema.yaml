@@ -17,13 +17,13 @@ properties:
       val: {type: integer, minimum: 1}
       test: {type: integer, minimum: 1}
   arm_grey:
-    type: number
+    type: [number, "null"]
     minimum: 0
     maximum: 1
     default: 0.95
-    description: grey level of the arm's links in the HRI scene (the bars' arm keeps its
-      orange, luma 0.735, which the skin and clothing ranges overlapped); apart from `people.skin`
-      and `people.grey` so links, skin and clothing differ in grayscale
+    description: grey level of the arm's links in the HRI scene, apart from `people.skin` and
+      `people.grey` so links, skin and clothing differ in grayscale; null keeps the bar
+      experiment's orange (luma 0.735, inside the skin and clothing ranges)
   rotate: {type: integer, minimum: 0, description: "rotating folds, turn by r test folds"}
   steps: {type: integer, minimum: 60, description: "control steps (5 Hz) per subject session"}
   resolution: {type: integer, minimum: 16, maximum: 256, description: "camera R = C, pixels"}
