@@ -272,9 +272,12 @@ def test_hri_tables_have_the_thesis_shapes(hri_project: Path) -> None:
     main = ["config", "true+", "pred+", "precision", "recall", "MCC", "threshold", "AUC"]
     train = pd.read_csv(tables / "hri_train.csv")
     test = pd.read_csv(tables / "hri_test.csv")
-    assert list(train.columns[:8]) == main and len(train) == n_cfg  # Table 4.7
-    assert list(test.columns[:8]) == main and len(test) == n_cfg  # Table 4.8
-    assert {"MCC_val", "threshold_val"} <= set(test.columns)
+    assert list(train.columns[:8]) == main and len(train) == n_cfg + 3  # Table 4.7
+    # Table 4.8, with the ideal observer's rows beside the models (dpm hri-ceiling)
+    ceilings = {"ceiling", "ceiling-body", "ceiling-SA"}
+    assert list(test.columns[:8]) == main and len(test) == n_cfg + len(ceilings)
+    assert ceilings <= set(test["config"]) and ceilings <= set(train["config"])
+    assert {"MCC_val", "threshold_val", "MCC_val_of_ceiling"} <= set(test.columns)
     assert train["MCC"].is_monotonic_decreasing and test["MCC"].is_monotonic_decreasing
     k = yaml.safe_load((ROOT / "config.yaml").read_text())["pam"]["horizons"]
     for mod in ("D", "F"):  # Tables 4.9 / 4.10

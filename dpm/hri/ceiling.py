@@ -2,7 +2,8 @@
 its ceiling), a predictor of the same targets as the PAMs from the simulator's privileged state.
 
 For every PAM sample (episode e, step t with pam.window <= t < T - pam.horizons, as
-dpm/pam/data.py's Samples) it sees the same window, steps t - j .. t, of
+dpm/pam/data.py's Samples) it sees the same window, steps t - j .. t (the states and actions of
+every SA_EVERY-th of them, the phase at t: a tenth of the fitting time), of
 - `ceiling`: the palm's clearance to the nearest link and its rate, the palm's position and
   velocity, the body's (pelvis') horizontal distance to the arm's base, its rate, its position
   and velocity, the arm's phase (t mod the policy's PERIOD, as sin / cos), the states and actions;
@@ -28,12 +29,9 @@ import numpy as np
 
 from dpm.config import derive_seed, parse_params
 from dpm.errors import InputError
-from dpm.evaluate import build_predictions
-from dpm.evaluate.targets import window_targets
-from dpm.hri.privileged import PRIVILEGED
+from dpm.evaluate.targets import recent_targets, window_targets
 from dpm.io import check_shapes, load_npz, save_npz
 from dpm.provenance import Stage
-from dpm.simulate.policy import PERIOD
 
 VARIANTS = ("ceiling", "ceiling-body", "ceiling-SA")
 HAND = ("palm_clearance", "palm_clearance_rate", "palm_pos", "palm_vel")
@@ -48,7 +46,8 @@ PRIV_SHAPES = {
     "body_vel": ("E", "T", 3),
     "palm_clearance": ("E", "T"),
 }
-BOOSTING = {"max_iter": 200, "learning_rate": 0.05, "max_leaf_nodes": 15, "min_samples_leaf": 20,
+SA_EVERY = 3  # the states and actions of every third step of the window (t, t - 3, ..)
+BOOSTING = {"max_iter": 100, "learning_rate": 0.1, "max_leaf_nodes": 15, "min_samples_leaf": 20,
             "l2_regularization": 1.0}  # fmt: skip
 
 
@@ -57,8 +56,9 @@ def _rate(x: np.ndarray) -> np.ndarray:
     return np.diff(x, axis=1, prepend=x[:, :1])
 
 
-def step_features(data: dict[str, np.ndarray], variant: str) -> np.ndarray:
-    """[E, T, F] float32: the variant's features at every step."""
+def step_features(data: dict[str, np.ndarray], variant: str, names: tuple[str, ...]) -> np.ndarray:
+    """[E, T, F] float32: the variant's features among `names` at every step."""
+    from dpm.simulate.policy import PERIOD  # here: dpm.workflow imports VARIANTS, not mujoco
     e, t = data["states"].shape[:2]
     body_d = np.linalg.norm(data["body_pos"][..., :2], axis=-1) if variant != "ceiling-SA" else None
     phase = 2 * np.pi * (np.arange(t) % PERIOD) / PERIOD
@@ -77,9 +77,11 @@ def step_features(data: dict[str, np.ndarray], variant: str) -> np.ndarray:
     }
     parts = []
     for name in FEATURES[variant]:
+        if name not in names:
+            continue
         x = np.asarray(series[name](), np.float32)
         parts.append(x[..., None] if x.ndim == 2 else x)
-    return np.concatenate(parts, axis=-1)
+    return np.concatenate(parts, axis=-1) if parts else np.zeros((e, t, 0), np.float32)
 
 
 def samples(steps: int, episodes: int, window: int, horizons: int) -> tuple[np.ndarray, ...]:
@@ -90,16 +92,27 @@ def samples(steps: int, episodes: int, window: int, horizons: int) -> tuple[np.n
     return np.repeat(np.arange(episodes, dtype=np.int64), len(ts)), np.tile(ts, episodes)
 
 
-def windows(feat: np.ndarray, episode: np.ndarray, t: np.ndarray, window: int) -> np.ndarray:
-    """[N, (j + 1) * F]: each sample's steps t - j .. t of the step features."""
-    steps = t[:, None] + np.arange(-window, 1)[None, :]
-    return feat[episode[:, None], steps].reshape(len(t), -1)
+def windows(
+    data: dict[str, np.ndarray], variant: str, episode: np.ndarray, t: np.ndarray, window: int
+) -> np.ndarray:
+    """[N, F]: each sample's window, steps t - j .. t: the privileged series at every step, the
+    states and actions at every SA_EVERY-th step back from t (t, t - 3, ..), the phase at t."""
+    out = []
+    for names, lags in (
+        (HAND + BODY[:-1], np.arange(-window, 1)),
+        (SA, -np.arange(0, window + 1, SA_EVERY)[::-1]),
+        (("phase",), np.zeros(1, np.int64)),
+    ):
+        feat = step_features(data, variant, names)
+        steps = t[:, None] + lags[None, :]
+        out.append(feat[episode[:, None], steps].reshape(len(t), -1))
+    return np.concatenate(out, axis=1)
 
 
 def read_split(path: str) -> dict[str, np.ndarray]:
     """A split file's arrays; refused (InputError naming the file) without the privileged state."""
     data = load_npz(path, SHAPES)
-    missing = [k for k in PRIVILEGED if k not in data]  # every variant: one kind of input
+    missing = [k for k in PRIV_SHAPES if k not in data]  # every variant: one kind of input
     if missing:
         raise InputError(
             f"{path}: no privileged state ({', '.join(missing)}): simulated before"
@@ -120,14 +133,15 @@ def fit_predict(
 ) -> list[np.ndarray]:
     """prob [N, k] of every set in `sets`, from one classifier per horizon fitted on `train`."""
     from sklearn.ensemble import HistGradientBoostingClassifier
+    from threadpoolctl import threadpool_limits
 
     e, t = samples(train["states"].shape[1], train["states"].shape[0], window, horizons)
-    x = windows(step_features(train, variant), e, t, window)
+    x = windows(train, variant, e, t, window)
     y = window_targets(train_labels, e, t, horizons, "train labels").astype(bool)
     xs = []
     for data in sets:
         ep, ts = samples(data["states"].shape[1], data["states"].shape[0], window, horizons)
-        xs.append(windows(step_features(data, variant), ep, ts, window))
+        xs.append(windows(data, variant, ep, ts, window))
     probs = [np.zeros((len(v), horizons), np.float32) for v in xs]
     for h in range(horizons):
         if y[:, h].all() or not y[:, h].any():
@@ -138,10 +152,27 @@ def fit_predict(
         clf = HistGradientBoostingClassifier(
             **BOOSTING, early_stopping=False, random_state=derive_seed(seed, "ceiling", variant, h)
         )
-        clf.fit(x, y[:, h])
-        for p, v in zip(probs, xs, strict=True):
-            p[:, h] = clf.predict_proba(v)[:, 1]
+        with threadpool_limits(1):  # one OpenMP thread: the same bytes on any machine
+            clf.fit(x, y[:, h])
+            for p, v in zip(probs, xs, strict=True):
+                p[:, h] = clf.predict_proba(v)[:, 1]
     return probs
+
+
+def predictions(
+    prob: np.ndarray, e: np.ndarray, t: np.ndarray, data: dict, label: np.ndarray, where: str
+) -> dict[str, np.ndarray]:
+    """`dpm evaluate`'s predictions layout (dpm/evaluate/__init__.py), without its model code."""
+    k = prob.shape[1]
+    return {
+        "prob": prob.astype(np.float32),
+        "label": window_targets(label, e, t, k, where),
+        "contact": window_targets(data["contact"], e, t, k, where),
+        "label_recent": recent_targets(label, e, t),
+        "contact_recent": recent_targets(data["contact"], e, t),
+        "episode": e,
+        "t": t,
+    }
 
 
 def main(args: argparse.Namespace) -> int:
@@ -175,7 +206,7 @@ def main(args: argparse.Namespace) -> int:
             sets, labels, probs, args.out, args.data, strict=True
         ):
             e, t = samples(data["states"].shape[1], data["states"].shape[0], window, horizons)
-            arrays = build_predictions({"prob": prob, "episode": e, "t": t}, data, lab, path)
+            arrays = predictions(prob, e, t, data, lab["label"], path)
             arrays["config"] = np.array(args.variant)
             arrays["scenario"] = np.array(str(data.get("scenario", "")))
             save_npz(out, arrays)

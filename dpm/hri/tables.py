@@ -1,7 +1,10 @@
 """`dpm hri-tables`: the thesis' HRI tables (§4.2.3-4.2.4) as CSV.
 
 hri_train.csv       Table 4.7: every config on the train subjects (DDM labels, threshold on the set)
-hri_test.csv        Table 4.8: on the test subjects; *_val columns apply the validation threshold
+hri_test.csv        Table 4.8: on the test subjects; *_val columns apply the validation threshold;
+                    beside the models the ideal observer's rows (`ceiling`, `ceiling-body`,
+                    `ceiling-SA`: dpm hri-ceiling, scored the same way) and every row's MCC as a
+                    share of `ceiling`'s (`MCC_of_ceiling`, `MCC_val_of_ceiling`)
 hri_horizons_D.csv  Table 4.9: the best depth config (by validation MCC), p_t+1 .. p_t+k, Overall
 hri_horizons_F.csv  Table 4.10: likewise for grayscale frames
 hri_subjects.csv    per test subject and modality: MCC, Fig. 4.11's share, feint false alarms
@@ -38,6 +41,7 @@ TABLES = (
 COLUMNS = ["config", "true+", "pred+", "precision", "recall", "MCC", "threshold", "AUC"]
 RATES = ("precision", "recall", "MCC")
 TOLERANCE = 1  # steps: a label within +-1 step of a contact counts (as label.tolerance)
+CEILING = "ceiling"  # the ideal observer with every privileged feature (dpm/hri/ceiling.py)
 NEAR = 3  # p_t+1 .. p_t+3: the near horizons, where a feint has already left its touch's plan
 
 
@@ -71,7 +75,17 @@ def config_table(hri: HRI, split: str) -> pd.DataFrame:
     cis = [c for c in RATE_CI if c not in COLUMNS]
     cols = COLUMNS + cis + (VAL_COLUMNS if split == "test" else []) + ["positives", "n"]
     frame = pd.DataFrame(rows)[cols]
+    for mcc in ["MCC"] + (["MCC_val"] if split == "test" else []):
+        frame[f"{mcc}_of_ceiling"] = of_ceiling(frame, mcc)
     return frame.sort_values(["MCC", "config"], ascending=[False, True], kind="stable")
+
+
+def of_ceiling(frame: pd.DataFrame, mcc: str) -> pd.Series:
+    """Each row's MCC as a share of the ideal observer's (row CEILING, dpm hri-ceiling) under the
+    same protocol; NaN without that row or where the ceiling's MCC is not positive."""
+    ref = frame.loc[frame["config"] == CEILING, mcc]
+    top = float(ref.iloc[0]) if len(ref) else float("nan")
+    return frame[mcc] / top if top > 0 else pd.Series(np.nan, index=frame.index)
 
 
 def horizons_table(hri: HRI, config: str | None) -> pd.DataFrame:

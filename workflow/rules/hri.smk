@@ -173,7 +173,7 @@ rule hri_ceiling:
         seed=config["seed"],
         code=code_hash("hri_ceiling"),
     shell:
-        "OMP_NUM_THREADS={threads} dpm hri-ceiling --params {params.cfg:q} --seed {params.seed}"
+        "dpm hri-ceiling --params {params.cfg:q} --seed {params.seed}"
         " --variant {wildcards.ceiling} --data {input.data} --labels {input.labels}"
         " --out {output.pred} > {log} 2>&1"
 
