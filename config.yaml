@@ -110,9 +110,9 @@ hri:             # thesis §4.2: simulated subjects touch or feint the moving ar
   steps: 500                             # 100 s at 5 Hz per subject; thesis ~3000 (10 min)
   resolution: 32
   camera:                                # the robot's own view of where people approach and
-    eye: [0.4, 0.0, 1.6]                 # touch (thesis §4.2, Fig. 4.7-4.8): head height,
-    target: [0.5, -1.0, 1.05]            # facing the approach sectors; a palm ~3.4 px across
-    fovy: 38.0                           # near contact (tables/hri_visibility.csv)
+    eye: [0.4, 0.4, 1.6]                 # touch (thesis §4.2, Fig. 4.7-4.8): head height,
+    target: [0.5, -1.0, 1.05]            # facing the approach sectors; a palm ~3.2 px across
+    fovy: 31.0                           # near contact (tables/hri_visibility.csv)
   arm_grey: 0.95                         # links light, clothing dark, skin between
   grid: {cells: [ConvLSTM, ConvGRU], conditioning: [SA, none], modalities: [D, F]}  # Tab. 4.7/4.8
   feint_fraction: 0.45                   # thesis: 40-50 % of the interactions
@@ -130,7 +130,7 @@ hri:             # thesis §4.2: simulated subjects touch or feint the moving ar
     girth: [0.12, 0.19]                  # torso radius, m
     walk_speed: [0.8, 1.4]               # m/s
     sector: [-85, -65]                   # deg: centre of a subject's approach sector (the
-    sector_width: 20                     # deg   camera looks along -84 deg)
+    sector_width: 20                     # deg   camera looks along -86 deg)
     right_handed: 0.85
     reach_s: [0.9, 1.6]                  # s
     push_depth: [0.04, 0.07]             # m: how far a push presses into the arm

@@ -34,7 +34,7 @@ properties:
     description: the HRI camera (thesis §4.2, Fig. 4.7-4.8), the robot's own view of the space in
       front of it where people approach and touch; world metres (the arm's base at the origin,
       its right arm working at x 0.2-0.85 m, y -1.0 to -0.4 m); the bar experiment keeps its own
-    default: {eye: [0.4, 0.0, 1.6], target: [0.5, -1.0, 1.05], fovy: 38.0}
+    default: {eye: [0.4, 0.4, 1.6], target: [0.5, -1.0, 1.05], fovy: 31.0}
     properties:
       eye: {type: array, minItems: 3, maxItems: 3, items: {type: number}, description: "m"}
       target: {type: array, minItems: 3, maxItems: 3, items: {type: number}, description: "m"}
