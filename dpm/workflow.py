@@ -242,7 +242,8 @@ class Plan:
         """The tables results.md shows, in this order: the bar experiment's, the HRI
         experiment's, the closed loop's."""
         tables = [*TABLES, "labels", "ddm_grid"] + (["seeds"] if self.seeds_table else [])
-        return tables + [f"hri_{t}" for t in HRI_TABLES] + ["avoid", "avoid_sweep", "avoid_models"]
+        hri = [f"hri_{t}" for t in HRI_TABLES] + ["hri_visibility"]
+        return tables + hri + ["avoid", "avoid_sweep", "avoid_models"]
 
     def targets(self) -> list[str]:
         """Every final artifact: the target rule `all` asks for these."""
