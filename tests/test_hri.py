@@ -277,7 +277,7 @@ def test_hri_tables_have_the_thesis_shapes(hri_project: Path) -> None:
     ceilings = {"ceiling", "ceiling-body", "ceiling-SA"}
     assert list(test.columns[:8]) == main and len(test) == n_cfg + len(ceilings)
     assert ceilings <= set(test["config"]) and ceilings <= set(train["config"])
-    assert {"MCC_val", "threshold_val", "MCC_val_of_ceiling"} <= set(test.columns)
+    assert {"MCC_val", "threshold_val", "ceiling_share_val"} <= set(test.columns)
     assert train["MCC"].is_monotonic_decreasing and test["MCC"].is_monotonic_decreasing
     k = yaml.safe_load((ROOT / "config.yaml").read_text())["pam"]["horizons"]
     for mod in ("D", "F"):  # Tables 4.9 / 4.10

@@ -4,7 +4,7 @@ hri_train.csv       Table 4.7: every config on the train subjects (DDM labels, t
 hri_test.csv        Table 4.8: on the test subjects; *_val columns apply the validation threshold;
                     beside the models the ideal observer's rows (`ceiling`, `ceiling-body`,
                     `ceiling-SA`: dpm hri-ceiling, scored the same way) and every row's MCC as a
-                    share of `ceiling`'s (`MCC_of_ceiling`, `MCC_val_of_ceiling`)
+                    share of `ceiling`'s (`ceiling_share`, `ceiling_share_val`)
 hri_horizons_D.csv  Table 4.9: the best depth config (by validation MCC), p_t+1 .. p_t+k, Overall
 hri_horizons_F.csv  Table 4.10: likewise for grayscale frames
 hri_subjects.csv    per test subject and modality: MCC, Fig. 4.11's share, feint false alarms
@@ -75,8 +75,9 @@ def config_table(hri: HRI, split: str) -> pd.DataFrame:
     cis = [c for c in RATE_CI if c not in COLUMNS]
     cols = COLUMNS + cis + (VAL_COLUMNS if split == "test" else []) + ["positives", "n"]
     frame = pd.DataFrame(rows)[cols]
-    for mcc in ["MCC"] + (["MCC_val"] if split == "test" else []):
-        frame[f"{mcc}_of_ceiling"] = of_ceiling(frame, mcc)
+    shares = [("MCC", "ceiling_share")] + ([("MCC_val", "ceiling_share_val")] * (split == "test"))
+    for mcc, share in shares:
+        frame[share] = of_ceiling(frame, mcc)
     return frame.sort_values(["MCC", "config"], ascending=[False, True], kind="stable")
 
 
