@@ -20,6 +20,7 @@ pytestmark = pytest.mark.slow
 AFTER_PREDICTIONS = {"tables", "figures", "results_page", "video_hri"}
 AFTER_LABELS = {"train_pam", "evaluate"} | AFTER_PREDICTIONS
 HRI_AFTER_LABELS = {"hri_label", "hri_train_pam", "hri_evaluate", "hri_tables", "hri_figures"}
+HRI_AFTER_LABELS |= {"hri_ceiling"}  # the ideal observer is fitted to the labels too
 # the closed loop from its models on (its runs of learned controllers read them)
 AVOID_AFTER_MODELS = {"avoid_evaluate", "avoid_models", "avoid_val", "avoid_tau", "avoid_test"}
 AVOID_AFTER_MODELS |= {"avoid_report", "avoid_video"}
