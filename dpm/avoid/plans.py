@@ -41,7 +41,6 @@ from typing import Any
 import numpy as np
 
 from dpm.errors import InputError
-from dpm.robot import HOME, JOINT_NAMES, TARGET_HIGH, TARGET_LOW
 from dpm.simulate.maneuvers import (
     CODES,
     MAX_STEP,
@@ -49,6 +48,7 @@ from dpm.simulate.maneuvers import (
     STEP_LIMIT,
     Maneuver,
     Step,
+    check_path,
     maneuver_steps,
     task_offset,
     task_target,
@@ -212,33 +212,12 @@ def _scaled(at: Progress, rate: float, duration: int) -> list[Step]:
         phase += inc
         phases.append(phase)
         offsets.append(task_offset(phase))
-    _check_scaled(np.reshape(offsets, (-1, 7)), start, max(rate, 1.0) * STEP_LIMIT)
+    check_path("scale", np.reshape(offsets, (-1, 7)), start, max(rate, 1.0) * STEP_LIMIT)
     steps, offset = [], start
     for ph, nxt in zip(phases, offsets, strict=True):
         steps.append(Step(ph, task_target(ph), nxt - offset))
         offset = nxt
     return steps
-
-
-def _check_scaled(offsets: np.ndarray, start: np.ndarray, limit: float) -> None:
-    """maneuvers.check_path for a scaled task: targets within the arm's range less its margin,
-    each step at most `limit` (a catch-up's r x STEP_LIMIT)."""
-    targets = HOME + offsets
-    out = (targets < TARGET_LOW - 1e-12) | (targets > TARGET_HIGH + 1e-12)
-    if out.any():
-        t, j = (int(i[0]) for i in np.nonzero(out))
-        raise InputError(
-            f"maneuver 'scale': step {t + 1}'s target of joint {JOINT_NAMES[j]}, "
-            f"{targets[t, j]:.4f} rad, leaves the arm's range [{TARGET_LOW[j]:.4f}, "
-            f"{TARGET_HIGH[j]:.4f}]"
-        )
-    steps = np.abs(np.diff(np.vstack([start, offsets]), axis=0))
-    if steps.size and steps.max() > limit + 1e-9:
-        t, j = np.unravel_index(int(np.argmax(steps)), steps.shape)
-        raise InputError(
-            f"maneuver 'scale': step {t + 1} moves joint {JOINT_NAMES[j]} by "
-            f"{steps[t, j]:.4f} rad, more than {limit:.4f}"
-        )
 
 
 def _task_on(at: Progress, steps: list[Step], length: int) -> list[Step]:

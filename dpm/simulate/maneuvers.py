@@ -87,9 +87,12 @@ def task_target(phase: float) -> np.ndarray:
     return HOME + task_offset(phase)
 
 
-def check_path(kind: str, offsets: np.ndarray, start: np.ndarray) -> None:
+def check_path(
+    kind: str, offsets: np.ndarray, start: np.ndarray, limit: float = STEP_LIMIT
+) -> None:
     """InputError naming the maneuver when a target of its path (offsets from HOME, [n, 7])
-    leaves the joint limits less their margin, or a step from `start` on is above STEP_LIMIT."""
+    leaves the joint limits less their margin, or a step from `start` on is above `limit`
+    (STEP_LIMIT; a closed-loop catch-up's r x STEP_LIMIT, dpm/avoid/plans.py)."""
     targets = HOME + offsets
     out = (targets < TARGET_LOW - 1e-12) | (targets > TARGET_HIGH + 1e-12)
     if out.any():
@@ -100,11 +103,11 @@ def check_path(kind: str, offsets: np.ndarray, start: np.ndarray) -> None:
             f"{TARGET_HIGH[j]:.4f}] (dpm/robot's limits less their margin)"
         )
     steps = np.abs(np.diff(np.vstack([start, offsets]), axis=0))
-    if steps.size and steps.max() > STEP_LIMIT + 1e-9:
+    if steps.size and steps.max() > limit + 1e-9:
         t, j = np.unravel_index(int(np.argmax(steps)), steps.shape)
         raise InputError(
             f"maneuver '{kind}': step {t + 1} moves joint {JOINT_NAMES[j]} by "
-            f"{steps[t, j]:.4f} rad, more than {STEP_LIMIT:.4f} (does it start off the task?)"
+            f"{steps[t, j]:.4f} rad, more than {limit:.4f} (does it start off the task?)"
         )
 
 
