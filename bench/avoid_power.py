@@ -1,5 +1,5 @@
-"""How wide an interval can a closed-loop test of E episodes give? (DESIGN.md section 5: power
-before claims.)
+"""How wide an interval can a closed-loop test of E episodes give? (Power before claims:
+docs/architecture.md, Ceilings and floors.)
 
     python -m bench.avoid_power [--episodes 8 16 24 40 48] [--shares 0.6 0.9] [--pool 48]
 

@@ -1,5 +1,5 @@
 # The closed loop's ceiling and floor on the development episodes, before any model is trained
-# (DESIGN.md section 5): the oracle (rollouts of every candidate in MuJoCo) and speed and
+# (docs/architecture.md, Ceilings and floors): the oracle (rollouts of every candidate in MuJoCo) and speed and
 # separation monitoring against the uncontrolled arm, with the study's candidates
 # (configs/avoid_study.yaml: the cheap escapes beside hold / retract / reverse), 8 validation
 # and 8 test episodes of 1-Bar Clockwise (the quick profile's, avoid.test_seed unset). No PAM

@@ -248,7 +248,7 @@ STAGES: dict[str, StageSpec] = {
     "hri_ceiling": stage(
         "hri-ceiling",
         "dpm.hri.ceiling:main",
-        "the ideal observer: predictions from the simulator's privileged state (DESIGN §5)",
+        "the ideal observer: predictions from the simulator's privileged state (the ceiling)",
         req("--variant", "ceiling, ceiling-body or ceiling-SA"),
         req("--data", "train, val, test, heldout episodes .npz of dpm hri-split", "+"),
         req("--labels", "their labels .npz, in the same order", "+"),

@@ -11,9 +11,8 @@ import pytest
 from render_synth import evaluated_workspace
 
 from dpm.errors import InputError
-from dpm.evaluate import build_predictions
 from dpm.evaluate import main as evaluate_main
-from dpm.evaluate.targets import window_targets
+from dpm.evaluate.targets import build_predictions, window_targets
 from dpm.io import load_npz, save_npz, sha256
 
 

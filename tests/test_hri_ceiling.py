@@ -1,4 +1,4 @@
-"""The HRI experiment's privileged state, protocol, visibility and ideal observer (DESIGN §5)."""
+"""The HRI experiment's privileged state, protocol, visibility and ideal observer (the ceiling)."""
 
 from __future__ import annotations
 

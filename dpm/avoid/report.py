@@ -15,8 +15,8 @@ tau, interpolated between the swept rates) -> choice.json.
 - 95 % intervals: whole episodes resampled, the same draws for every controller of a scenario,
   so a difference between two controllers has its own (paired) interval: `vs_plan` is the plan
   controller's avoided share minus this one's; `of_oracle` this one's avoided share as a share
-  of the oracle's (the ceiling, DESIGN.md section 5), `cost_vs_oracle` its task cost minus the
-  oracle's.
+  of the oracle's (the ceiling: docs/architecture.md, Ceilings and floors), `cost_vs_oracle`
+  its task cost minus the oracle's.
 Tables: avoid.csv (test; one row per controller and scenario), avoid_sweep.csv (validation, one
 row per setting); figure avoid_tradeoff.png (contacts avoided against task cost, validation).
 """

@@ -18,38 +18,11 @@ import numpy as np
 
 from dpm.config import parse_params
 from dpm.errors import InputError
-from dpm.evaluate.targets import recent_targets, window_targets
+from dpm.evaluate.targets import build_predictions
 from dpm.io import load_npz, save_npz
 from dpm.provenance import Stage
 
 DEFAULT_BATCH = 256
-
-
-def build_predictions(
-    pred: dict[str, np.ndarray],
-    data: dict[str, np.ndarray],
-    labels: dict[str, np.ndarray],
-    where: str,
-) -> dict[str, np.ndarray]:
-    """Attach the DDM-label and contact targets (t+1..t+k, and t-1..t) to the model's `prob`,
-    `episode`, `t`."""
-    prob = np.asarray(pred["prob"], np.float32)
-    if prob.ndim != 2:
-        raise InputError(f"{where}: model returned prob of shape {prob.shape}, expected [N, k]")
-    if not np.all(np.isfinite(prob)):
-        raise InputError(f"{where}: model returned NaN or infinite probabilities")
-    episode = np.asarray(pred["episode"], np.int64)
-    t = np.asarray(pred["t"], np.int64)
-    k = prob.shape[1]
-    return {
-        "prob": prob,
-        "label": window_targets(labels["label"], episode, t, k, where),
-        "contact": window_targets(data["contact"], episode, t, k, where),
-        "label_recent": recent_targets(labels["label"], episode, t),
-        "contact_recent": recent_targets(data["contact"], episode, t),
-        "episode": episode,
-        "t": t,
-    }
 
 
 def main(args: argparse.Namespace) -> int:

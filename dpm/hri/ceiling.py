@@ -1,5 +1,5 @@
-"""`dpm hri-ceiling`: the HRI experiment's ideal observer (docs/DESIGN §5: every experiment shows
-its ceiling), a predictor of the same targets as the PAMs from the simulator's privileged state.
+"""`dpm hri-ceiling`: the HRI experiment's ideal observer (docs/architecture.md, Ceilings and
+floors), a predictor of the same targets as the PAMs from the simulator's privileged state.
 
 For every PAM sample (episode e, step t with pam.window <= t < T - pam.horizons, as
 dpm/pam/data.py's Samples) it sees the same window, steps t - j .. t (the states and actions of
@@ -13,9 +13,10 @@ every SA_EVERY-th of them, the phase at t: a tenth of the fitting time), of
 One scikit-learn HistGradientBoostingClassifier per horizon p_t+1 .. p_t+k, fitted on the train
 subjects' samples against their DDM labels at t+h (the targets the PAMs are trained on), no early
 stopping (no random split: the same config gives the same bytes). Its predictions are written for
-every split in `dpm evaluate`'s layout (.../predictions/{variant}/{split}.npz), so `dpm
-hri-tables` scores them exactly as the models: the MCC-optimal threshold on the validation
-subjects, pooled over the horizons, applied to the test subjects, with the same bootstrap.
+every split in `dpm evaluate`'s layout (`dpm.evaluate.targets.build_predictions`,
+.../predictions/{variant}/{split}.npz), so `dpm hri-tables` scores them exactly as the
+models: the MCC-optimal threshold on the validation subjects, pooled over the horizons,
+applied to the test subjects, with the same bootstrap.
 Split files without the privileged arrays (dpm/hri/privileged.py) are refused, naming the file,
 before anything is written.
 """
@@ -29,7 +30,7 @@ import numpy as np
 
 from dpm.config import derive_seed, parse_params
 from dpm.errors import InputError
-from dpm.evaluate.targets import recent_targets, window_targets
+from dpm.evaluate.targets import build_predictions, window_targets
 from dpm.io import check_shapes, load_npz, save_npz
 from dpm.provenance import Stage
 
@@ -159,22 +160,6 @@ def fit_predict(
     return probs
 
 
-def predictions(
-    prob: np.ndarray, e: np.ndarray, t: np.ndarray, data: dict, label: np.ndarray, where: str
-) -> dict[str, np.ndarray]:
-    """`dpm evaluate`'s predictions layout (dpm/evaluate/__init__.py), without its model code."""
-    k = prob.shape[1]
-    return {
-        "prob": prob.astype(np.float32),
-        "label": window_targets(label, e, t, k, where),
-        "contact": window_targets(data["contact"], e, t, k, where),
-        "label_recent": recent_targets(label, e, t),
-        "contact_recent": recent_targets(data["contact"], e, t),
-        "episode": e,
-        "t": t,
-    }
-
-
 def main(args: argparse.Namespace) -> int:
     """`dpm hri-ceiling`: the ideal observer's predictions for every given split."""
     params = parse_params(args.params, "hri_ceiling")
@@ -206,7 +191,7 @@ def main(args: argparse.Namespace) -> int:
             sets, labels, probs, args.out, args.data, strict=True
         ):
             e, t = samples(data["states"].shape[1], data["states"].shape[0], window, horizons)
-            arrays = predictions(prob, e, t, data, lab["label"], path)
+            arrays = build_predictions({"prob": prob, "episode": e, "t": t}, data, lab, path)
             arrays["config"] = np.array(args.variant)
             arrays["scenario"] = np.array(str(data.get("scenario", "")))
             save_npz(out, arrays)

@@ -144,7 +144,7 @@ use rule evaluate as hri_evaluate with:
         config=alternatives(PLAN.hri_configs),
 
 
-# The ideal observer (DESIGN §5): one predictor a horizon on the simulator's privileged state,
+# The ideal observer (the ceiling, docs/architecture.md): one predictor a horizon on the simulator's privileged state,
 # predictions for every split in evaluate's layout, so hri_tables scores it as the models.
 rule hri_ceiling:
     input:
