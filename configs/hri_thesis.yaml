@@ -1,5 +1,7 @@
 # The HRI experiment at the thesis' amount of data (overlay on config.yaml; docs/results.md
-# "Human-robot interaction at the thesis' size"): 13 subjects, folds 9 / 1 / 3 (§4.2), ~10
+# "Human-robot interaction at the thesis' size"): 14 subjects, folds 9 / 2 / 3 (§4.2's 9 / 1 / 3
+# with a second validation subject, so that the model and its threshold are chosen on more
+# than one person: docs/architecture.md, Deviations), ~10
 # minutes a subject at 5 Hz, the 8-configuration grid of Tables 4.7 / 4.8. Everything else is
 # the quick profile's: its people, its timing, its 32 x 32 frames and PAM stack (64 x 64 and the
 # Fig. 3.5 stack are configs/paper.yaml's: hours on a CPU), its babble and DDM.
@@ -7,8 +9,8 @@
 #             results-hri-thesis/tables/hri_test.csv results-hri-thesis/figures/hri_ahead.png
 results: results-hri-thesis   # its own folder: the quick results/ stay as they are
 hri:
-  subjects: 13
-  folds: {train: 9, val: 1, test: 3}   # §4.2
+  subjects: 14
+  folds: {train: 9, val: 2, test: 3}   # §4.2: 9 / 1 / 3; selection on two people
   steps: 3000                          # 10 min a subject at 5 Hz
   heldout_steps: 1500                  # each held-out kind, 5 min
   pam: {epochs: 3, lr: 0.003}          # 3 epochs of 9 subjects: 2.3x the quick profile's
