@@ -115,6 +115,7 @@ hri:             # thesis §4.2: simulated subjects touch or feint the moving ar
     fovy: 31.0                           # near contact (tables/hri_visibility.csv)
   arm_grey: 0.95                         # links light, clothing dark, skin between
   grid: {cells: [ConvLSTM, ConvGRU], conditioning: [SA, none], modalities: [D, F]}  # Tab. 4.7/4.8
+  baselines: [SA-only]                   # the floor beside the grid: the PAM without frames
   feint_fraction: 0.45                   # thesis: 40-50 % of the interactions
   divergence_steps: [3, 10]              # a feint leaves its touch's plan d steps before contact
   state_noise: 0.0                       # std of Gaussian noise on every state component

@@ -81,7 +81,7 @@ class Plan:
             for cell in grid["cells"]
             for cond in grid["conditioning"]
             for mod in grid["modalities"]
-        ]
+        ] + list(hri.get("baselines", []))  # then the floor (hri.baselines: SA-only)
         # the learning curve (hri.curve): its points, its training pool (the train fold, then
         # the extra subjects it simulates)
         curve = hri["curve"]

@@ -51,6 +51,7 @@ def test_hri_tables_have_the_thesis_shapes(hri_project: Path) -> None:
     params = tiny_params()
     grid = params["grid"]
     n_cfg = len(grid["cells"]) * len(grid["conditioning"]) * len(grid["modalities"])
+    n_cfg += len(params["baselines"])  # the floor: SA-only, the PAM without frames
     tables = hri_project / RESULTS / "tables"
     main = ["config", "true+", "pred+", "precision", "recall", "MCC", "threshold", "AUC"]
     train = pd.read_csv(tables / "hri_train.csv")
@@ -61,6 +62,13 @@ def test_hri_tables_have_the_thesis_shapes(hri_project: Path) -> None:
     assert list(test.columns[:8]) == main and len(test) == n_cfg + len(ceilings)
     assert ceilings <= set(test["config"]) and ceilings <= set(train["config"])
     assert {"MCC_val", "threshold_val", "ceiling_share_val"} <= set(test.columns)
+    # every row against the floor, paired: SA-only against itself is 0 with a 0-wide interval
+    floor = test[test["config"] == "SA-only"].iloc[0]
+    assert (floor["vs_SA_val"], floor["vs_SA_val_lo"], floor["vs_SA_val_hi"]) == (0, 0, 0)
+    for name in ("vs_SA", "vs_SA_val"):
+        ok = (test[f"{name}_lo"] <= test[name] + 1e-9) & (test[name] <= test[f"{name}_hi"] + 1e-9)
+        assert ok.all(), name
+    assert np.allclose(test["vs_SA"], test["MCC"] - floor["MCC"])
     assert train["MCC"].is_monotonic_decreasing and test["MCC"].is_monotonic_decreasing
     k = yaml.safe_load((ROOT / "config.yaml").read_text())["pam"]["horizons"]
     for mod in ("D", "F"):  # Tables 4.9 / 4.10

@@ -68,6 +68,38 @@ class HRI:
         """metrics.summary with 95 % intervals (`precision_lo`, ..., `MCC_hi`) of the samples of
         one split (pooled over the k horizons, or p_t+h's column with `horizon` = h - 1; only
         `episode`'s samples if given), at the protocol's threshold or at `threshold`."""
+        out, counts = self._counts(config, split, protocol, threshold, horizon, episode)
+        weights = self._weights(len(counts), split, episode)
+        for name, (lo, hi) in metrics.intervals(counts, weights, self.bootstrap.level).items():
+            out[f"{name}_lo"], out[f"{name}_hi"] = lo, hi
+        return out
+
+    def paired(self, config: str, other: str, split: str, protocol: str = "set") -> dict:
+        """`config`'s pooled MCC minus `other`'s on one split, each at its protocol's threshold,
+        with the 95 % interval of the difference: both are scored on the same bootstrap draws
+        of interactions (the same weights), so the interval is that of the paired difference.
+        Both runs must hold the same samples."""
+        a, b = self.run(config, split), self.run(other, split)
+        if not all(np.array_equal(a[k], b[k]) for k in ("episode", "t")):
+            raise InputError(f"--predictions: {config} and {other} on {split} differ in samples")
+        (sa, ca), (sb, cb) = (self._counts(c, split, protocol) for c in (config, other))
+        weights = self._weights(len(ca), split, None)
+        boot = [metrics.mcc(*(weights @ c.astype(np.float64)).T) for c in (ca, cb)]
+        q = [(1 - self.bootstrap.level) / 2, (1 + self.bootstrap.level) / 2]
+        lo, hi = np.quantile(boot[0] - boot[1], q)
+        return {"diff": sa["MCC"] - sb["MCC"], "lo": float(lo), "hi": float(hi)}
+
+    def _counts(
+        self,
+        config: str,
+        split: str,
+        protocol: str = "set",
+        threshold: float | None = None,
+        horizon: int | None = None,
+        episode: int | None = None,
+    ) -> tuple[dict[str, float], np.ndarray]:
+        """(metrics.summary of the selection, its confusion counts per interaction [G, 4]),
+        the interactions with no sample in the selection left out."""
         run = self.run(config, split)
         y, prob = run["label"].astype(bool), run["prob"]
         if threshold is None and protocol != "set":
@@ -80,12 +112,13 @@ class HRI:
             y, prob = y[:, horizon], prob[:, horizon]
         out = metrics.summary(y, prob, threshold)
         counts = metrics.group_counts(y, prob, out["threshold"], groups, n_groups)
-        counts = counts[counts.sum(axis=1) > 0]  # the groups of this selection only
+        return out, counts[counts.sum(axis=1) > 0]
+
+    def _weights(self, n_groups: int, split: str, episode: int | None) -> np.ndarray:
+        """The bootstrap draws of one split (or one episode of it): seeded by the split alone,
+        so that every config's rows are drawn alike (paired)."""
         seed = derive_seed(self.bootstrap.seed, "bootstrap", "hri", split, str(episode))
-        weights = metrics.resample_weights(len(counts), self.bootstrap.samples, seed)
-        for name, (lo, hi) in metrics.intervals(counts, weights, self.bootstrap.level).items():
-            out[f"{name}_lo"], out[f"{name}_hi"] = lo, hi
-        return out
+        return metrics.resample_weights(n_groups, self.bootstrap.samples, seed)
 
     def best(self, modality: str) -> str | None:
         """The config of this modality (D, F, DF) with the highest validation MCC."""

@@ -4,7 +4,9 @@ hri_train.csv       Table 4.7: every config on the train subjects (DDM labels, t
 hri_test.csv        Table 4.8: on the test subjects; *_val columns apply the validation threshold;
                     beside the models the ideal observer's rows (`ceiling`, `ceiling-body`,
                     `ceiling-SA`: dpm hri-ceiling, scored the same way) and every row's MCC as a
-                    share of `ceiling`'s (`ceiling_share`, `ceiling_share_val`)
+                    share of `ceiling`'s (`ceiling_share`, `ceiling_share_val`); with the floor
+                    (`SA-only`, hri.baselines) every row's MCC minus the floor's, paired
+                    (`vs_SA`, `vs_SA_val`, each with its interval)
 hri_horizons_D.csv  Table 4.9: the best depth config (by validation MCC), p_t+1 .. p_t+k, Overall
 hri_horizons_F.csv  Table 4.10: likewise for grayscale frames
 hri_subjects.csv    per test subject and modality: MCC, Fig. 4.11's share, feint false alarms
@@ -42,6 +44,7 @@ COLUMNS = ["config", "true+", "pred+", "precision", "recall", "MCC", "threshold"
 RATES = ("precision", "recall", "MCC")
 TOLERANCE = 1  # steps: a label within +-1 step of a contact counts (as label.tolerance)
 CEILING = "ceiling"  # the ideal observer with every privileged feature (dpm/hri/ceiling.py)
+FLOOR = "SA-only"  # the PAM without frames (hri.baselines): what vision must beat
 NEAR = 3  # p_t+1 .. p_t+3: the near horizons, where a feint has already left its touch's plan
 
 
@@ -78,7 +81,20 @@ def config_table(hri: HRI, split: str) -> pd.DataFrame:
     shares = [("MCC", "ceiling_share")] + ([("MCC_val", "ceiling_share_val")] * (split == "test"))
     for mcc, share in shares:
         frame[share] = of_ceiling(frame, mcc)
+    if split == "test" and FLOOR in hri.configs:
+        frame = frame.join(pd.DataFrame([over_floor(hri, c) for c in frame["config"]], frame.index))
     return frame.sort_values(["MCC", "config"], ascending=[False, True], kind="stable")
+
+
+def over_floor(hri: HRI, config: str) -> dict[str, float]:
+    """The row's test MCC minus the floor's (FLOOR, the PAM without frames) under each protocol,
+    with the paired 95 % interval of the difference (scores.HRI.paired): `vs_SA` at each
+    model's own test threshold, `vs_SA_val` at each one's validation threshold."""
+    out = {}
+    for protocol, name in (("set", "vs_SA"), ("val", "vs_SA_val")):
+        p = hri.paired(config, FLOOR, "test", protocol)
+        out.update({name: p["diff"], f"{name}_lo": p["lo"], f"{name}_hi": p["hi"]})
+    return out
 
 
 def of_ceiling(frame: pd.DataFrame, mcc: str) -> pd.Series:

@@ -49,6 +49,14 @@ properties:
       conditioning:
         {type: array, minItems: 1, uniqueItems: true, items: {enum: [SA, none]}}
       modalities: {type: array, minItems: 1, uniqueItems: true, items: {enum: [D, F, DF]}}
+  baselines:
+    type: array
+    uniqueItems: true
+    items: {enum: [SA-only]}
+    default: []
+    description: models trained and scored beside the grid, named as pam.baselines; SA-only,
+      the PAM without frames, is the floor a vision model must beat (docs/architecture.md,
+      Ceilings and floors)
   feint_fraction: {type: number, minimum: 0, maximum: 1, description: "thesis 0.4-0.5"}
   divergence_steps:
     type: array
