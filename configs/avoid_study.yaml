@@ -14,17 +14,22 @@
 # episodes come from their own seed namespace (avoid.test_seed), never used in development.
 results: results-avoid-study
 avoid:
-  controllers: [none, reactive, random, ssm, vision, sa, plan, oracle]
-  # the cheap escapes (dpm/avoid/plans.py) beside the quick profile's hold / retract / reverse
+  # the learned controller the goals are about (plan) beside its baselines and its ceiling;
+  # the vision and sa ablations are the quick profile's (docs/results.md, The closed loop)
+  controllers: [none, reactive, random, ssm, plan, oracle]
+  # the candidates: the quick profile's hold / retract / reverse and the two catch-ups. With
+  # them the oracle reaches what the whole cheap-escape set reaches (validation: 100 % at
+  # 0.47 % cost against 100 % at 0.50 % with wait 1-6, slow and lift too; docs/results.md),
+  # at a third of the set's 18 candidates to score each step; configs/avoid_ceiling.yaml
+  # offers the whole set
   candidates:
     hold: 1
     retract: 2
     reverse: 3
-    wait: [1, 2, 3, 4, 5, 6]             # hold d steps, then carry on (one plan each)
-    scale: [[0.5, 4], [0.5, 8], [1.5, 6], [2.0, 6]]   # the task's clock at rate r for d steps
-    lift: [[0.3, 0], [0.5, 0], [0.5, 2]]   # a retract f of the way up, held d steps
+    scale: [[1.5, 6], [2.0, 6]]          # the task's clock at rate r for d steps, then caught up
+  taus: [0.5, 0.8, 0.9, 0.95]            # swept on validation (each a run of 24 episodes)
   lambdas: [0.02, 0.05, 0.1, 0.2, 0.5]   # the cost-aware rule's (avoid.rule: cost_aware)
-  max_cost: 0.05                         # the goal: >= 90 % avoided at <= 5 % task cost
+  max_cost: 0.05                         # the oracle's goal: >= 90 % avoided at <= 5 % task cost
   test_seed: 1                           # the study's own test episodes
   episodes: {val: 24, test: 16, test_of: {bar1_cw: 48}}
   study: {val: 24, test: 16, test_of: {bar1_cw: 40}}
