@@ -2,6 +2,7 @@
 every candidate plan through the streaming PAM (dpm/avoid), on one thread.
 
     python -m bench.avoid_latency [--model results/avoid/models/plan.safetensors]
+        [--configfile configs/avoid_study.yaml]   # its candidates (default: config.yaml's)
 
 Without --model, a plan-conditioned ConvLSTM-SA-D of the quick profile's architecture (32 x 32,
 channels 16-32-32, plan_steps 10) with random weights: the cost does not depend on the weights'
@@ -24,6 +25,7 @@ import torch
 from bench.run import machine
 from dpm.avoid.controllers import Learned
 from dpm.avoid.episode import World, run
+from dpm.avoid.plans import catalogue
 from dpm.config import load_config
 from dpm.pam.data import normalisation
 from dpm.pam.inference import StreamingPAM, load_model
@@ -68,11 +70,13 @@ def random_model(
     return model, header
 
 
-def measure(model_path: str | None, steps: int = 200) -> dict[str, Any]:
+def measure(
+    model_path: str | None, steps: int = 200, overlays: list[str] | None = None
+) -> dict[str, Any]:
     torch.set_num_threads(1)
     model, header = load_model(model_path) if model_path else random_model()
     stream = StreamingPAM(model, header)
-    config = load_config(["config.yaml"])
+    config = load_config(["config.yaml", *(overlays or [])])
     avoid = config["avoid"]
     world = World(config["scenarios"]["bar1_cw"], header["config"]["resolution"])
     controller = Learned("plan", stream, 0.5, avoid["horizon"], avoid["fixed"])
@@ -88,7 +92,8 @@ def measure(model_path: str | None, steps: int = 200) -> dict[str, Any]:
         "machine": machine(),
         "model": model_path or "random weights, quick architecture, plan_steps 10",
         "precision": stream.precision,
-        "candidates": len(avoid["candidates"]) + 1,
+        "config": ["config.yaml", *(overlays or [])],
+        "candidates": catalogue(avoid["candidates"]),  # the task, then each offer
         "steps": steps,
         "median_ms": round(float(np.median(ms)), 2),
         "p95_ms": round(float(np.percentile(ms, 95)), 2),
@@ -100,8 +105,9 @@ def measure(model_path: str | None, steps: int = 200) -> dict[str, Any]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", default=None, help="a trained PAM .safetensors")
+    parser.add_argument("--configfile", nargs="*", default=[], help="overlays on config.yaml")
     args = parser.parse_args()
-    result = measure(args.model)
+    result = measure(args.model, overlays=args.configfile)
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))
