@@ -3,8 +3,8 @@ that every subject is a test subject once, and an interval across people.
 
     python -m bench.hri_rotate [--rotations 4] [--root results-rotate] [--configfile X.yaml ...]
 
-Rotation r runs `snakemake -j2 {root}/r{r}/tables/hri_test.csv` with `hri.rotate: r` and
-`results: {root}/r{r}` on config.yaml (and the overlays): the same subjects, the folds turned
+Rotation r runs `snakemake -j2 {root}-r{r}/tables/hri_test.csv` with `hri.rotate: r` and
+`results: {root}-r{r}` on config.yaml (and the overlays): the same subjects, the folds turned
 by r test-fold sizes (dpm/hri/folds.py). The babble, the DDM, the subjects' sessions and the
 label threshold do not depend on the folds: the first rotation's are copied into the others
 (times and bytes kept, so Snakemake reuses them).
@@ -41,11 +41,10 @@ SHARED = ("data/babble.npz", "models/ddm.safetensors", "tables/ddm_grid.csv",
 SHARED_FIGURES = ("figures/babble_coverage.png", "figures/babble_end_effector.png")
 
 
-def run_rotation(root: Path, r: int, overlays: list[str], jobs: int) -> float:
+def run_rotation(root: str, r: int, overlays: list[str], jobs: int) -> float:
     """Build rotation r's HRI test table; its wall seconds."""
-    res = root / f"r{r}"
+    res, first = Path(f"{root}-r{r}"), Path(f"{root}-r0")
     res.mkdir(parents=True, exist_ok=True)
-    first = root / "r0"
     if r > 0:  # the fold-independent stages: the first rotation's outputs and sidecars
         sessions = [p.relative_to(first) for p in (first / "hri" / "subjects").glob("*.npz")]
         for rel in (*SHARED, *SHARED_FIGURES, *map(str, sessions)):
@@ -54,7 +53,7 @@ def run_rotation(root: Path, r: int, overlays: list[str], jobs: int) -> float:
                 if src.exists() and not dst.exists():
                     dst.parent.mkdir(parents=True, exist_ok=True)
                     shutil.copy2(src, dst)
-    overlay = root / f"r{r}.yaml"
+    overlay = res / "rotate.yaml"  # the results key is one folder name (the schema)
     overlay.write_text(yaml.safe_dump({"results": str(res), "hri": {"rotate": r}}))
     cmd = ["snakemake", f"-j{jobs}", f"{res}/tables/hri_test.csv", f"{res}/tables/hri_subjects.csv"]
     cmd += ["--configfile", *overlays, str(overlay)]
@@ -106,11 +105,11 @@ def main() -> None:
     parser.add_argument("--configfile", nargs="*", default=[], help="overlays on config.yaml")
     parser.add_argument("--jobs", type=int, default=2)
     args = parser.parse_args()
-    root = Path(args.root)
+    root = args.root
     rows = []
     for r in range(args.rotations):
         wall = run_rotation(root, r, args.configfile, args.jobs)
-        rows.append({"rotate": r, "wall_s": round(wall, 1), **summarise(root / f"r{r}")})
+        rows.append({"rotate": r, "wall_s": round(wall, 1), **summarise(Path(f"{root}-r{r}"))})
         print(json.dumps(rows[-1]))
     keys = ("best_MCC_val", "ceiling_MCC_val", "SA_only_MCC_val", "best_vs_SA_val",
             "share_of_ceiling")  # fmt: skip
