@@ -46,7 +46,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run", help="a closed-loop run .npz (avoid/runs/{controller}/...)")
     parser.add_argument("--choice", required=True, help="avoid/choice.json (the chosen tau)")
-    parser.add_argument("--horizon", type=int, default=6, help="steps before an onset (avoid.horizon)")
+    parser.add_argument("--horizon", type=int, default=6, help="steps before an onset (h)")
     args = parser.parse_args()
     run = dict(np.load(args.run))
     controller = str(run["controller"])
