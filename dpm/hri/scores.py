@@ -17,7 +17,7 @@ from the global seed and the split, the same for every config (paired rows).
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import astuple, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +34,16 @@ EVAL_SPLITS = (*SPLITS, HELDOUT)
 
 DATA_SHAPES = {"contact": ("E", "T"), "subject": ("E",), "plan_t_contact": ("E", "I")}
 LABEL_SHAPES = {"label": ("E", "T")}
+
+
+@dataclass(frozen=True)
+class Where:
+    """A selection of a split's samples: at `threshold` (None: the protocol's), p_t+h's column
+    (`horizon` = h - 1; None: pooled), one `episode` (None: all)."""
+
+    threshold: float | None = None
+    horizon: int | None = None
+    episode: int | None = None
 
 
 @dataclass
@@ -68,7 +78,7 @@ class HRI:
         """metrics.summary with 95 % intervals (`precision_lo`, ..., `MCC_hi`) of the samples of
         one split (pooled over the k horizons, or p_t+h's column with `horizon` = h - 1; only
         `episode`'s samples if given), at the protocol's threshold or at `threshold`."""
-        out, counts = self._counts(config, split, protocol, threshold, horizon, episode)
+        out, counts = self._counts(config, split, protocol, Where(threshold, horizon, episode))
         weights = self._weights(len(counts), split, episode)
         for name, (lo, hi) in metrics.intervals(counts, weights, self.bootstrap.level).items():
             out[f"{name}_lo"], out[f"{name}_hi"] = lo, hi
@@ -90,16 +100,11 @@ class HRI:
         return {"diff": sa["MCC"] - sb["MCC"], "lo": float(lo), "hi": float(hi)}
 
     def _counts(
-        self,
-        config: str,
-        split: str,
-        protocol: str = "set",
-        threshold: float | None = None,
-        horizon: int | None = None,
-        episode: int | None = None,
+        self, config: str, split: str, protocol: str, where: Where | None = None
     ) -> tuple[dict[str, float], np.ndarray]:
-        """(metrics.summary of the selection, its confusion counts per interaction [G, 4]),
-        the interactions with no sample in the selection left out."""
+        """(metrics.summary of a selection, its confusion counts per interaction [G, 4]), the
+        interactions with no sample in it left out."""
+        threshold, horizon, episode = astuple(where or Where())
         run = self.run(config, split)
         y, prob = run["label"].astype(bool), run["prob"]
         if threshold is None and protocol != "set":
