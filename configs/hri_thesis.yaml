@@ -19,7 +19,8 @@ hri:
   # of 4 to 36 subjects at 500 steps (27 extra subjects simulated), and the train fold's 9 at
   # 500, 1500, 3000 steps. Target: results-hri-thesis/tables/hri_curve.csv
   curve:
-    configs: [ConvGRU-SA-D, SA-only, ConvGRU-F]
+    configs: [ConvLSTM-SA-D, SA-only, ConvGRU-F]   # the grid's best depth and grayscale ones by
+                                                   # validation MCC (docs/results.md), the floor
     subjects: [4, 9, 18, 36]
     steps: 500
     long: {subjects: 9, steps: [500, 1500, 3000]}
