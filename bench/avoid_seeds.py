@@ -48,27 +48,30 @@ def replaced(
     return out
 
 
-def run(argv: list[str]) -> None:
-    subprocess.run(argv, check=True)
+def run(argv: list[str], out: Path | None = None) -> None:
+    """Run a stage's command, unless its output `out` is already there (a resumed bench)."""
+    if out is None or not out.exists():
+        subprocess.run(argv, check=True)
 
 
 def one_seed(res: Path, seed: int, scenario: str) -> Path:
     """Retrain, reselect and retest the plan controller with training seed `seed`; its table."""
     base = res / "avoid" / "seeds" / f"s{seed}"
-    for sub in ("models", "runs", "tables"):
+    for sub in ("models", f"runs/plan/{scenario}", "tables"):
         (base / sub).mkdir(parents=True, exist_ok=True)
     model, new_model = res / "avoid/models/plan.safetensors", base / "models/plan.safetensors"
-    val, new_val = res / f"avoid/runs/plan/{scenario}/val.npz", base / "runs/val.npz"
-    test, new_test = res / f"avoid/runs/plan/{scenario}/test.npz", base / "runs/test.npz"
+    # the runs keep the layout avoid-report reads (runs/{controller}/{scenario}/{split}.npz)
+    val, test = (res / f"avoid/runs/plan/{scenario}/{split}.npz" for split in ("val", "test"))
+    new_val, new_test = (base / f"runs/plan/{scenario}/{split}.npz" for split in ("val", "test"))
     choice, new_choice = res / "avoid/choice.json", base / "choice.json"
     sweep, new_sweep = res / "tables/avoid_sweep.csv", base / "tables/avoid_sweep.csv"
     table = res / "tables/avoid.csv"
     paths = {str(model): str(new_model), str(val): str(new_val), str(test): str(new_test),
              str(choice): str(new_choice), str(sweep): str(new_sweep)}  # fmt: skip
-    run(replaced(argv_of(model), paths, {"--seed": str(seed)}))
-    run(replaced(argv_of(val), paths))
-    run(replaced(argv_of(choice), paths))
-    run(replaced(argv_of(test), paths))
+    run(replaced(argv_of(model), paths, {"--seed": str(seed)}), new_model)
+    run(replaced(argv_of(val), paths), new_val)
+    run(replaced(argv_of(choice), paths), new_choice)
+    run(replaced(argv_of(test), paths), new_test)
     report = replaced(argv_of(table), paths)
     start, end = report.index("--runs") + 1, report.index("--sweep")
     runs = [r for r in report[start:end] if f"/{scenario}/" in r or r == str(new_test)]
