@@ -20,7 +20,7 @@ from dpm.stages import COMMANDS, STAGES
 # Keys the workflow itself reads to shape the DAG (which jobs exist), not any stage's command.
 # keys the workflow reads: the DAG's shape, and hri.label / hri.pam, which the HRI rules put
 # into the shared stages' label / pam params (stage_params, hri=True)
-WORKFLOW_KEYS = {"pam.grid", "pam.extra", "pam.baselines", "pam.seeds", "hri.grid"}
+WORKFLOW_KEYS = {"pam.grid", "pam.extra", "pam.baselines", "pam.seeds", "hri.grid", "hri.baselines"}
 WORKFLOW_KEYS |= {"hri.label", "hri.pam"}
 # the closed loop's DAG (which scenario trains its PAMs, which models and controllers exist) and
 # the keys avoid.smk puts into simulate's and train_pam's params (avoid_stage_params)
