@@ -3,13 +3,15 @@ every candidate plan through the streaming PAM (dpm/avoid), on one thread.
 
     python -m bench.avoid_latency [--model results/avoid/models/plan.safetensors]
         [--configfile configs/avoid_study.yaml]   # its candidates (default: config.yaml's)
+        [--stream window]   # avoid.stream: a fresh window of j+1 frames each step
 
 Without --model, a plan-conditioned ConvLSTM-SA-D of the quick profile's architecture (32 x 32,
 channels 16-32-32, plan_steps 10) with random weights: the cost does not depend on the weights'
 values. One closed-loop episode of 1-Bar Clockwise (200 steps) with the plan controller at
 tau 0.5; the latency of a step is what the controller waits for before it acts: the render plus
 the decision (dpm.avoid.episode.run times exactly that). Budget: 50 ms a step (the control
-period is 200 ms). Results: bench/results/avoid_latency.json and stdout.
+period is 200 ms). Results: bench/results/avoid_latency.json (`--stream window`:
+avoid_latency_window.json) and stdout.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from dpm.pam.inference import StreamingPAM, load_model
 from dpm.pam.model import PAM, parse_name
 from dpm.pam.synthetic import synthetic_episodes
 from dpm.pam.train import model_config, settings
+from dpm.pam.windowed import WindowedPAM
 
 OUT = Path(__file__).parent / "results" / "avoid_latency.json"
 
@@ -71,11 +74,14 @@ def random_model(
 
 
 def measure(
-    model_path: str | None, steps: int = 200, overlays: list[str] | None = None
+    model_path: str | None,
+    steps: int = 200,
+    overlays: list[str] | None = None,
+    mode: str = "carried",
 ) -> dict[str, Any]:
     torch.set_num_threads(1)
     model, header = load_model(model_path) if model_path else random_model()
-    stream = StreamingPAM(model, header)
+    stream = (StreamingPAM if mode == "carried" else WindowedPAM)(model, header)
     config = load_config(["config.yaml", *(overlays or [])])
     avoid = config["avoid"]
     world = World(config["scenarios"]["bar1_cw"], header["config"]["resolution"])
@@ -91,7 +97,8 @@ def measure(
     return {
         "machine": machine(),
         "model": model_path or "random weights, quick architecture, plan_steps 10",
-        "precision": stream.precision,
+        "precision": stream.precision if mode == "carried" else stream.inner.precision,
+        "stream": mode,
         "config": ["config.yaml", *(overlays or [])],
         "candidates": catalogue(avoid["candidates"]),  # the task, then each offer
         "steps": steps,
@@ -106,10 +113,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", default=None, help="a trained PAM .safetensors")
     parser.add_argument("--configfile", nargs="*", default=[], help="overlays on config.yaml")
+    parser.add_argument("--stream", choices=["carried", "window"], default="carried")
     args = parser.parse_args()
-    result = measure(args.model, overlays=args.configfile)
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(json.dumps(result, indent=2) + "\n")
+    result = measure(args.model, overlays=args.configfile, mode=args.stream)
+    out = OUT if args.stream == "carried" else OUT.with_name("avoid_latency_window.json")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))
 
 

@@ -18,76 +18,24 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 from pathlib import Path
-from typing import Any
 
 import numpy as np
-import pandas as pd
 
+from bench.replay import argv_of, plan_row, replaced, retest, run
 from bench.run import machine
 
 OUT = Path(__file__).parent / "results" / "avoid_seeds.json"
-KEEP = ("avoided", "avoided_lo", "avoided_hi", "task_cost", "of_oracle", "of_oracle_lo",
-        "of_oracle_hi", "cost_vs_oracle", "setting")  # fmt: skip
-
-
-def argv_of(artifact: Path) -> list[str]:
-    """The command that wrote `artifact`, from its sidecar."""
-    return list(json.loads(Path(f"{artifact}.prov.json").read_text())["argv"])
-
-
-def replaced(
-    argv: list[str], paths: dict[str, str], flags: dict[str, str] | None = None
-) -> list[str]:
-    """argv with every token equal to a key of `paths` swapped, and the value after each flag
-    of `flags` set."""
-    out = [paths.get(a, a) for a in argv]
-    for flag, value in (flags or {}).items():
-        out[out.index(flag) + 1] = value
-    return out
-
-
-def run(argv: list[str], out: Path | None = None) -> None:
-    """Run a stage's command, unless its output `out` is already there (a resumed bench)."""
-    if out is None or not out.exists():
-        subprocess.run(argv, check=True)
 
 
 def one_seed(res: Path, seed: int, scenario: str) -> Path:
     """Retrain, reselect and retest the plan controller with training seed `seed`; its table."""
     base = res / "avoid" / "seeds" / f"s{seed}"
-    for sub in ("models", f"runs/plan/{scenario}", "tables"):
-        (base / sub).mkdir(parents=True, exist_ok=True)
+    (base / "models").mkdir(parents=True, exist_ok=True)
     model, new_model = res / "avoid/models/plan.safetensors", base / "models/plan.safetensors"
-    # the runs keep the layout avoid-report reads (runs/{controller}/{scenario}/{split}.npz)
-    val, test = (res / f"avoid/runs/plan/{scenario}/{split}.npz" for split in ("val", "test"))
-    new_val, new_test = (base / f"runs/plan/{scenario}/{split}.npz" for split in ("val", "test"))
-    choice, new_choice = res / "avoid/choice.json", base / "choice.json"
-    sweep, new_sweep = res / "tables/avoid_sweep.csv", base / "tables/avoid_sweep.csv"
-    table = res / "tables/avoid.csv"
-    paths = {str(model): str(new_model), str(val): str(new_val), str(test): str(new_test),
-             str(choice): str(new_choice), str(sweep): str(new_sweep)}  # fmt: skip
+    paths = {str(model): str(new_model)}
     run(replaced(argv_of(model), paths, {"--seed": str(seed)}), new_model)
-    run(replaced(argv_of(val), paths), new_val)
-    run(replaced(argv_of(choice), paths), new_choice)
-    run(replaced(argv_of(test), paths), new_test)
-    report = replaced(argv_of(table), paths)
-    start, end = report.index("--runs") + 1, report.index("--sweep")
-    runs = [r for r in report[start:end] if f"/{scenario}/" in r or r == str(new_test)]
-    new_table = base / "tables/avoid.csv"
-    report[start:end] = runs
-    figure = base / "tables/avoid_tradeoff.png"
-    report = replaced(report, {}, {"--table": str(new_table), "--figure": str(figure)})
-    run(report)
-    return new_table
-
-
-def plan_row(table: Path) -> dict[str, Any]:
-    """The first plan row of an avoid.csv (the table lists avoid.scenario first)."""
-    frame = pd.read_csv(table)
-    row = frame[frame["controller"] == "plan"].iloc[0]
-    return {k: float(row[k]) for k in KEEP}
+    return retest(res, base, scenario, model=new_model)
 
 
 def main() -> None:

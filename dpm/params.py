@@ -54,9 +54,9 @@ AVOID_READS: dict[str, tuple[str, ...]] = {
     "reactive": ("fixed", "label.mc_passes", "label.quantile", "label.score"),
     "random": ("random_rates", "candidates"),
     "ssm": ("ssm_distances", "horizon", "candidates"),
-    "vision": ("taus", "horizon", "fixed"),
-    "sa": ("taus", "horizon", "candidates", "rule", "lambdas"),
-    "plan": ("taus", "horizon", "candidates", "rule", "lambdas"),
+    "vision": ("taus", "horizon", "fixed", "stream"),
+    "sa": ("taus", "horizon", "candidates", "rule", "lambdas", "stream"),
+    "plan": ("taus", "horizon", "candidates", "rule", "lambdas", "stream"),
     "oracle": ("horizon", "candidates", "rule", "lambdas"),
 }
 # (avoid.study, the minimum episodes, is checked where the workflow is planned, dpm.workflow:

@@ -66,9 +66,20 @@ def settings(controller: str, split: str, params: dict[str, Any], choice: dict |
     return [check(v) for v in params[key]]
 
 
-def load_stream(path: str | None, controller: str, plan_steps_needed: bool) -> Any:
-    """The learned controller's StreamingPAM, checked against its role."""
+STREAMS = ("carried", "window")
+
+
+def load_stream(
+    path: str | None, controller: str, plan_steps_needed: bool, mode: str = "carried"
+) -> Any:
+    """The learned controller's PAM, checked against its role: a StreamingPAM carrying its
+    state through the episode (avoid.stream `carried`) or a WindowedPAM scoring each step on
+    a fresh window of j+1 frames (`window`, dpm/pam/windowed.py)."""
     from dpm.pam.inference import StreamingPAM, load_model, run_precision
+    from dpm.pam.windowed import WindowedPAM
+
+    if mode not in STREAMS:
+        raise InputError(f"config key 'avoid.stream': '{mode}' is not one of {', '.join(STREAMS)}")
 
     if path is None:
         raise InputError(f"--model: the '{controller}' controller needs a PAM model file")
@@ -84,7 +95,8 @@ def load_stream(path: str | None, controller: str, plan_steps_needed: bool) -> A
             f"{path}: the 'plan' controller needs a plan-conditioned model (pam.plan_steps >= 2); "
             f"{header.get('name', 'this model')} reads the next action only"
         )
-    return StreamingPAM(model, header, run_precision(header, "cpu", where=path).precision)
+    kind = StreamingPAM if mode == "carried" else WindowedPAM
+    return kind(model, header, run_precision(header, "cpu", where=path).precision)
 
 
 def controller_for(
@@ -143,7 +155,8 @@ def main(args: argparse.Namespace) -> int:
     values = settings(args.controller, args.split, params, choice)
     stream = None
     if args.controller in LEARNED:
-        stream = load_stream(args.model, args.controller, args.controller == "plan")
+        mode = params.get("stream", "carried")
+        stream = load_stream(args.model, args.controller, args.controller == "plan", mode)
     resolution = stream.header["config"]["resolution"] if stream is not None else None
     speeds = [b.get("speed", params["simulate.bar_speed"]) for b in definition["bars"]]
     horizon = params.get("horizon", 0)  # what each controller reads: dpm.params.AVOID_READS

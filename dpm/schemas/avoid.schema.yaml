@@ -97,6 +97,12 @@ properties:
     default: first_safe
     description: the oracle's and sa / plan controllers' choice (dpm/avoid/controllers.py);
       cost_aware sweeps avoid.lambdas on validation instead of taus
+  stream:
+    enum: [carried, window]
+    default: carried
+    description: how a learned controller's PAM reads the episode (dpm/pam/windowed.py);
+      carried, the recurrent state through the whole episode; window, a fresh window of j+1
+      frames every step, as trained
   lambdas:
     type: array
     minItems: 1
