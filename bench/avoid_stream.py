@@ -106,8 +106,29 @@ def gap(rows: list[dict[str, Any]], tau: float) -> dict[str, Any]:
             "escapable_taken_safe": sum(1 for i, r in at_escapable if i > 0 and not r["truth"][i]),
             "escapable_taken_unsafe": sum(1 for i, r in at_escapable if i > 0 and r["truth"][i]),
             "escapable_stayed": sum(1 for i, _ in at_escapable if i == 0),
+            "escapable_task_flagged": sum(1 for r in rows_at(rows, escapable) if r[stream][0] > tau),
+            "escapable_safe_below_tau": sum(
+                1 for r in rows_at(rows, escapable) if (r[stream][~r["truth"]] <= tau).any()
+            ),
+            "escapable_ranked": ranked(rows_at(rows, escapable), stream),
         }
     return out
+
+
+def rows_at(rows: list[dict[str, Any]], mask: np.ndarray) -> list[dict[str, Any]]:
+    return [r for r, m in zip(rows, mask, strict=True) if m]
+
+
+def ranked(rows: list[dict[str, Any]], stream: str) -> float:
+    """Within each step, the share of (safe, touching) candidate pairs the risks order right
+    (the safe one lower; ties half): whether the model tells the escapes apart."""
+    right, pairs = 0.0, 0
+    for r in rows:
+        safe, touch = r[stream][~r["truth"]], r[stream][r["truth"]]
+        diff = touch[:, None] - safe[None, :]
+        right += float((diff > 0).sum() + 0.5 * (diff == 0).sum())
+        pairs += diff.size
+    return right / pairs if pairs else float("nan")
 
 
 def measure_gap(res: Path, episodes: int, scenario: str) -> dict[str, Any]:
