@@ -93,6 +93,7 @@ def gap(rows: list[dict[str, Any]], tau: float) -> dict[str, Any]:
         "task_touches": int(task.sum()),
         "escapable": int(escapable.sum()),
     }
+    at = rows_at(rows, escapable)
     for stream in ("carried", "window"):
         risk = np.concatenate([r[stream] for r in rows])
         task_risk = np.array([r[stream][0] for r in rows])
@@ -106,11 +107,11 @@ def gap(rows: list[dict[str, Any]], tau: float) -> dict[str, Any]:
             "escapable_taken_safe": sum(1 for i, r in at_escapable if i > 0 and not r["truth"][i]),
             "escapable_taken_unsafe": sum(1 for i, r in at_escapable if i > 0 and r["truth"][i]),
             "escapable_stayed": sum(1 for i, _ in at_escapable if i == 0),
-            "escapable_task_flagged": sum(1 for r in rows_at(rows, escapable) if r[stream][0] > tau),
+            "escapable_task_flagged": sum(1 for r in at if r[stream][0] > tau),
             "escapable_safe_below_tau": sum(
-                1 for r in rows_at(rows, escapable) if (r[stream][~r["truth"]] <= tau).any()
+                1 for r in at if (r[stream][~r["truth"]] <= tau).any()
             ),
-            "escapable_ranked": ranked(rows_at(rows, escapable), stream),
+            "escapable_ranked": ranked(at, stream),
         }
     return out
 

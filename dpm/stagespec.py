@@ -85,5 +85,6 @@ HRI_SESSION_KEYS = (
 AVOID_KEYS = ("steps", "episodes", "test_scenarios", "horizon", "test_seed", "study")
 AVOID_PER_CONTROLLER = (  # dpm.params.AVOID_READS
     *("taus", "random_rates", "candidates", "fixed", "rule", "lambdas", "ssm_distances"),
+    "stream",
 )
 LABEL_KEYS = ("mc_passes", "quantile", "score")

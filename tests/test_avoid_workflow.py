@@ -125,3 +125,22 @@ def test_a_tau_outside_0_1_is_refused_naming_the_key(project):
     params = json.dumps(avoid_stage_params(config, "avoid", "bar1_cw", "plan"))
     with pytest.raises(InputError, match=r"avoid\.taus"):
         parse_params(params, "avoid")
+
+
+def test_the_stream_setting_reaches_the_plan_run_and_a_bad_one_is_refused(project):
+    from dpm.avoid.stage import load_stream
+    from dpm.config import parse_params
+    from dpm.errors import InputError
+    from dpm.pam.windowed import WindowedPAM
+    from dpm.params import avoid_stage_params
+
+    config = tiny_config(project)
+    config["avoid"]["stream"] = "window"
+    text = json.dumps(avoid_stage_params(config, "avoid", "bar1_cw", "plan"))
+    params = parse_params(text, "avoid")
+    assert params["stream"] == "window"
+    model = project / RESULTS / "avoid" / "models" / "plan.safetensors"
+    assert isinstance(load_stream(str(model), "plan", True, params["stream"]), WindowedPAM)
+    config["avoid"]["stream"] = "sliding"
+    with pytest.raises(InputError, match=r"avoid\.stream"):
+        parse_params(json.dumps(avoid_stage_params(config, "avoid", "bar1_cw", "plan")), "avoid")
