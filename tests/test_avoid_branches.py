@@ -11,9 +11,10 @@ import sys
 import numpy as np
 import pytest
 
-from dpm.avoid.branches import explore
-from dpm.avoid.episode import World
-from dpm.avoid.plans import Progress, candidates, code
+from dpm.avoid.branches import Brancher, explore
+from dpm.avoid.controllers import Task
+from dpm.avoid.episode import Decision, World, run
+from dpm.avoid.plans import Progress, candidates, code, plan
 from dpm.config import derive_seed, load_config
 from dpm.errors import InputError
 from dpm.pam.branches import BranchSamples, Pooled
@@ -153,3 +154,37 @@ def test_avoid_branch_refuses_episodes_too_short_for_a_branch_point(tmp_path) ->
     assert proc.returncode == 2
     assert "config key 'avoid.steps'" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+class _RetractAt9(Task):
+    """The task, but a retract taken at step 9 and run through its committed part."""
+
+    def decide(self, obs, options, running):
+        if obs.t == 9:
+            return Decision(plan("retract", 2, obs.progress, 1), keep=True)
+        return Decision(options[0])
+
+
+@pytest.mark.parametrize("inner", [Task, _RetractAt9])
+def test_branches_under_a_controller_start_from_its_own_states(inner) -> None:
+    """Brancher (DAgger-style rounds): each point's window is the controller's own executed
+    steps, and where the controller then runs the task the task's branch is its own future."""
+    world = World(BAR1, 16)
+    brancher = Brancher(inner(), DURATIONS, 40, J, K, 0.4, 11)
+    try:
+        ep, _ = run(world, brancher, 0, 40, SPEEDS, 5, DURATIONS, 7)
+    finally:
+        world.close()
+    assert len(brancher.points) >= 3
+    if inner is _RetractAt9:
+        assert (ep["maneuver"][9:12] == CODES["retract"]).all()
+    for p, point in enumerate(brancher.points):
+        t = int(point["t"])
+        mine = [b for b in brancher.branches if b["point"] == p]
+        assert mine[0]["kind"] == CODES["task"]
+        for b in mine:
+            assert np.array_equal(b["states"][: J + 1], ep["states"][t - J : t + 1])
+            assert np.array_equal(b["actions"][:J], ep["actions"][t - J : t])
+            assert np.array_equal(b["contact"][:J], ep["contact"][t - J : t])
+        if (ep["maneuver"][t : t + K + 2] == 0).all():  # the arm carried on: its own future
+            assert np.array_equal(mine[0]["states"][J + 1 :], ep["states"][t + 1 : t + K + 2])

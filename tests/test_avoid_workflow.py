@@ -5,6 +5,8 @@ have their columns, the audit walks back, and bad input is refused naming what i
 from __future__ import annotations
 
 import json
+import subprocess
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -106,7 +108,7 @@ def test_audit_walks_the_closed_loop_back_to_the_simulator(project):
 
 
 def test_a_model_without_plan_conditioning_is_refused_by_the_plan_controller(project):
-    from dpm.avoid.stage import load_stream
+    from dpm.avoid.controllers import load_stream
     from dpm.errors import InputError
 
     thesis = project / RESULTS / "models" / "pam" / "ConvLSTM-SA-D.safetensors"  # next action
@@ -128,7 +130,7 @@ def test_a_tau_outside_0_1_is_refused_naming_the_key(project):
 
 
 def test_the_stream_setting_reaches_the_plan_run_and_a_bad_one_is_refused(project):
-    from dpm.avoid.stage import load_stream
+    from dpm.avoid.controllers import load_stream
     from dpm.config import parse_params
     from dpm.errors import InputError
     from dpm.pam.windowed import WindowedPAM
@@ -144,3 +146,33 @@ def test_the_stream_setting_reaches_the_plan_run_and_a_bad_one_is_refused(projec
     config["avoid"]["stream"] = "sliding"
     with pytest.raises(InputError, match=r"avoid\.stream"):
         parse_params(json.dumps(avoid_stage_params(config, "avoid", "bar1_cw", "plan")), "avoid")
+
+
+def test_avoid_branch_under_the_plan_controller_starts_from_its_closed_loop_states(project):
+    """A DAgger-style round (dpm/avoid/branches.py): the plan controller at its validation tau
+    drives the arm; the file is a branches file its model's inputs are recorded in."""
+    from dpm.params import avoid_stage_params
+
+    config = tiny_config(project)
+    config["avoid"]["branches"] = {"episodes": 1, "rate": 0.2}
+    params = json.dumps(avoid_stage_params(config, "avoid_branch", "bar1_cw"))
+    model = project / RESULTS / "avoid" / "models" / "plan.safetensors"
+    choice = project / RESULTS / "avoid" / "choice.json"
+    out = project / "loop-branches.npz"
+    base = ["dpm", "avoid-branch", "--params", params, "--seed", "0", "--scenario", "bar1_cw"]
+    proc = subprocess.run(
+        [*base, "--model", str(model), "--out", str(out)], capture_output=True, text=True
+    )
+    assert proc.returncode == 2 and "--choice" in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and not out.exists()
+    proc = subprocess.run(
+        [*base, "--model", str(model), "--choice", str(choice), "--out", str(out)],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    data = np.load(out)
+    assert len(data["t"]) >= 2 and data["states"].shape[0] >= 2 * len(data["t"])
+    varied = np.load(project / RESULTS / "avoid" / "data" / "bar1_cw" / "branches.npz")
+    assert not np.array_equal(data["states"][0, 0], varied["states"][0, 0])  # its own bars
+    inputs = json.loads(Path(f"{out}.prov.json").read_text())["inputs"]
+    assert str(model) in json.dumps(inputs) and str(choice) in json.dumps(inputs)

@@ -12,6 +12,14 @@ one branch: the window the PAM reads (steps b-j .. b, shared by the point's cand
 by that candidate's states. The DDM labels branches like any episode (`dpm label`); contact
 truth is kept only for the audit. The episode itself goes on under its own plan.
 
+DAgger-style rounds (`--model`, `--choice`): the arm runs the plan controller instead of the
+varied policy (dpm.avoid.controllers.Learned at the tau its validation chose, avoid.stream as
+its runs), so the branch points are the states the controller's own maneuvers lead to, the
+states its closed-loop runs meet and varied episodes do not (Ross et al., 2011: train on the
+learner's own state distribution). The same branches file; with L = derive_seed(seed,
+"avoid_branch", "loop", scenario), the bars of episode e from derive_seed(L, e) and its branch
+points from derive_seed(L, "points", e): not the varied episodes' nor any closed-loop split's.
+
 File (`avoid/data/{scenario}/branches.npz`): branches [N, T] with T = j + k + 2: states, actions
 (the window's executed actions, then the candidate's a_b .. a_b+k, zero where its plan has
 ended: the arm holds, as Plan.actions pads; the last step's action is never used), contact,
@@ -30,8 +38,11 @@ from typing import Any
 
 import numpy as np
 
-from dpm.avoid.episode import World
-from dpm.avoid.plans import Progress, candidates, code
+from dpm.avoid.choice import load_choice
+from dpm.avoid.controllers import Learned, Rule, load_stream
+from dpm.avoid.episode import Decision, Observation, World, run
+from dpm.avoid.plans import Plan, Progress, candidates, code
+from dpm.avoid.study import rule_of
 from dpm.config import derive_seed, parse_params
 from dpm.errors import InputError
 from dpm.io import save_npz
@@ -84,6 +95,105 @@ def explore(
     return branches, points
 
 
+class Brancher:
+    """A controller's closed-loop episode with branch points: at each step t (j <= t <= T - k
+    - 2, with probability `rate`) every candidate offered there is rolled out in the twin arm
+    before the controller's choice runs (the same branches as `explore`'s)."""
+
+    needs_frames = True
+
+    def __init__(
+        self,
+        inner: Any,
+        durations: dict[str, Any],
+        steps: int,
+        window: int,
+        horizons: int,
+        rate: float,
+        seed: int,
+    ) -> None:
+        self.inner, self.durations, self.steps = inner, durations, steps
+        self.window, self.after_steps, self.rate, self.seed = window, horizons + 1, rate, seed
+        self.branches: list[dict[str, np.ndarray]] = []
+        self.points: list[dict[str, np.ndarray]] = []
+
+    def reset(self, episode: int, world: World) -> None:
+        self.inner.reset(episode, world)
+        self.world, self.episode = world, episode
+        self.rng = np.random.default_rng(derive_seed(self.seed, "points", episode))
+        self.past: deque = deque(maxlen=self.window + 1)  # as explore's
+
+    def decide(self, obs: Observation, options: list[Plan], running: bool) -> Decision:
+        self.past.append([obs.state, obs.depth, obs.frame, None, False, 0.0])
+        t, after = obs.t, self.after_steps
+        if self.window <= t <= self.steps - after - 1 and self.rng.random() < self.rate:
+            self.points.append(
+                {
+                    "depth": np.stack([p[1] for p in self.past]),
+                    "frame": np.stack([p[2] for p in self.past]),
+                    "t": np.int32(t),
+                    "episode": np.int32(self.episode),
+                }
+            )
+            point = len(self.points) - 1
+            for plan in candidates(self.durations, obs.progress, after):
+                self.branches.append(_branch(self.world, list(self.past), plan, after, point))
+        return self.inner.decide(obs, options, running)
+
+    def after(self, state: np.ndarray, action: np.ndarray, next_state: np.ndarray) -> None:
+        self.inner.after(state, action, next_state)
+        arm = self.world.arm
+        self.past[-1][3:] = [action, arm.contact, arm.contact_force]
+
+
+def varied(
+    args: argparse.Namespace, params: dict[str, Any], world: World, speeds: list[dict]
+) -> tuple[list[dict], list[dict]]:
+    """The branches of `avoid.branches.episodes` varied episodes (explore)."""
+    spec, b = spec_from_params(params), params["branches"]
+    j, k = int(params["pam.window"]), int(params["pam.horizons"])
+    branches: list[dict] = []
+    points: list[dict] = []
+    for e in range(int(b["episodes"])):
+        base = derive_seed(args.seed, "avoid_branch", args.scenario, e)
+        seeds = (base, derive_seed(base, "maneuvers"), derive_seed(base, "points"))
+        got, at = explore(
+            world, params["steps"], speeds, seeds, spec, params["candidates"],
+            j, k, float(b["rate"]),
+        )  # fmt: skip
+        branches += [{**g, "point": g["point"] + len(points)} for g in got]
+        points += [{**p, "episode": np.int32(e)} for p in at]
+    return branches, points
+
+
+def on_policy(
+    args: argparse.Namespace, params: dict[str, Any], world: World, speeds: list[dict]
+) -> tuple[list[dict], list[dict]]:
+    """The branches of `avoid.branches.episodes` closed-loop episodes of the plan controller
+    (module docstring: DAgger-style rounds)."""
+    if args.choice is None:
+        raise InputError("--choice: branching under the plan controller needs its choice.json")
+    import torch
+
+    torch.set_num_threads(getattr(args, "threads", 1))
+    choice = load_choice(args.choice)
+    if "plan" not in choice:
+        raise InputError(f"{args.choice}: no 'plan' setting (the plan controller's tau)")
+    stream = load_stream(args.model, "plan", True, params.get("stream", "carried"))
+    steps, horizon = int(params["steps"]), int(params["horizon"])
+    rule = Rule(rule_of(params), float(choice["plan"]), steps)
+    tau = float(choice["plan"]) if rule.rule == "first_safe" else 1.0
+    inner = Learned("plan", stream, tau, horizon, None, rule)
+    j, k = int(params["pam.window"]), int(params["pam.horizons"])
+    b = params["branches"]
+    length = max(stream.plan_steps, horizon + 1)
+    seed = derive_seed(args.seed, "avoid_branch", "loop", args.scenario)
+    brancher = Brancher(inner, params["candidates"], steps, j, k, float(b["rate"]), seed)
+    for e in range(int(b["episodes"])):
+        run(world, brancher, e, steps, speeds, derive_seed(seed, e), params["candidates"], length)
+    return brancher.branches, brancher.points
+
+
 def _branch(world: World, past: list, plan: Any, after: int, point: int) -> dict[str, np.ndarray]:
     """One candidate's branch: the window's steps, then its rollout in the twin arm."""
     actions = plan.actions(after)
@@ -103,8 +213,6 @@ def _branch(world: World, past: list, plan: Any, after: int, point: int) -> dict
 
 def main(args: argparse.Namespace) -> int:
     params = parse_params(args.params, "avoid_branch")
-    b = params["branches"]
-    spec = spec_from_params(params)
     definition = params["scenario"]
     speeds = [bar.get("speed", params["simulate.bar_speed"]) for bar in definition["bars"]]
     j, k = int(params["pam.window"]), int(params["pam.horizons"])
@@ -113,20 +221,18 @@ def main(args: argparse.Namespace) -> int:
             f"config key 'avoid.steps': {params['steps']} steps leave no branch point for "
             f"window {j} and {k} horizons"
         )
-    with Stage("avoid_branch", params, inputs=[], outputs=[args.out], seeds={"seed": args.seed}):
+    inputs = [p for p in (args.model, args.choice) if p]
+    with Stage(
+        "avoid_branch", params, inputs=inputs, outputs=[args.out], seeds={"seed": args.seed}
+    ):
         world = World(definition, params["simulate.resolution"])
         branches: list[dict] = []
         points: list[dict] = []
         try:
-            for e in range(int(b["episodes"])):
-                base = derive_seed(args.seed, "avoid_branch", args.scenario, e)
-                seeds = (base, derive_seed(base, "maneuvers"), derive_seed(base, "points"))
-                got, at = explore(
-                    world, params["steps"], speeds, seeds, spec, params["candidates"],
-                    j, k, float(b["rate"]),
-                )  # fmt: skip
-                branches += [{**g, "point": g["point"] + len(points)} for g in got]
-                points += [{**p, "episode": np.int32(e)} for p in at]
+            if args.model is not None:
+                branches, points = on_policy(args, params, world, speeds)
+            else:
+                branches, points = varied(args, params, world, speeds)
         finally:
             world.close()
         if not branches:

@@ -242,3 +242,35 @@ class Learned(Task):
         index = pick(options, risk) if warm and not running else 0
         self.stream.commit(index)
         return Decision(options[index], keep=index > 0 and not running, risk=risk)
+
+
+STREAMS = ("carried", "window")
+
+
+def load_stream(
+    path: str | None, controller: str, plan_steps_needed: bool, mode: str = "carried"
+) -> Any:
+    """The learned controller's PAM, checked against its role: a StreamingPAM carrying its
+    state through the episode (avoid.stream `carried`) or a WindowedPAM scoring each step on
+    a fresh window of j+1 frames (`window`, dpm/pam/windowed.py)."""
+    from dpm.pam.inference import StreamingPAM, load_model, run_precision
+    from dpm.pam.windowed import WindowedPAM
+
+    if mode not in STREAMS:
+        raise InputError(f"config key 'avoid.stream': '{mode}' is not one of {', '.join(STREAMS)}")
+    if path is None:
+        raise InputError(f"--model: the '{controller}' controller needs a PAM model file")
+    model, header = load_model(path)
+    want = LEARNED[controller]
+    if header["conditioning"] != want:
+        raise InputError(
+            f"{path}: the '{controller}' controller needs conditioning {want}, "
+            f"the model has {header['conditioning']}"
+        )
+    if plan_steps_needed and model.cfg.plan_steps < 2:
+        raise InputError(
+            f"{path}: the 'plan' controller needs a plan-conditioned model (pam.plan_steps >= 2); "
+            f"{header.get('name', 'this model')} reads the next action only"
+        )
+    kind = StreamingPAM if mode == "carried" else WindowedPAM
+    return kind(model, header, run_precision(header, "cpu", where=path).precision)
