@@ -2,7 +2,7 @@
 risks, both against MuJoCo's truth; then the closed loop run on fresh windows.
 
     python -m bench.avoid_stream results-avoid-study --part gap [--episodes 24]
-    python -m bench.avoid_stream results-avoid-study --part loop
+    python -m bench.avoid_stream results-avoid-study --part loop [--tests bar1_cw bar2_cw_cw ...]
 
 The plan model trains on windows of j+1 frames (branches and varied episodes) but the study's
 controller runs it as a stream carried through 200 steps of its own closed-loop states.
@@ -17,8 +17,9 @@ candidate, contacts missed (truth 1, risk <= tau) and false alarms (truth 0, ris
 the escapable steps (the task touches, some candidate does not) what the first-safe rule on
 each stream's risks would take.
 
-`loop`: the study's plan validation and test runs again with `avoid.stream: window`, tau chosen
-again on the study's validation runs (bench.replay.retest), under
+`loop`: the study's plan validation and test runs (on `--tests`, default avoid.scenario) again
+with `avoid.stream: window`, tau chosen again on the study's validation runs
+(bench.replay.retest), under
 `{results}/avoid/stream/window/`.
 
 Results: bench/results/avoid_stream_{part}.json and stdout.
@@ -33,12 +34,11 @@ from typing import Any
 
 import numpy as np
 
-from bench.replay import argv_of, plan_row, retest
+from bench.replay import argv_of, plan_rows, retest
 from bench.run import machine
-from dpm.avoid.controllers import Learned, choose
+from dpm.avoid.controllers import Learned, choose, load_stream
 from dpm.avoid.episode import Decision, Observation, World, run
 from dpm.avoid.plans import Plan
-from dpm.avoid.stage import load_stream
 from dpm.avoid.study import episode_seed
 from dpm.metrics import auc
 
@@ -168,6 +168,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=24, help="validation episodes (gap)")
     parser.add_argument("--scenario", default="bar1_cw")
     parser.add_argument("--part", choices=["gap", "loop"], required=True)
+    parser.add_argument("--tests", nargs="*", default=None, help="test scenarios (loop)")
     args = parser.parse_args()
     res = Path(args.results)
     command = f"python -m bench.avoid_stream {args.results} --part {args.part}"
@@ -178,8 +179,13 @@ def main() -> None:
         result["gap"] = measure_gap(res, args.episodes, args.scenario)
     else:
         base = res / "avoid" / "stream" / "window"
-        table = retest(res, base, args.scenario, params={"stream": "window"})
-        result["plan"] = {"window": plan_row(table), "carried": plan_row(res / "tables/avoid.csv")}
+        tests = args.tests or [args.scenario]
+        command += " --tests " + " ".join(tests) if args.tests else ""
+        table = retest(res, base, args.scenario, params={"stream": "window"}, tests=tests)
+        result["command"] = command
+        carried = plan_rows(res / "tables/avoid.csv")
+        result["plan"] = {s: {"window": row, "carried": carried[s]}
+                          for s, row in plan_rows(table).items()}  # fmt: skip
     print(json.dumps(result, indent=2))
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / f"avoid_stream_{args.part}.json").write_text(json.dumps(result, indent=2) + "\n")

@@ -54,33 +54,49 @@ def retest(
     scenario: str,
     model: Path | None = None,
     params: dict[str, Any] | None = None,
+    tests: list[str] | None = None,
 ) -> Path:
     """The plan controller run again under `base` — with `model` (default: the study's) and
-    `params` added to its runs' --params —: its validation runs, `dpm avoid-tau` over the
-    study's validation runs with this plan run, its test run on `scenario`, and `dpm
-    avoid-report` on that scenario's test runs; returns the table."""
-    for sub in (f"runs/plan/{scenario}", "tables"):
+    `params` added to its runs' --params —: its validation runs on `scenario`, `dpm avoid-tau`
+    over the study's validation runs with this plan run, its test runs on each of `tests`
+    (default: `scenario`), and `dpm avoid-report` on those scenarios' test runs; returns the
+    table."""
+    tests = tests or [scenario]
+    for sub in (*(f"runs/plan/{s}" for s in tests), f"runs/plan/{scenario}", "tables"):
         (base / sub).mkdir(parents=True, exist_ok=True)
-    # the runs keep the layout avoid-report reads (runs/{controller}/{scenario}/{split}.npz)
-    val, test = (res / f"avoid/runs/plan/{scenario}/{split}.npz" for split in ("val", "test"))
-    new_val, new_test = (base / f"runs/plan/{scenario}/{split}.npz" for split in ("val", "test"))
+
+    def runs(s: str, split: str) -> tuple[Path, Path]:
+        # the runs keep the layout avoid-report reads (runs/{controller}/{scenario}/{split}.npz)
+        tail = f"runs/plan/{s}/{split}.npz"
+        return res / "avoid" / tail, base / tail
+
     choice, new_choice = res / "avoid/choice.json", base / "choice.json"
     sweep, new_sweep = res / "tables/avoid_sweep.csv", base / "tables/avoid_sweep.csv"
-    paths = {str(val): str(new_val), str(test): str(new_test), str(choice): str(new_choice),
-             str(sweep): str(new_sweep)}  # fmt: skip
+    paths = {str(choice): str(new_choice), str(sweep): str(new_sweep)}
+    paths.update({str(a): str(b) for a, b in (runs(s, "test") for s in tests)})
+    paths.update([tuple(map(str, runs(scenario, "val")))])
     if model is not None:
         paths[str(res / "avoid/models/plan.safetensors")] = str(model)
+    val, new_val = runs(scenario, "val")
     run(replaced(argv_of(val), paths, params=params), new_val)
     run(replaced(argv_of(choice), paths), new_choice)
-    run(replaced(argv_of(test), paths, params=params), new_test)
+    for s in tests:
+        test, new_test = runs(s, "test")
+        run(replaced(argv_of(test), paths, params=params), new_test)
     report = replaced(argv_of(res / "tables/avoid.csv"), paths)
     start, end = report.index("--runs") + 1, report.index("--sweep")
-    report[start:end] = [r for r in report[start:end] if f"/{scenario}/" in r]
+    report[start:end] = [r for r in report[start:end] if any(f"/{s}/" in r for s in tests)]
     table = base / "tables/avoid.csv"
     figure = base / "tables/avoid_tradeoff.png"
-    report = replaced(report, {}, {"--table": str(table), "--figure": str(figure)})
-    run(report, table)
+    run(replaced(report, {}, {"--table": str(table), "--figure": str(figure)}))
     return table
+
+
+def plan_rows(table: Path) -> dict[str, dict[str, Any]]:
+    """Every scenario's plan row of an avoid.csv."""
+    frame = pd.read_csv(table)
+    rows = frame[frame["controller"] == "plan"]
+    return {str(r["scenario"]): {k: float(r[k]) for k in KEEP} for _, r in rows.iterrows()}
 
 
 def plan_row(table: Path) -> dict[str, Any]:
