@@ -185,5 +185,10 @@ avoid:           # thesis ch. 5 (future work): the arm moves out of the way of w
   # cheap escapes (wait, scale, lift: dpm/avoid/plans.py) are offered by configs/avoid_study.yaml
   # avoid.rule (schema default first_safe): the cheapest candidate whose risk is at most tau
   candidates: {hold: 1, retract: 2, reverse: 3}
+  # how the learned controllers' PAMs read the episode (dpm/pam/windowed.py): a fresh window of
+  # j+1 frames every decision, as they were trained (schema default `carried`: the recurrent
+  # state through all 200 steps; on the study's validation 24 % avoided against 60 %,
+  # docs/results.md)
+  stream: window
   fixed: {kind: retract, duration: 3}    # reactive's and vision's one maneuver
   bootstrap: {samples: 1000, level: 0.95}   # intervals: episodes resampled (paired)

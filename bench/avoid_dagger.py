@@ -29,22 +29,10 @@ import json
 from pathlib import Path
 from typing import Any
 
-import pandas as pd
-
-from bench.replay import argv_of, plan_row, replaced, retest, run
+from bench.replay import argv_of, plan_row, replaced, retest, run, validation
 from bench.run import machine
 
 OUT = Path(__file__).parent / "results"
-
-
-def validation(choice_file: Path, sweep_file: Path) -> dict[str, float]:
-    """The plan controller's validation row at the tau chosen."""
-    choice = json.loads(choice_file.read_text())
-    sweep = pd.read_csv(sweep_file)
-    plan = sweep[sweep["controller"] == "plan"]
-    row = plan[(plan["setting"] - choice["plan"]).abs() < 1e-9]
-    return {"tau": float(choice["plan"]), "avoided": float(row["avoided"].iloc[0]),
-            "cost": float(row["cost"].iloc[0])}  # fmt: skip
 
 
 def one_round(

@@ -104,3 +104,13 @@ def plan_row(table: Path) -> dict[str, Any]:
     frame = pd.read_csv(table)
     row = frame[frame["controller"] == "plan"].iloc[0]
     return {k: float(row[k]) for k in KEEP}
+
+
+def validation(choice_file: Path, sweep_file: Path) -> dict[str, float]:
+    """The plan controller's validation row at the tau chosen."""
+    choice = json.loads(choice_file.read_text())
+    sweep = pd.read_csv(sweep_file)
+    plan = sweep[sweep["controller"] == "plan"]
+    row = plan[(plan["setting"] - choice["plan"]).abs() < 1e-9]
+    return {"tau": float(choice["plan"]), "avoided": float(row["avoided"].iloc[0]),
+            "cost": float(row["cost"].iloc[0])}  # fmt: skip

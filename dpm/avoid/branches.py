@@ -42,7 +42,7 @@ from dpm.avoid.choice import load_choice
 from dpm.avoid.controllers import Learned, Rule, load_stream
 from dpm.avoid.episode import Decision, Observation, World, run
 from dpm.avoid.plans import Plan, Progress, candidates, code
-from dpm.avoid.study import rule_of
+from dpm.avoid.study import rule_of, stream_of
 from dpm.config import derive_seed, parse_params
 from dpm.errors import InputError
 from dpm.io import save_npz
@@ -179,7 +179,7 @@ def on_policy(
     choice = load_choice(args.choice)
     if "plan" not in choice:
         raise InputError(f"{args.choice}: no 'plan' setting (the plan controller's tau)")
-    stream = load_stream(args.model, "plan", True, params.get("stream", "carried"))
+    stream = load_stream(args.model, "plan", True, stream_of(params))
     steps, horizon = int(params["steps"]), int(params["horizon"])
     rule = Rule(rule_of(params), float(choice["plan"]), steps)
     tau = float(choice["plan"]) if rule.rule == "first_safe" else 1.0

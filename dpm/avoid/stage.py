@@ -40,7 +40,14 @@ from dpm.avoid.controllers import (
 from dpm.avoid.episode import World, run
 from dpm.avoid.plans import catalogue
 from dpm.avoid.ssm import SSM, check_distance, check_offers
-from dpm.avoid.study import check_study, episode_seed, rule_of, swept, test_episodes
+from dpm.avoid.study import (
+    check_study,
+    episode_seed,
+    rule_of,
+    stream_of,
+    swept,
+    test_episodes,
+)
 from dpm.config import derive_seed, parse_params
 from dpm.errors import InputError
 from dpm.io import save_npz
@@ -123,7 +130,7 @@ def main(args: argparse.Namespace) -> int:
     values = settings(args.controller, args.split, params, choice)
     stream = None
     if args.controller in LEARNED:
-        mode = params.get("stream", "carried")
+        mode = stream_of(params)
         stream = load_stream(args.model, args.controller, args.controller == "plan", mode)
     resolution = stream.header["config"]["resolution"] if stream is not None else None
     speeds = [b.get("speed", params["simulate.bar_speed"]) for b in definition["bars"]]

@@ -31,6 +31,12 @@ def rule_of(params: dict[str, Any]) -> str:
     return params.get("rule", section_defaults("avoid")["rule"])
 
 
+def stream_of(params: dict[str, Any]) -> str:
+    """avoid.stream (how a learned controller's PAM reads the episode), its default from the
+    schema."""
+    return params.get("stream", section_defaults("avoid")["stream"])
+
+
 def episode_seed(seed: int, params: dict[str, Any], scenario: str, split: str, e: int) -> int:
     """The bars' seed of episode e (module docstring: a study's test seeds are its own)."""
     if split == "test" and "test_seed" in params:
