@@ -170,21 +170,31 @@ avoid:           # thesis ch. 5 (future work): the arm moves out of the way of w
   branches: {episodes: 24, rate: 0.1}
   pam: {plan: {plan_steps: 10}}          # each role's pam keys: the plan model reads a_t..a_t+9
   models: {vision: ConvLSTM-D, sa: ConvLSTM-SA-D, plan: ConvLSTM-SA-D}   # each role's PAM
-  controllers: [none, reactive, random, ssm, vision, sa, plan, oracle]
+  # the plan controller beside its baselines and its ceiling; the ablations (vision: a
+  # vision-only PAM, sa: the thesis' PAM of the next action) run with configs/avoid_ablation.yaml
+  controllers: [none, reactive, random, ssm, plan, oracle]
   steps: 200                             # control steps of a closed-loop episode (40 s)
   test_scenarios: [bar1_cw, bar2_cw_cw, bar2_cw_ccw, bar2_ccw_cw, bar2_ccw_ccw]   # the two-bar unseen
   episodes: {val: 8, test: 8}            # closed-loop episodes: val of avoid.scenario, test of each
   horizon: 6                             # h: a plan's risk = max(p_t+1 .. p_t+h)
-  taus: [0.5, 0.7, 0.8, 0.85, 0.9, 0.92, 0.95]   # swept on validation (p weighted, w = 3)
-  max_cost: 0.10                         # tau: most contacts avoided at <= this task cost (val)
+  taus: [0.5, 0.7, 0.8, 0.9, 0.95]       # swept on validation (p weighted, w = 3)
+  max_cost: 0.05                         # tau: most contacts avoided at <= this task cost (val)
   random_rates: [0.01, 0.03, 0.08]       # random's sweep on validation (maneuvers a task step)
   # speed and separation monitoring (dpm/avoid/ssm.py): stop within d (m) of a bar's sweep over
   # the next h steps at its speed now, half speed within 2d; d swept on validation
   ssm_distances: [0.05, 0.1, 0.15, 0.2, 0.3]
-  # the maneuvers offered, their durations (steps); a hold of 1 is chosen again every step. The
-  # cheap escapes (wait, scale, lift: dpm/avoid/plans.py) are offered by configs/avoid_study.yaml
-  # avoid.rule (schema default first_safe): the cheapest candidate whose risk is at most tau
-  candidates: {hold: 1, retract: 2, reverse: 3}
+  # the maneuvers offered (dpm/avoid/plans.py), their durations (steps): a hold of 1 (chosen
+  # again every step), a retract, a reverse, and two catch-ups (the task's clock at rate r for
+  # d steps, then caught up). With them the oracle reaches what the whole cheap-escape set
+  # (wait, slow, lift: configs/avoid_ceiling.yaml) reaches, at a third of its candidates
+  # (validation: 100 % avoided at 0.47 % task cost against 100 % at 0.50 %; with hold, retract
+  # and reverse alone 100 % at 10.9 %; docs/results.md). avoid.rule (schema default
+  # first_safe): the cheapest candidate whose risk is at most tau
+  candidates:
+    hold: 1
+    retract: 2
+    reverse: 3
+    scale: [[1.5, 6], [2.0, 6]]
   # how the learned controllers' PAMs read the episode (dpm/pam/windowed.py): a fresh window of
   # j+1 frames every decision, as they were trained (schema default `carried`: the recurrent
   # state through all 200 steps; on the study's validation 24 % avoided against 60 %,

@@ -11,7 +11,6 @@ results: results-avoid-ceiling
 avoid:
   controllers: [none, ssm, oracle]
   test_scenarios: [bar1_cw]
-  max_cost: 0.05
   candidates:
     hold: 1
     retract: 2

@@ -1,6 +1,8 @@
 # The closed loop's study (docs/results.md, "The closed loop: the study"): the cheap escapes
 # offered, speed and separation monitoring beside the learned controllers, and a test that
-# resolves, on sealed episodes of their own.
+# resolves, on sealed episodes of their own. Its controllers, candidates, stream and cost limit
+# (avoid.max_cost 0.05: the oracle's goal, >= 90 % avoided at <= 5 % task cost) are the quick
+# profile's (config.yaml); the study runs more episodes, from seeds of their own.
 #
 #     snakemake -j2 --configfile configs/avoid_study.yaml results-avoid-study/tables/avoid.csv
 #
@@ -14,22 +16,8 @@
 # episodes come from their own seed namespace (avoid.test_seed), never used in development.
 results: results-avoid-study
 avoid:
-  # the learned controller the goals are about (plan) beside its baselines and its ceiling;
-  # the vision and sa ablations are the quick profile's (docs/results.md, The closed loop)
-  controllers: [none, reactive, random, ssm, plan, oracle]
-  # the candidates: the quick profile's hold / retract / reverse and the two catch-ups. With
-  # them the oracle reaches what the whole cheap-escape set reaches (validation: 100 % at
-  # 0.47 % cost against 100 % at 0.50 % with wait 1-6, slow and lift too; docs/results.md),
-  # at a third of the set's 18 candidates to score each step; configs/avoid_ceiling.yaml
-  # offers the whole set
-  candidates:
-    hold: 1
-    retract: 2
-    reverse: 3
-    scale: [[1.5, 6], [2.0, 6]]          # the task's clock at rate r for d steps, then caught up
   taus: [0.5, 0.8, 0.9, 0.95]            # swept on validation (each a run of 24 episodes)
   lambdas: [0.02, 0.05, 0.1, 0.2, 0.5]   # the cost-aware rule's (avoid.rule: cost_aware)
-  max_cost: 0.05                         # the oracle's goal: >= 90 % avoided at <= 5 % task cost
   test_seed: 1                           # the study's own test episodes
   episodes: {val: 24, test: 16, test_of: {bar1_cw: 48}}
   study: {val: 24, test: 16, test_of: {bar1_cw: 40}}
