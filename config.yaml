@@ -168,6 +168,8 @@ avoid:           # thesis ch. 5 (future work): the arm moves out of the way of w
   # counterfactual training data (dpm avoid-branch): varied episodes of avoid.steps whose state,
   # at a random `rate` of their steps, is copied and every candidate rolled out (absent: none)
   branches: {episodes: 24, rate: 0.1}
+  # avoid.dagger (absent here; configs/avoid_study.yaml runs two): DAgger-style rounds, branches
+  # from the plan controller's own closed-loop episodes added to its model's training data
   pam: {plan: {plan_steps: 10}}          # each role's pam keys: the plan model reads a_t..a_t+9
   models: {vision: ConvLSTM-D, sa: ConvLSTM-SA-D, plan: ConvLSTM-SA-D}   # each role's PAM
   # the plan controller beside its baselines and its ceiling; the ablations (vision: a

@@ -19,5 +19,9 @@ avoid:
   taus: [0.5, 0.8, 0.9, 0.95]            # swept on validation (each a run of 24 episodes)
   lambdas: [0.02, 0.05, 0.1, 0.2, 0.5]   # the cost-aware rule's (avoid.rule: cost_aware)
   test_seed: 1                           # the study's own test episodes
+  # two DAgger-style rounds of the plan model (dpm avoid-branch --model, dpm avoid-keep): the
+  # branches of 24 closed-loop episodes of the last round's plan controller added to its
+  # training data each round; the test runs use the last round that improved validation
+  dagger: {rounds: 2, episodes: 24, rate: 0.1}
   episodes: {val: 24, test: 16, test_of: {bar1_cw: 48}}
   study: {val: 24, test: 16, test_of: {bar1_cw: 40}}

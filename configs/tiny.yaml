@@ -42,6 +42,7 @@ avoid:   # episodes short and few (the tests check behaviour, not rates); reacti
   ssm_distances: [0.1, 0.3]
   data: {train: 2, val: 1, test: 1}
   branches: {episodes: 1, rate: 0.2}
+  dagger: {rounds: 1, episodes: 1, rate: 0.2}   # one DAgger-style round, kept or not
   steps: 40
   test_scenarios: [bar1_cw]   # the two-bar scenarios run the same code
   episodes: {val: 1, test: 2}

@@ -71,17 +71,36 @@ AVOID_EPISODES = (
 )
 
 
+ROUND = re.compile(r"^(plan)-r([1-9]\d*)$")  # a DAgger-style round's plan model: plan-r{r}
+BRANCH_LOOP_KEYS = ("horizon", "rule", "stream")  # what branching under the controller adds
+
+
+def round_base(name: str) -> str:
+    """A round's plan model or run (plan-r{r}) -> its role, plan; other names unchanged."""
+    match = ROUND.match(name)
+    return match[1] if match else name
+
+
 def avoid_stage_params(
     config: Mapping[str, Any], stage: str, scenario: str | None = None, role: str | None = None
 ) -> dict[str, Any]:
     """What a closed-loop rule (avoid.smk) passes where it differs from the bar experiment's:
     simulate under the varied policy with `avoid.maneuvers`; train_pam of a role (vision, sa,
-    plan) with that role's overlay `avoid.pam.<role>` (the plan model's plan_steps); `avoid`
-    (role: the controller) only the keys that controller reads (AVOID_READS). Other stages:
-    stage_params."""
+    plan, or a round's plan-r{r}) with that role's overlay `avoid.pam.<role>` (the plan model's
+    plan_steps); `avoid` (role: the controller) only the keys that controller reads
+    (AVOID_READS); avoid_branch of the varied policy without the controller's keys, and of a
+    DAgger-style round (role `dagger`) with them and `avoid.dagger`'s episodes and rate as its
+    branches. Other stages: stage_params."""
     params = stage_params(config, stage, scenario)
     avoid = config["avoid"]
-    if stage == "avoid" and role is not None:
+    role = round_base(role) if role is not None else None
+    if stage == "avoid_branch":
+        if role == "dagger":
+            d = avoid["dagger"]
+            params["branches"] = {"episodes": d["episodes"], "rate": d["rate"]}
+        else:
+            params = {k: v for k, v in params.items() if k not in BRANCH_LOOP_KEYS}
+    elif stage == "avoid" and role is not None:
         keep = {*AVOID_EPISODES, *AVOID_READS[role]}
         params = {k: v for k, v in params.items() if k in keep}
     elif stage == "simulate":

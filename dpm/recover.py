@@ -22,6 +22,7 @@ from dpm.params import (
     CURVE_POINT,
     avoid_stage_params,
     curve_stage_params,
+    round_base,
     stage_params,
 )
 from dpm.provenance import params_hash, sidecar_path
@@ -71,11 +72,14 @@ def params_match(record: Mapping[str, Any], config: Mapping[str, Any]) -> bool:
     outputs = [Path(out) for out in record.get("outputs") or []]
     hri = any("hri" in out.parts[:-1] for out in outputs)
     if any("avoid" in out.parts[:-1] for out in outputs) and "avoid" in config:
-        # a role's model is named after it; a run lies in runs/{controller}/{scenario}/
-        role = outputs[0].name.split(".")[0] if outputs else None
-        role = role if role in AVOID_ROLES else None
+        # a role's model is named after it (a DAgger-style round's plan-r{r}: plan); a run
+        # lies in runs/{controller}/{scenario}/; a round's branches are branches-r{r}
+        name = outputs[0].name.split(".")[0] if outputs else ""
+        role = round_base(name) if round_base(name) in AVOID_ROLES else None
         if stage == "avoid" and outputs:
             role = outputs[0].parts[-3]
+        if stage == "avoid_branch" and name.startswith("branches-r"):
+            role = "dagger"
         expected = avoid_stage_params(config, stage, scenario, role)
     elif hri and any("curve" in out.parts[:-1] for out in outputs) and "curve" in config["hri"]:
         point = CURVE_POINT.match(outputs[0].stem) if outputs else None

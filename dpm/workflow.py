@@ -22,7 +22,7 @@ from dpm.hri.curve_points import pool as curve_pool
 from dpm.hri.folds import HELDOUT as HRI_HELDOUT
 from dpm.hri.folds import SPLITS as HRI_SPLITS
 from dpm.hri.folds import assign as hri_assign
-from dpm.params import AVOID_ROLES
+from dpm.params import AVOID_ROLES, ROUND, round_base
 from dpm.scenarios import episodes, splits, training
 
 # The thesis' tables and figures (render.smk), each table with its caption.
@@ -109,6 +109,11 @@ class Plan:
         ]
         # whose test episodes are drawn: the plan-conditioned controller's
         self.avoid_video = "plan" if "plan" in self.avoid_controllers else None
+        # DAgger-style rounds of the plan model (avoid.dagger): plan-r1 .. plan-rR, each with
+        # its validation runs and choice; dpm avoid-keep picks the one the test runs use
+        plan = "plan" in self.avoid_controllers
+        self.avoid_rounds = int(avoid.get("dagger", {}).get("rounds", 0)) if plan else 0
+        self.avoid_round_models = [f"plan-r{r}" for r in range(1, self.avoid_rounds + 1)]
 
     def res(self, path: str) -> str:
         """`path` inside this profile's results folder (config key `results`)."""
@@ -154,23 +159,50 @@ class Plan:
             for sp in CURVE_SCORED
         ]
 
-    def avoid_runs(self, split: str) -> list[str]:
-        """The closed-loop runs of every controller: on avoid.scenario (val), or on each test
-        scenario (test)."""
+    def avoid_runs(self, split: str, round_: int = 0) -> list[str]:
+        """The closed-loop runs of every controller: on avoid.scenario (val; `round_` r > 0:
+        the plan controller's of round r, plan-r{r}), or on each test scenario (test)."""
         if split == "val":
             pairs = [(self.avoid_scenario, "val")]
         else:
             pairs = [(s, "test") for s in self.avoid_test]
+        mine = {"plan": f"plan-r{round_}"} if round_ else {}
         return [
-            self.res(f"avoid/runs/{c}/{sc}/{sp}.npz")
+            self.res(f"avoid/runs/{mine.get(c, c)}/{sc}/{sp}.npz")
             for c in self.avoid_controllers
             for sc, sp in pairs
         ]
 
+    def avoid_round(self, r: int) -> dict[str, str]:
+        """Round r's plan model and its validation choice (round 0: the first plan model's)."""
+        if r == 0:
+            return {"model": self.res("avoid/models/plan.safetensors"),
+                    "choice": self.res("avoid/choice.json")}  # fmt: skip
+        return {"model": self.res(f"avoid/models/plan-r{r}.safetensors"),
+                "choice": self.res(f"avoid/rounds/choice-r{r}.json")}  # fmt: skip
+
+    def avoid_rounds_of(self, key: str) -> list[str]:
+        """Every round's (0..R) model, choice or sweep, for dpm avoid-keep."""
+        if key == "sweep":
+            return [self.res("tables/avoid_sweep.csv")] + [
+                self.res(f"avoid/rounds/sweep-r{r}.csv") for r in range(1, self.avoid_rounds + 1)
+            ]
+        return [self.avoid_round(r)[key] for r in range(self.avoid_rounds + 1)]
+
+    def avoid_choice(self) -> str:
+        """The choice the test runs and the report read: the kept round's with rounds."""
+        return self.res("avoid/choice-kept.json" if self.avoid_rounds else "avoid/choice.json")
+
+    def avoid_sweep(self) -> str:
+        return self.res("avoid/sweep-kept.csv" if self.avoid_rounds else "tables/avoid_sweep.csv")
+
     def avoid_inputs(self, controller: str, test: bool = False) -> dict[str, str]:
-        """What a controller's run reads: its PAM (learned), the DDM (reactive); a test run
-        also the validation choice where the controller has a setting (tau, rate)."""
-        if controller in AVOID_ROLES:
+        """What a controller's run reads: its PAM (learned; a round's plan-r{r} its own; the
+        plan test runs with rounds the kept one's), the DDM (reactive); a test run also the
+        validation choice where the controller has a setting (tau, rate)."""
+        if controller == "plan" and test and self.avoid_rounds:
+            inputs = {"model": self.res("avoid/models/plan-kept.safetensors")}
+        elif round_base(controller) in AVOID_ROLES:
             inputs = {"model": self.res(f"avoid/models/{controller}.safetensors")}
         elif controller == "reactive":
             inputs = {
@@ -180,16 +212,21 @@ class Plan:
         else:
             inputs = {}
         if test and swept(controller, self.avoid) is not None:
-            inputs["choice"] = self.res("avoid/choice.json")
+            inputs["choice"] = self.avoid_choice()
         return inputs
 
-    def avoid_branches(self) -> dict[str, str]:
-        """The counterfactual branches a PAM also trains on (where avoid.branches is set)."""
-        if "branches" not in self.avoid:
+    def avoid_branches(self, role: str = "plan") -> dict[str, list[str]]:
+        """The counterfactual branches a PAM also trains on: the varied policy's (where
+        avoid.branches is set) and, for round r's plan-r{r}, rounds 1..r's."""
+        names = ["branches"] if "branches" in self.avoid else []
+        match = ROUND.match(role)
+        names += [f"branches-r{r}" for r in range(1, int(match[2]) + 1)] if match else []
+        if not names:
             return {}
+        sc = self.avoid_scenario
         return {
-            "branches": self.res(f"avoid/data/{self.avoid_scenario}/branches.npz"),
-            "branch_labels": self.res(f"avoid/labels/{self.avoid_scenario}/branches.npz"),
+            "branches": [self.res(f"avoid/data/{sc}/{n}.npz") for n in names],
+            "branch_labels": [self.res(f"avoid/labels/{sc}/{n}.npz") for n in names],
         }
 
     def avoid_model(self, model: str) -> str:
@@ -249,7 +286,8 @@ class Plan:
         experiment's, the closed loop's."""
         tables = [*TABLES, "labels", "ddm_grid"] + (["seeds"] if self.seeds_table else [])
         hri = [f"hri_{t}" for t in HRI_TABLES] + ["hri_visibility"]
-        return tables + hri + ["avoid", "avoid_sweep", "avoid_models"]
+        rounds = ["avoid_rounds"] if self.avoid_rounds else []
+        return tables + hri + ["avoid", "avoid_sweep", *rounds, "avoid_models"]
 
     def targets(self) -> list[str]:
         """Every final artifact: the target rule `all` asks for these."""
@@ -269,4 +307,5 @@ class Plan:
         out += [v for sc in self.scenarios for v in self.scenario_videos(sc)]
         out += self.hri_videos()
         out += [res("tables/avoid.csv"), res("tables/avoid_models.csv")]
+        out += [res("tables/avoid_rounds.csv")] if self.avoid_rounds else []
         return out + [res("figures/avoid_tradeoff.png"), *self.avoid_videos()]

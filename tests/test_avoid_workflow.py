@@ -154,8 +154,8 @@ def test_avoid_branch_under_the_plan_controller_starts_from_its_closed_loop_stat
     from dpm.params import avoid_stage_params
 
     config = tiny_config(project)
-    config["avoid"]["branches"] = {"episodes": 1, "rate": 0.2}
-    params = json.dumps(avoid_stage_params(config, "avoid_branch", "bar1_cw"))
+    config["avoid"]["dagger"] = {"rounds": 1, "episodes": 1, "rate": 0.2}
+    params = json.dumps(avoid_stage_params(config, "avoid_branch", "bar1_cw", "dagger"))
     model = project / RESULTS / "avoid" / "models" / "plan.safetensors"
     choice = project / RESULTS / "avoid" / "choice.json"
     out = project / "loop-branches.npz"
@@ -176,3 +176,25 @@ def test_avoid_branch_under_the_plan_controller_starts_from_its_closed_loop_stat
     assert not np.array_equal(data["states"][0, 0], varied["states"][0, 0])  # its own bars
     inputs = json.loads(Path(f"{out}.prov.json").read_text())["inputs"]
     assert str(model) in json.dumps(inputs) and str(choice) in json.dumps(inputs)
+
+
+def test_a_dagger_round_branches_under_the_plan_controller_and_one_round_is_kept(project):
+    """avoid.dagger (tiny: one round): round 1 branches under round 0's plan controller and
+    trains on both rounds' branches; avoid-keep's kept model is what the plan test run read."""
+    avoid = project / RESULTS / "avoid"
+    sidecar = json.loads((avoid / "data/bar1_cw/branches-r1.npz.prov.json").read_text())
+    argv = sidecar["argv"]
+    assert argv[argv.index("--model") + 1].endswith("avoid/models/plan.safetensors")
+    assert argv[argv.index("--choice") + 1].endswith("avoid/choice.json")
+    train = json.loads((avoid / "models/plan-r1.safetensors.prov.json").read_text())["argv"]
+    assert any(a.endswith("branches-r1.npz") for a in train)
+    rounds = pd.read_csv(project / RESULTS / "tables/avoid_rounds.csv")
+    assert rounds["round"].tolist() == [0, 1] and rounds["kept"].sum() == 1
+    kept = int(rounds.loc[rounds["kept"], "round"].iloc[0])
+    model = "plan.safetensors" if kept == 0 else "plan-r1.safetensors"
+    assert (avoid / "models/plan-kept.safetensors").read_bytes() == (
+        avoid / "models" / model
+    ).read_bytes()
+    test = json.loads((avoid / "runs/plan/bar1_cw/test.npz.prov.json").read_text())["argv"]
+    assert test[test.index("--model") + 1].endswith("avoid/models/plan-kept.safetensors")
+    assert test[test.index("--choice") + 1].endswith("avoid/choice-kept.json")

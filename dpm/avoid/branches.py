@@ -180,6 +180,8 @@ def on_policy(
     if "plan" not in choice:
         raise InputError(f"{args.choice}: no 'plan' setting (the plan controller's tau)")
     stream = load_stream(args.model, "plan", True, stream_of(params))
+    if "horizon" not in params:
+        raise InputError("config key 'avoid.horizon': branching under the plan controller needs h")
     steps, horizon = int(params["steps"]), int(params["horizon"])
     rule = Rule(rule_of(params), float(choice["plan"]), steps)
     tau = float(choice["plan"]) if rule.rule == "first_safe" else 1.0

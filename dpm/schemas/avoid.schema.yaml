@@ -28,6 +28,17 @@ properties:
     properties:
       episodes: {type: integer, minimum: 1, description: "varied episodes that branch"}
       rate: {type: number, exclusiveMinimum: 0, maximum: 1, description: "branch points a step"}
+  dagger:
+    type: object
+    additionalProperties: false
+    required: [rounds, episodes, rate]
+    description: DAgger-style rounds of the plan model (dpm avoid-branch --model, dpm
+      avoid-keep) - branches from the last round's plan controller's closed-loop episodes,
+      added to its training data; a round is kept only where its validation improves
+    properties:
+      rounds: {type: integer, minimum: 1, maximum: 5}
+      episodes: {type: integer, minimum: 1, description: "closed-loop episodes that branch"}
+      rate: {type: number, exclusiveMinimum: 0, maximum: 1, description: "branch points a step"}
   pam:
     type: object
     additionalProperties: false

@@ -40,9 +40,31 @@ rule avoid_branch:
         cfg=lambda wildcards: avoid_params("avoid_branch", wildcards.scenario),
         seed=config["seed"],
         code=code_hash("avoid_branch"),
+        flags="",
     shell:
         "LP_NUM_THREADS={threads} dpm avoid-branch --params {params.cfg:q} --seed {params.seed}"
-        " --scenario {wildcards.scenario} --out {output.data} > {log} 2>&1"
+        " --scenario {wildcards.scenario}{params.flags} --out {output.data} > {log} 2>&1"
+
+
+# A DAgger-style round r (avoid.dagger): the branches of round r-1's plan controller, at the tau
+# its validation chose, driving the arm (dpm/avoid/branches.py)
+use rule avoid_branch as avoid_branch_round with:
+    input:
+        unpack(lambda wildcards: PLAN.avoid_round(int(wildcards.round) - 1)),
+    output:
+        **prov(data=res("avoid/data/{scenario}/branches-r{round}.npz")),
+    log:
+        res("logs/avoid/branch/{scenario}_r{round}.log"),
+    benchmark:
+        res("benchmarks/avoid/branch/{scenario}_r{round}.tsv")
+    wildcard_constraints:
+        scenario=AVOID_SCENARIO,
+        round=r"[1-9]\d*",
+    params:
+        cfg=lambda wildcards: avoid_params("avoid_branch", wildcards.scenario, "dagger"),
+        seed=config["seed"],
+        code=code_hash("avoid_branch"),
+        flags=lambda wildcards, input: f" --model {input.model} --choice {input.choice}",
 
 
 use rule label as avoid_label with:
@@ -62,7 +84,7 @@ use rule label as avoid_label with:
 
 use rule train_pam as avoid_train_pam with:
     input:
-        unpack(lambda wildcards: PLAN.avoid_branches()),
+        unpack(lambda wildcards: PLAN.avoid_branches(wildcards.role)),
         train_data=res(f"avoid/data/{AVOID_SCENARIO}/train.npz"),
         train_labels=res(f"avoid/labels/{AVOID_SCENARIO}/train.npz"),
         val_data=res(f"avoid/data/{AVOID_SCENARIO}/val.npz"),
@@ -74,11 +96,11 @@ use rule train_pam as avoid_train_pam with:
     benchmark:
         res("benchmarks/avoid/train_pam/{role}.tsv")
     wildcard_constraints:
-        role="|".join(PLAN.avoid_used) or "^$",
+        role="|".join(PLAN.avoid_used + PLAN.avoid_round_models) or "^$",
     params:
         cfg=lambda wildcards: avoid_params("train_pam", role=wildcards.role),
         seed=config["seed"],
-        name=lambda wildcards: AVOID["models"][wildcards.role],
+        name=lambda wildcards: AVOID["models"][round_base(wildcards.role)],
         branches=lambda wildcards, input: (
             f" --train-branches {input.branches} --train-branch-labels {input.branch_labels}"
             if "branches" in input.keys()
@@ -146,7 +168,7 @@ rule avoid_val:
     benchmark:
         res("benchmarks/avoid/run/{controller}_{scenario}_val.tsv")
     wildcard_constraints:
-        controller="|".join(PLAN.avoid_controllers),
+        controller="|".join(PLAN.avoid_controllers + PLAN.avoid_round_models),
         scenario=AVOID_SCENARIO,
     conda:
         "../../envs/dpm.yaml"
@@ -158,12 +180,13 @@ rule avoid_val:
         cfg=lambda w: avoid_params("avoid", w.scenario, w.controller),
         seed=config["seed"],
         split="val",
+        controller=lambda w: round_base(w.controller),  # a round's plan-r{r}: plan
         # --model / --ddm / --thresholds / --choice: what the controller reads
         flags=lambda wildcards, input: " ".join(f"--{k} {v}" for k, v in input.items()),
         code=code_hash("avoid"),
     shell:
         "LP_NUM_THREADS={threads} dpm avoid --params {params.cfg:q} --seed {params.seed}"
-        " --controller {wildcards.controller} --scenario {wildcards.scenario} --split {params.split}"
+        " --controller {params.controller} --scenario {wildcards.scenario} --split {params.split}"
         " {params.flags} --out {output.run} --threads {threads} > {log} 2>&1"
 
 
@@ -209,11 +232,60 @@ rule avoid_tau:
         " --sweep {output.sweep} > {log} 2>&1"
 
 
+# round r's choice: the validation runs with plan-r{r}'s in place of the plan controller's
+use rule avoid_tau as avoid_tau_round with:
+    input:
+        runs=lambda wildcards: PLAN.avoid_runs("val", int(wildcards.round)),
+    output:
+        **prov(
+            choice=res("avoid/rounds/choice-r{round}.json"),
+            sweep=res("avoid/rounds/sweep-r{round}.csv"),
+        ),
+    log:
+        res("logs/avoid/tau_r{round}.log"),
+    benchmark:
+        res("benchmarks/avoid/tau_r{round}.tsv")
+    wildcard_constraints:
+        round=r"[1-9]\d*",
+
+
+rule avoid_keep:
+    input:
+        models=PLAN.avoid_rounds_of("model"),
+        choices=PLAN.avoid_rounds_of("choice"),
+        sweeps=PLAN.avoid_rounds_of("sweep"),
+    output:
+        **prov(
+            model=res("avoid/models/plan-kept.safetensors"),
+            choice=res("avoid/choice-kept.json"),
+            sweep=res("avoid/sweep-kept.csv"),
+            table=reported("tables/avoid_rounds.csv", "Closed loop"),
+        ),
+    log:
+        res("logs/avoid/keep.log"),
+    benchmark:
+        res("benchmarks/avoid/keep.tsv")
+    conda:
+        "../../envs/dpm.yaml"
+    threads: 1
+    resources:
+        mem_mb=500,
+        runtime=5,
+    params:
+        cfg=params_of("avoid_keep"),
+        code=code_hash("avoid_keep"),
+    shell:
+        "dpm avoid-keep --params {params.cfg:q} --models {input.models}"
+        " --choices {input.choices} --sweeps {input.sweeps} --model-out {output.model}"
+        " --choice-out {output.choice} --sweep-out {output.sweep} --table {output.table}"
+        " > {log} 2>&1"
+
+
 rule avoid_report:
     input:
         runs=PLAN.avoid_runs("test"),
-        sweep=res("tables/avoid_sweep.csv"),
-        choice=res("avoid/choice.json"),
+        sweep=PLAN.avoid_sweep(),
+        choice=PLAN.avoid_choice(),
     output:
         **prov(
             table=reported("tables/avoid.csv", "Closed loop"),

@@ -13,7 +13,7 @@ from snakemake.utils import validate
 from dpm.config import validate_config
 from dpm.errors import InputError
 from dpm.provenance import code_hash
-from dpm.params import avoid_stage_params, curve_stage_params, stage_params
+from dpm.params import avoid_stage_params, curve_stage_params, round_base, stage_params
 from dpm.workflow import AVOID_SPLITS, CURVE_SCORED, FIGURES, HRI_EVAL_SPLITS, Plan
 from dpm.workflow import HRI_CEILINGS, HRI_FIGURES, HRI_SPLITS, HRI_TABLES, TABLES
 
