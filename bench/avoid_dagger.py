@@ -3,6 +3,7 @@ closed-loop states, retrain on all the branches so far, choose tau again on vali
 is kept only if its validation result improves on the last one kept.
 
     python -m bench.avoid_dagger results-avoid-study [--rounds 2] [--stream window]
+        [--tests bar1_cw bar2_cw_cw ...]   # the test scenarios each round runs (default bar1_cw)
 
 From a finished closed-loop study (configs/avoid_study.yaml), by replaying its stages' own
 commands (bench.replay). Round r, under `{results}/avoid/dagger/{stream}/r{r}/`:
@@ -37,7 +38,7 @@ OUT = Path(__file__).parent / "results"
 
 def one_round(
     res: Path, base: Path, model: Path, choice: Path, earlier: list[tuple[str, str]],
-    stream: dict[str, Any] | None, scenario: str,
+    stream: dict[str, Any] | None, scenario: str, tests: list[str] | None = None,
 ) -> tuple[Path, Path, tuple[str, str]]:  # fmt: skip
     """Branch under (model, choice), label, retrain with `earlier` branch files and the new
     one, retest; returns the round's model, its folder's choice and its (branches, labels)."""
@@ -61,7 +62,7 @@ def one_round(
     j = train.index("--train-branch-labels") + 2
     train[j:j] = [lab for _, lab in pairs]
     run(train, new_model)
-    retest(res, base, scenario, model=new_model, params=stream)
+    retest(res, base, scenario, model=new_model, params=stream, tests=tests)
     return new_model, base / "choice.json", (str(new_data), str(new_labels))
 
 
@@ -71,6 +72,7 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--stream", choices=["carried", "window"], default="carried")
     parser.add_argument("--scenario", default="bar1_cw")
+    parser.add_argument("--tests", nargs="*", default=None, help="test scenarios of each round")
     args = parser.parse_args()
     res = Path(args.results)
     stream = {"stream": "window"} if args.stream == "window" else None
@@ -87,7 +89,7 @@ def main() -> None:
     for r in range(1, args.rounds + 1):
         base = res / "avoid" / "dagger" / args.stream / f"r{r}"
         new_model, new_choice, pair = one_round(
-            res, base, model, choice, earlier, stream, args.scenario
+            res, base, model, choice, earlier, stream, args.scenario, args.tests
         )
         row = {"round": r,
                "validation": validation(new_choice, base / "tables/avoid_sweep.csv"),
@@ -102,7 +104,7 @@ def main() -> None:
     result = {
         "machine": machine(),
         "command": f"python -m bench.avoid_dagger {args.results} --rounds {args.rounds} "
-        f"--stream {args.stream}",
+        f"--stream {args.stream}" + (" --tests " + " ".join(args.tests) if args.tests else ""),
         "rounds": rounds,
         "kept": kept["round"],
     }
