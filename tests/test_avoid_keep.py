@@ -10,14 +10,18 @@ import sys
 import pandas as pd
 import pytest
 
+from tests.test_pam_plan import _model
+
 PARAMS = json.dumps({"dagger": {"rounds": 3, "episodes": 2, "rate": 0.1}})
 
 
 def _round(tmp_path, r: int, tau: float, avoided: float) -> tuple[str, str, str]:
-    """Round r's model (distinct bytes), choice and sweep (the plan row at its tau and one
+    """Round r's model (distinct weights), choice and sweep (the plan row at its tau and one
     other setting that avoids more, which must not count)."""
-    model = tmp_path / f"plan-r{r}.safetensors"
-    model.write_bytes(f"model of round {r}".encode())
+    folder = tmp_path / f"r{r}"
+    folder.mkdir()
+    _model(folder, "ConvLSTM-SA-D", 2 + r)  # a real PAM file, its own plan_steps a round
+    model = folder / f"ConvLSTM-SA-D-gru-{2 + r}.safetensors"
     choice = tmp_path / f"choice-r{r}.json"
     choice.write_text(json.dumps({"max_cost": 0.05, "plan": tau, "random": 0.01}))
     sweep = tmp_path / f"sweep-r{r}.csv"
@@ -60,7 +64,7 @@ def test_the_kept_round_is_the_last_improvement_on_validation(tmp_path, rounds, 
     table = pd.read_csv(out / "avoid_rounds.csv")
     assert table["kept"].tolist() == [r == kept for r in range(len(rounds))]
     assert table["avoided_val"].tolist() == pytest.approx([v[1] for v in rounds])
-    assert (out / "plan-kept.safetensors").read_bytes() == f"model of round {kept}".encode()
+    assert (out / "plan-kept.safetensors").read_bytes() == open(files[kept][0], "rb").read()
     choice = json.loads((out / "choice-kept.json").read_text())
     assert choice["plan"] == rounds[kept][0] and choice["plan_round"] == kept
     assert (out / "sweep.csv").read_text() == open(files[kept][2]).read()
@@ -83,3 +87,19 @@ def test_a_missing_round_file_or_unequal_lists_are_refused_in_one_line(tmp_path)
            "--sweeps", files[0][2], files[1][2]]  # fmt: skip
     proc = subprocess.run(bad, capture_output=True, text=True)
     assert proc.returncode == 2 and "sweep-r1.csv" in proc.stderr and not out.exists()
+
+
+def test_a_round_model_that_is_no_pam_is_refused_naming_it(tmp_path) -> None:
+    files = [_round(tmp_path, r, 0.8, 0.5 + r / 10) for r in range(2)]
+    open(files[1][0], "wb").write(b"not a model")
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [sys.executable, "-m", "dpm", "avoid-keep", "--params", PARAMS,
+         "--models", files[0][0], files[1][0], "--choices", files[0][1], files[1][1],
+         "--sweeps", files[0][2], files[1][2], "--model-out", str(out / "m"),
+         "--choice-out", str(out / "c"), "--sweep-out", str(out / "s"),
+         "--table", str(out / "t.csv")],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert proc.returncode == 2 and "ConvLSTM-SA-D-gru-3.safetensors" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and not out.exists()

@@ -24,6 +24,8 @@ HRI_AFTER_LABELS |= {"hri_ceiling"}  # the ideal observer is fitted to the label
 # the closed loop from its models on (its runs of learned controllers read them)
 AVOID_AFTER_MODELS = {"avoid_evaluate", "avoid_models", "avoid_val", "avoid_tau", "avoid_test"}
 AVOID_AFTER_MODELS |= {"avoid_report", "avoid_video"}
+# the tiny profile's DAgger-style round: it branches under the plan controller, so it follows it
+AVOID_AFTER_MODELS |= {"avoid_branch_round", "avoid_tau_round", "avoid_keep"}
 AVOID_AFTER_LABELS = {"avoid_label", "avoid_train_pam"} | AVOID_AFTER_MODELS
 
 
@@ -141,8 +143,16 @@ def test_a_controllers_key_reruns_that_controllers_runs_onward(project):
     learned = len({"vision", "sa", "plan"} & controllers)
     chosen = learned + ("random" in controllers)  # random's rate follows plan's choice
     chosen += "ssm" in controllers  # its test run reads choice.json
+    # the DAgger-style rounds branch under the plan controller at its tau: each round's
+    # branches, labels, model, validation run and tau follow, then the keep
+    rounds = tiny_config(project)["avoid"]["dagger"]["rounds"]
     assert jobs == {
-        "avoid_val": learned,
+        "avoid_val": learned + rounds,
+        "avoid_branch_round": rounds,
+        "avoid_label": rounds,
+        "avoid_train_pam": rounds,
+        "avoid_tau_round": rounds,
+        "avoid_keep": 1,
         "avoid_tau": 1,
         "avoid_test": chosen * len(tiny_config(project)["avoid"]["test_scenarios"]),
         "avoid_report": 1,
@@ -154,9 +164,12 @@ def test_a_controllers_key_reruns_that_controllers_runs_onward(project):
 def test_plan_steps_retrains_the_plan_model_alone(project):
     m = tiny_config(project)["avoid"]["pam"]["plan"]["plan_steps"]
     jobs = _plan(project, {"avoid": {"pam": {"plan": {"plan_steps": m + 1}}}})
-    assert jobs["avoid_train_pam"] == 1 and jobs["avoid_evaluate"] == 1
-    assert jobs["avoid_val"] == 1  # the plan controller's own run
-    upstream = {"simulate", "avoid_simulate", "avoid_branch", "avoid_label", "train_pam"}
+    rounds = tiny_config(project)["avoid"]["dagger"]["rounds"]
+    # the plan model and each DAgger-style round's (which reads its branches) retrain
+    assert jobs["avoid_train_pam"] == 1 + rounds and jobs["avoid_evaluate"] == 1
+    assert jobs["avoid_val"] == 1 + rounds  # the plan controller's own runs
+    assert jobs["avoid_label"] == rounds  # the rounds' branches only: they follow the model
+    upstream = {"simulate", "avoid_simulate", "avoid_branch", "train_pam"}
     assert not upstream & set(jobs)
 
 

@@ -53,7 +53,9 @@ def _append(path, text):
 def test_code_hash_follows_the_imports(tmp_path):
     pkg = _copy(tmp_path)
     # avoid_branch: its DAgger-style rounds run the plan controller
+    # avoid_keep: it checks each round's model file
     pam_users = {"train_pam", "evaluate", "figures", "predict", "avoid", "avoid_branch"}
+    pam_users |= {"avoid_keep"}
     assert _changed(pkg, lambda: _append(pkg / "pam" / "model.py", "# c\n")) == pam_users
     # the native kernels' C source is code too: dpm/pam/fast reads it
     gates_c = pkg / "pam" / "fast" / "native" / "gates.c"

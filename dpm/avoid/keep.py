@@ -44,6 +44,10 @@ def main(args: argparse.Namespace) -> int:
     n = len(args.models)
     if not (len(args.choices) == len(args.sweeps) == n):
         raise InputError("--models, --choices, --sweeps: one file each a round (round 0 first)")
+    from dpm.pam.inference import load_model
+
+    for path in args.models:  # each round's model is a PAM file (InputError naming it)
+        load_model(path)
     rows, kept = [], 0
     for r, (choice_path, sweep_path) in enumerate(zip(args.choices, args.sweeps, strict=True)):
         choice = load_choice(choice_path)
