@@ -75,7 +75,8 @@ def params_match(record: Mapping[str, Any], config: Mapping[str, Any]) -> bool:
         # a role's model is named after it (a DAgger-style round's plan-r{r}: plan); a run
         # lies in runs/{controller}/{scenario}/; a round's branches are branches-r{r}
         name = outputs[0].name.split(".")[0] if outputs else ""
-        role = round_base(name) if round_base(name) in AVOID_ROLES else None
+        base = round_base(name)
+        role = base if base in AVOID_ROLES else None
         if stage == "avoid" and outputs:
             role = outputs[0].parts[-3]
         if stage == "avoid_branch" and name.startswith("branches-r"):

@@ -173,21 +173,20 @@ class Plan:
             for sc, sp in pairs
         ]
 
-    def avoid_round(self, r: int) -> dict[str, str]:
-        """Round r's plan model and its validation choice (round 0: the first plan model's)."""
+    def avoid_round(self, r: int, key: str) -> str:
+        """Round r's plan model, validation choice or sweep (round 0: the first plan model's)."""
         if r == 0:
-            return {"model": self.res("avoid/models/plan.safetensors"),
-                    "choice": self.res("avoid/choice.json")}  # fmt: skip
-        return {"model": self.res(f"avoid/models/plan-r{r}.safetensors"),
-                "choice": self.res(f"avoid/rounds/choice-r{r}.json")}  # fmt: skip
+            first = {"model": "avoid/models/plan.safetensors", "choice": "avoid/choice.json",
+                     "sweep": "tables/avoid_sweep.csv"}  # fmt: skip
+            return self.res(first[key])
+        rounds = {"model": f"avoid/models/plan-r{r}.safetensors",
+                  "choice": f"avoid/rounds/choice-r{r}.json",
+                  "sweep": f"avoid/rounds/sweep-r{r}.csv"}  # fmt: skip
+        return self.res(rounds[key])
 
     def avoid_rounds_of(self, key: str) -> list[str]:
         """Every round's (0..R) model, choice or sweep, for dpm avoid-keep."""
-        if key == "sweep":
-            return [self.res("tables/avoid_sweep.csv")] + [
-                self.res(f"avoid/rounds/sweep-r{r}.csv") for r in range(1, self.avoid_rounds + 1)
-            ]
-        return [self.avoid_round(r)[key] for r in range(self.avoid_rounds + 1)]
+        return [self.avoid_round(r, key) for r in range(self.avoid_rounds + 1)]
 
     def avoid_choice(self) -> str:
         """The choice the test runs and the report read: the kept round's with rounds."""

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from dpm.avoid.choice import load_choice
-from dpm.avoid.controllers import Learned, Rule, load_stream
+from dpm.avoid.controllers import learned, load_stream
 from dpm.avoid.episode import Decision, Observation, World, run
 from dpm.avoid.plans import Plan, Progress, candidates, code
 from dpm.avoid.study import rule_of, stream_of
@@ -179,13 +179,11 @@ def on_policy(
     choice = load_choice(args.choice)
     if "plan" not in choice:
         raise InputError(f"{args.choice}: no 'plan' setting (the plan controller's tau)")
-    stream = load_stream(args.model, "plan", True, stream_of(params))
     if "horizon" not in params:
         raise InputError("config key 'avoid.horizon': branching under the plan controller needs h")
+    stream = load_stream(args.model, "plan", True, stream_of(params))
     steps, horizon = int(params["steps"]), int(params["horizon"])
-    rule = Rule(rule_of(params), float(choice["plan"]), steps)
-    tau = float(choice["plan"]) if rule.rule == "first_safe" else 1.0
-    inner = Learned("plan", stream, tau, horizon, None, rule)
+    inner = learned("plan", stream, float(choice["plan"]), horizon, None, rule_of(params), steps)
     j, k = int(params["pam.window"]), int(params["pam.horizons"])
     b = params["branches"]
     length = max(stream.plan_steps, horizon + 1)

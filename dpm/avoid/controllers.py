@@ -244,6 +244,23 @@ class Learned(Task):
         return Decision(options[index], keep=index > 0 and not running, risk=risk)
 
 
+def learned(
+    role: str,
+    stream: Any,
+    setting: float,
+    horizon: int,
+    fixed: Mapping[str, Any] | None,
+    rule: str,
+    steps: int,
+) -> Learned:
+    """A learned controller at its setting under avoid.rule: tau (first-safe; vision always)
+    or lambda (cost-aware)."""
+    by_lambda = rule == "cost_aware" and role != "vision"
+    cost_aware = Rule("cost_aware", setting, steps) if by_lambda else None
+    tau = setting if cost_aware is None else 1.0
+    return Learned(role, stream, tau, horizon, fixed, cost_aware)
+
+
 STREAMS = ("carried", "window")
 
 

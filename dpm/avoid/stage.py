@@ -27,7 +27,6 @@ from dpm.avoid.choice import load_choice
 from dpm.avoid.controllers import (
     CONTROLLERS,
     LEARNED,
-    Learned,
     Oracle,
     Random,
     Reactive,
@@ -35,6 +34,7 @@ from dpm.avoid.controllers import (
     Task,
     check_lambda,
     check_tau,
+    learned,
     load_stream,
 )
 from dpm.avoid.episode import World, run
@@ -91,8 +91,8 @@ def controller_for(
         return Random(setting, derive_seed(args.seed, "avoid", "random", args.scenario, args.split))
     if name == "reactive":
         return Reactive(params["fixed"], 1, load_detector(args, params), args.seed)
-    tau = setting if rule is None else 1.0
-    return Learned(name, stream, tau, params["horizon"], params.get("fixed"), rule)
+    horizon, fixed = params["horizon"], params.get("fixed")
+    return learned(name, stream, setting, horizon, fixed, rule_of(params), params["steps"])
 
 
 def load_detector(args: argparse.Namespace, params: dict[str, Any]) -> tuple:

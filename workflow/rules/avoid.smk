@@ -50,7 +50,8 @@ rule avoid_branch:
 # its validation chose, driving the arm (dpm/avoid/branches.py)
 use rule avoid_branch as avoid_branch_round with:
     input:
-        unpack(lambda wildcards: PLAN.avoid_round(int(wildcards.round) - 1)),
+        model=lambda wildcards: PLAN.avoid_round(int(wildcards.round) - 1, "model"),
+        choice=lambda wildcards: PLAN.avoid_round(int(wildcards.round) - 1, "choice"),
     output:
         **prov(data=res("avoid/data/{scenario}/branches-r{round}.npz")),
     log:
