@@ -16,6 +16,10 @@
 # episodes come from their own seed namespace (avoid.test_seed), never used in development.
 results: results-avoid-study
 avoid:
+  # its PAMs train on both single-bar directions (thesis section 4.1.4: a model of clockwise
+  # bars alone cannot anticipate a first bar turning anti-clockwise); the two-bar scenarios
+  # stay unseen, and every choice is still made on 1-Bar Clockwise's validation episodes
+  train_scenarios: [bar1_cw, bar1_ccw]
   taus: [0.5, 0.8, 0.9, 0.95]            # swept on validation (each a run of 24 episodes)
   lambdas: [0.02, 0.05, 0.1, 0.2, 0.5]   # the cost-aware rule's (avoid.rule: cost_aware)
   test_seed: 1                           # the study's own test episodes

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from dpm.avoid.study import check_study, swept, test_episodes
+from dpm.avoid.study import check_study, swept, test_episodes, train_of
 from dpm.config import pam_configurations
 from dpm.errors import InputError
 from dpm.hri.ceiling import VARIANTS as CEILING_VARIANTS
@@ -94,10 +94,11 @@ class Plan:
     def _avoid(self, avoid: Mapping[str, Any]) -> None:
         self.avoid = avoid
         self.avoid_scenario = avoid["scenario"]
+        self.avoid_train = train_of(avoid)  # its PAMs' scenarios (avoid.train_scenarios)
         self.avoid_controllers = avoid["controllers"]
         self.avoid_test = avoid["test_scenarios"]
         check_study(avoid)  # a study overlay below its own minimum episodes: refused
-        for slug in [self.avoid_scenario, *self.avoid_test]:
+        for slug in dict.fromkeys([self.avoid_scenario, *self.avoid_train, *self.avoid_test]):
             if slug not in self.scenarios:
                 raise InputError(f"config key 'avoid': scenario '{slug}' is not in scenarios")
         # the PAMs the listed controllers use, and the bar experiment's models of the same
@@ -214,18 +215,23 @@ class Plan:
             inputs["choice"] = self.avoid_choice()
         return inputs
 
+    def avoid_training(self, split: str, kind: str = "data") -> list[str]:
+        """The varied episodes (kind data) or their labels of `split` that train the closed
+        loop's PAMs: one file of each training scenario (avoid.train_scenarios)."""
+        return [self.res(f"avoid/{kind}/{sc}/{split}.npz") for sc in self.avoid_train]
+
     def avoid_branches(self, role: str = "plan") -> dict[str, list[str]]:
-        """The counterfactual branches a PAM also trains on: the varied policy's (where
-        avoid.branches is set) and, for round r's plan-r{r}, rounds 1..r's."""
+        """The counterfactual branches a PAM also trains on, of each training scenario: the
+        varied policy's (where avoid.branches is set) and, for round r's plan-r{r}, rounds
+        1..r's."""
         names = ["branches"] if "branches" in self.avoid else []
         match = ROUND.match(role)
         names += [f"branches-r{r}" for r in range(1, int(match[2]) + 1)] if match else []
         if not names:
             return {}
-        sc = self.avoid_scenario
         return {
-            "branches": [self.res(f"avoid/data/{sc}/{n}.npz") for n in names],
-            "branch_labels": [self.res(f"avoid/labels/{sc}/{n}.npz") for n in names],
+            "branches": [f for n in names for f in self.avoid_training(n)],
+            "branch_labels": [f for n in names for f in self.avoid_training(n, "labels")],
         }
 
     def avoid_model(self, model: str) -> str:

@@ -101,6 +101,27 @@ def test_the_oracle_avoids_every_contact_its_rollouts_see(none_and_oracle) -> No
     assert plain["contact"].sum() == 7 and oracle["contact"].sum() == 0
 
 
+class _EveryCandidate(Oracle):
+    """The oracle scoring every candidate (shared prefixes once), then choose()."""
+
+    def decide(self, obs, options, running):
+        touch = self.world.rollout_contacts([p.actions(self.horizon + 1) for p in options])
+        risk = np.array(touch, float)
+        return Decision(options[choose(options, risk, 0.5)], risk=risk)
+
+
+def test_the_oracle_scoring_up_to_the_first_safe_chooses_as_scoring_every_one(
+    none_and_oracle,
+) -> None:
+    _, oracle = none_and_oracle
+    every = _episode(_EveryCandidate(6))
+    assert np.array_equal(oracle["chosen"], every["chosen"])
+    assert np.array_equal(oracle["states"], every["states"])
+    scored = np.isfinite(oracle["risk"])
+    assert (oracle["risk"][scored] == every["risk"][scored]).all()  # what it scored, exact
+    assert (~scored).any() and np.isfinite(every["risk"]).sum() > scored.sum()  # it skipped
+
+
 def test_the_uncontrolled_arm_runs_the_periodic_task(none_and_oracle) -> None:
     plain, _ = none_and_oracle
     assert (plain["maneuver"] == 0).all()

@@ -173,6 +173,36 @@ def test_plan_steps_retrains_the_plan_model_alone(project):
     assert not upstream & set(jobs)
 
 
+def test_a_second_training_scenario_simulates_and_branches_it_and_retrains_the_pams(project):
+    """avoid.train_scenarios: the other direction's varied episodes (train, val) and branches
+    (the varied policy's and each DAgger-style round's) join every PAM's training data; the
+    development scenario's runs follow the new models, its own simulation does not rerun."""
+    from dpm.errors import InputError
+    from dpm.workflow import Plan
+
+    avoid = tiny_config(project)["avoid"]
+    overlay = {"avoid": {"train_scenarios": [avoid["scenario"], "bar1_ccw"]}}
+    jobs = _plan(project, overlay)
+    rounds = avoid["dagger"]["rounds"]
+    used = len({"vision", "sa", "plan"} & set(avoid["controllers"]))
+    assert jobs["avoid_simulate"] == 2  # bar1_ccw's train and val, not bar1_cw's again
+    # each round's branches of both: bar1_cw's too follow the retrained models
+    assert jobs["avoid_branch"] == 1 and jobs["avoid_branch_round"] == 2 * rounds
+    assert jobs["avoid_train_pam"] == used + rounds
+    assert jobs["avoid_label"] == 2 + 1 + 2 * rounds  # ccw's splits and branches; the rounds
+    assert "simulate" not in jobs and "train_ddm" not in jobs
+    config = tiny_config(project)
+    config["avoid"].update(overlay["avoid"])
+    plan = Plan(config)
+    assert [Path(f).parts[-2] for f in plan.avoid_training("train")] == ["bar1_cw", "bar1_ccw"]
+    names = [Path(f).parts[-2:] for f in plan.avoid_branches("plan-r1")["branches"]]
+    assert names == [("bar1_cw", "branches.npz"), ("bar1_ccw", "branches.npz"),
+                     ("bar1_cw", "branches-r1.npz"), ("bar1_ccw", "branches-r1.npz")]  # fmt: skip
+    config["avoid"]["train_scenarios"] = ["bar1_cw", "bar9"]
+    with pytest.raises(InputError, match="scenario 'bar9' is not in scenarios"):
+        Plan(config)
+
+
 def test_a_seventh_scenario_declared_in_an_overlay_gets_its_row(project, tmp_path):
     copy = tmp_path / "copy"
     shutil.copytree(project, copy, symlinks=True)

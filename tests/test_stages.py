@@ -25,7 +25,7 @@ WORKFLOW_KEYS |= {"hri.label", "hri.pam"}
 # the closed loop's DAG (which scenario trains its PAMs, which models and controllers exist) and
 # the keys avoid.smk puts into simulate's and train_pam's params (avoid_stage_params)
 WORKFLOW_KEYS |= {"avoid.scenario", "avoid.models", "avoid.controllers", "avoid.maneuvers"}
-WORKFLOW_KEYS |= {"avoid.data", "avoid.pam"}
+WORKFLOW_KEYS |= {"avoid.data", "avoid.pam", "avoid.train_scenarios"}
 
 
 def _config():

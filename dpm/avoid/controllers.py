@@ -182,7 +182,12 @@ class Random(Task):
 
 class Oracle(Task):
     """Risk 1 for a candidate whose first h + 1 steps touch a bar in MuJoCo, else 0; chosen by
-    `rule` (default: first-safe, where tau plays no part with 0/1 risks)."""
+    `rule` (default: first-safe, where tau plays no part with 0/1 risks).
+
+    First-safe needs only the candidates up to the cheapest safe one: they are rolled out one
+    by one in cost order (most steps the task alone), the rest left unscored (NaN), the same
+    choice as scoring every candidate (tests/test_avoid.py) at a fraction of the rollouts. The
+    cost-aware rule weighs every candidate, so it scores them all (shared prefixes once)."""
 
     def __init__(self, horizon: int, rule: Rule | None = None) -> None:
         self.horizon, self.rule = horizon, rule
@@ -191,10 +196,17 @@ class Oracle(Task):
         self.world = world
 
     def decide(self, obs: Observation, options: list[Plan], running: bool) -> Decision:
-        touch = self.world.rollout_contacts([p.actions(self.horizon + 1) for p in options])
-        risk = np.array(touch, float)
-        index = self.rule(options, risk) if self.rule is not None else choose(options, risk, 0.5)
-        return Decision(options[index], risk=risk)
+        n = self.horizon + 1
+        if self.rule is not None and self.rule.rule == "cost_aware":
+            touch = self.world.rollout_contacts([p.actions(n) for p in options])
+            risk = np.array(touch, float)
+            return Decision(options[self.rule(options, risk)], risk=risk)
+        risk = np.full(len(options), np.nan)
+        for i in by_cost(options):
+            risk[i] = float(self.world.rollout_contact(options[i].actions(n)))
+            if risk[i] == 0.0:
+                return Decision(options[i], risk=risk)
+        return Decision(options[0], risk=risk)  # none safe: choose()'s carry on
 
 
 class Learned(Task):

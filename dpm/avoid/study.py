@@ -1,6 +1,7 @@
 """The closed loop's settings and episodes, without the simulator (dpm/workflow.py plans
-with these): which key a controller's validation run sweeps, the bars' seed of an episode, the
-test episodes of a scenario, and a study overlay's minimum (avoid.study)."""
+with these): which key a controller's validation run sweeps, the scenarios its PAMs train on,
+the bars' seed of an episode, the test episodes of a scenario, and a study overlay's minimum
+(avoid.study)."""
 
 from __future__ import annotations
 
@@ -35,6 +36,12 @@ def stream_of(params: dict[str, Any]) -> str:
     """avoid.stream (how a learned controller's PAM reads the episode), its default from the
     schema."""
     return params.get("stream", section_defaults("avoid")["stream"])
+
+
+def train_of(params: dict[str, Any]) -> list[str]:
+    """The scenarios whose varied episodes and branches train the closed loop's PAMs
+    (avoid.train_scenarios; absent: avoid.scenario alone)."""
+    return list(params.get("train_scenarios", [params["scenario"]]))
 
 
 def episode_seed(seed: int, params: dict[str, Any], scenario: str, split: str, e: int) -> int:

@@ -7,7 +7,20 @@ required: [scenario, maneuvers, data, models, controllers, steps, test_scenarios
            episodes, horizon,
            taus, max_cost, random_rates, candidates, fixed, bootstrap]
 properties:
-  scenario: {type: string, description: "the scenario whose varied episodes train its PAMs"}
+  scenario:
+    type: string
+    description: >-
+      the closed loop's development scenario: its validation runs choose every setting, its
+      varied episodes score the PAMs (tables/avoid_models.csv); its PAMs train on it unless
+      avoid.train_scenarios says otherwise
+  train_scenarios:
+    type: array
+    minItems: 1
+    uniqueItems: true
+    items: {type: string}
+    description: >-
+      the scenarios whose varied episodes and branches train its PAMs, avoid.data and
+      avoid.branches (and avoid.dagger's branches) per scenario (absent: avoid.scenario alone)
   maneuvers:
     type: object
     description: simulate.maneuvers of its varied training episodes (same keys)
@@ -15,7 +28,7 @@ properties:
     type: object
     additionalProperties: false
     required: [train, val, test]
-    description: varied episodes of avoid.scenario per split (its PAMs' data)
+    description: varied episodes per split of each training scenario (its PAMs' data)
     properties:
       train: {type: integer, minimum: 1}
       val: {type: integer, minimum: 1}

@@ -1,8 +1,9 @@
-# The closed loop (thesis ch. 5, future work; dpm/avoid): varied episodes of avoid.scenario
-# (the task interrupted by the controller's maneuvers) and counterfactual branches (every
-# candidate rolled out at random steps: avoid.branches), labelled by the bars' DDM, train the
-# closed loop's PAMs (vision, sa, plan; each with its overlay avoid.pam.<role>); each controller then
-# runs closed-loop episodes, tau swept on validation, and is scored on the test scenarios
+# The closed loop (thesis ch. 5, future work; dpm/avoid): varied episodes of its training
+# scenarios (avoid.train_scenarios, absent: avoid.scenario; the task interrupted by the
+# controller's maneuvers) and counterfactual branches (every candidate rolled out at random
+# steps: avoid.branches), labelled by the bars' DDM, train the closed loop's PAMs (vision, sa,
+# plan; each with its overlay avoid.pam.<role>); each controller then runs closed-loop
+# episodes, tau swept on avoid.scenario's validation, and is scored on the test scenarios
 # against the uncontrolled arm on the same bars: tables/avoid.csv, figures/avoid_tradeoff.png.
 # The params are avoid_stage_params', which `dpm audit` checks the sidecars against.
 
@@ -15,7 +16,7 @@ use rule simulate as avoid_simulate with:
     benchmark:
         res("benchmarks/avoid/simulate/{scenario}_{split}.tsv")
     wildcard_constraints:
-        scenario=AVOID_SCENARIO,
+        scenario=alternatives(dict.fromkeys([AVOID_SCENARIO, *AVOID_TRAIN])),
         split="train|val|test",
     params:
         cfg=lambda wildcards: avoid_params("simulate", wildcards.scenario),
@@ -29,7 +30,7 @@ rule avoid_branch:
     benchmark:
         res("benchmarks/avoid/branch/{scenario}.tsv")
     wildcard_constraints:
-        scenario=AVOID_SCENARIO,
+        scenario=alternatives(AVOID_TRAIN),
     conda:
         "../../envs/dpm.yaml"
     threads: 1
@@ -59,7 +60,7 @@ use rule avoid_branch as avoid_branch_round with:
     benchmark:
         res("benchmarks/avoid/branch/{scenario}_r{round}.tsv")
     wildcard_constraints:
-        scenario=AVOID_SCENARIO,
+        scenario=alternatives(AVOID_TRAIN),
         round=r"[1-9]\d*",
     params:
         cfg=lambda wildcards: avoid_params("avoid_branch", wildcards.scenario, "dagger"),
@@ -86,10 +87,10 @@ use rule label as avoid_label with:
 use rule train_pam as avoid_train_pam with:
     input:
         unpack(lambda wildcards: PLAN.avoid_branches(wildcards.role)),
-        train_data=res(f"avoid/data/{AVOID_SCENARIO}/train.npz"),
-        train_labels=res(f"avoid/labels/{AVOID_SCENARIO}/train.npz"),
-        val_data=res(f"avoid/data/{AVOID_SCENARIO}/val.npz"),
-        val_labels=res(f"avoid/labels/{AVOID_SCENARIO}/val.npz"),
+        train_data=PLAN.avoid_training("train"),
+        train_labels=PLAN.avoid_training("train", "labels"),
+        val_data=PLAN.avoid_training("val"),
+        val_labels=PLAN.avoid_training("val", "labels"),
     output:
         **prov(model=res("avoid/models/{role}.safetensors")),
     log:

@@ -41,6 +41,7 @@ TRAINING = PLAN.training
 HRI_FOLDS = PLAN.hri_folds
 AVOID = PLAN.avoid
 AVOID_SCENARIO = PLAN.avoid_scenario
+AVOID_TRAIN = PLAN.avoid_train
 THREADS = config.get("threads", 1)
 REPLICATE = "(seed[0-9]+/)?"  # the {replicate} wildcard: '' or 'seed{s}/'
 # the report's categories of the tables and figures
