@@ -105,8 +105,11 @@ def avoid_stage_params(
         params = {k: v for k, v in params.items() if k in keep}
     elif stage == "simulate":
         params.update(policy="varied", maneuvers=avoid["maneuvers"], episodes=avoid["data"])
-        # the scenario's own episode counts are the bar experiment's: the closed loop's rule
-        params["scenario"] = {k: v for k, v in params["scenario"].items() if k != "episodes"}
+        # the scenario's own episode counts are the bar experiment's: the closed loop's rule;
+        # its varied episodes have every split wherever the bar experiment tests only
+        # (a training scenario of avoid.train_scenarios that the bar PAMs do not train on)
+        definition = {k: v for k, v in params["scenario"].items() if k != "episodes"}
+        params["scenario"] = {**definition, "train": True}
     elif stage == "train_pam" and role is not None:
         params.update(avoid.get("pam", {}).get(role, {}))
     return params

@@ -4,7 +4,9 @@ scenario declared in an overlay runs through simulate, label, evaluate and gets 
 
 from __future__ import annotations
 
+import json
 import shutil
+import subprocess
 from pathlib import Path
 
 import pandas as pd
@@ -173,11 +175,14 @@ def test_plan_steps_retrains_the_plan_model_alone(project):
     assert not upstream & set(jobs)
 
 
-def test_a_second_training_scenario_simulates_and_branches_it_and_retrains_the_pams(project):
+def test_a_second_training_scenario_simulates_and_branches_it_and_retrains_the_pams(
+    project, tmp_path
+):
     """avoid.train_scenarios: the other direction's varied episodes (train, val) and branches
     (the varied policy's and each DAgger-style round's) join every PAM's training data; the
     development scenario's runs follow the new models, its own simulation does not rerun."""
     from dpm.errors import InputError
+    from dpm.params import avoid_stage_params
     from dpm.workflow import Plan
 
     avoid = tiny_config(project)["avoid"]
@@ -198,6 +203,12 @@ def test_a_second_training_scenario_simulates_and_branches_it_and_retrains_the_p
     names = [Path(f).parts[-2:] for f in plan.avoid_branches("plan-r1")["branches"]]
     assert names == [("bar1_cw", "branches.npz"), ("bar1_ccw", "branches.npz"),
                      ("bar1_cw", "branches-r1.npz"), ("bar1_ccw", "branches-r1.npz")]  # fmt: skip
+    # bar1_ccw, a test-only scenario of the bar experiment, has the closed loop's val split
+    params = json.dumps(avoid_stage_params(config, "simulate", "bar1_ccw"))
+    out = tmp_path / "val.npz"
+    argv = ["dpm", "simulate", "--params", params, "--seed", "0", "--scenario", "bar1_ccw"]
+    res = subprocess.run([*argv, "--split", "val", "--out", str(out)], capture_output=True)
+    assert res.returncode == 0 and out.exists(), res.stderr[-500:]
     config["avoid"]["train_scenarios"] = ["bar1_cw", "bar9"]
     with pytest.raises(InputError, match="scenario 'bar9' is not in scenarios"):
         Plan(config)
