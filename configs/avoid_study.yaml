@@ -26,6 +26,11 @@ avoid:
   # two DAgger-style rounds of the plan model (dpm avoid-branch --model, dpm avoid-keep): the
   # branches of 24 closed-loop episodes of the last round's plan controller added to its
   # training data each round; the test runs use the last round that improved validation
-  dagger: {rounds: 2, episodes: 24, rate: 0.1}
+  # training continues from the last round's model (warm_start) rather than from scratch
+  dagger: {rounds: 2, episodes: 24, rate: 0.1, warm_start: true}
+  # the plan model's training runs up to 24 epochs, stopping after 5 without improvement: on
+  # both directions' episodes its validation loss stays on a plateau (0.50) for the first
+  # four to six epochs before it uses what it sees (six epochs, the bar experiment's, end there)
+  pam: {plan: {plan_steps: 10, epochs: 24, patience: 5}}
   episodes: {val: 24, test: 16, test_of: {bar1_cw: 48}}
   study: {val: 24, test: 16, test_of: {bar1_cw: 40}}

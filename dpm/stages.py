@@ -108,6 +108,7 @@ STAGES: dict[str, StageSpec] = {
         req("--train-labels", "their labels .npz, in the same order", "+"),
         (("--train-branches",), {"nargs": "*", "default": [], "help": "branches .npz"}),
         (("--train-branch-labels",), {"nargs": "*", "default": [], "help": "their labels"}),
+        (("--init",), {"default": None, "help": "a model of this configuration to continue from"}),
         req("--val-data", "val episodes .npz, one per training scenario", "+"),
         req("--val-labels", "their labels .npz, in the same order", "+"),
         req("--out", "model .safetensors"),

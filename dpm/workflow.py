@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from dpm.avoid.study import check_study, swept, test_episodes, train_of
+from dpm.avoid.study import check_study, swept, test_episodes, train_of, warm_start_of
 from dpm.config import pam_configurations
 from dpm.errors import InputError
 from dpm.hri.ceiling import VARIANTS as CEILING_VARIANTS
@@ -115,6 +115,7 @@ class Plan:
         plan = "plan" in self.avoid_controllers
         self.avoid_rounds = int(avoid.get("dagger", {}).get("rounds", 0)) if plan else 0
         self.avoid_round_models = [f"plan-r{r}" for r in range(1, self.avoid_rounds + 1)]
+        self.avoid_warm = warm_start_of(avoid)  # round r's model starts from round r-1's
 
     def res(self, path: str) -> str:
         """`path` inside this profile's results folder (config key `results`)."""
@@ -233,6 +234,16 @@ class Plan:
             "branches": [f for n in names for f in self.avoid_training(n)],
             "branch_labels": [f for n in names for f in self.avoid_training(n, "labels")],
         }
+
+    def avoid_pam_inputs(self, role: str) -> dict[str, Any]:
+        """What a closed-loop PAM trains on beyond its varied episodes: its branches
+        (avoid_branches) and, for round r's plan-r{r} under avoid.dagger.warm_start, the model
+        it continues from (round r-1's)."""
+        inputs: dict[str, Any] = dict(self.avoid_branches(role))
+        match = ROUND.match(role)
+        if match and self.avoid_warm:
+            inputs["init"] = self.avoid_round(int(match[2]) - 1, "model")
+        return inputs
 
     def avoid_model(self, model: str) -> str:
         """A scored model's file: a closed-loop role's, or the bar experiment's (constant/...)."""

@@ -226,6 +226,32 @@ def test_train_pam_cli_deterministic_with_provenance(tmp_path) -> None:
     assert header["precision"] == chosen.precision
 
 
+def test_train_pam_cli_init_continues_from_the_model_and_refuses_another_config(
+    tmp_path, capsys
+) -> None:
+    """--init: the weights start where the given model's are (lr 1e-9: they barely move, and
+    they differ from a fresh start's, which the given model left at lr 0.05); its
+    normalisation is the model's; the model is an input of the sidecar; a model of another
+    configuration is refused naming the file."""
+    first = str(tmp_path / "first.safetensors")
+    assert cli_main(_argv(tmp_path, first, params={**PARAMS, "lr": 0.05})) == 0  # moved far
+    still = {**PARAMS, "lr": 1e-9, "epochs": 1}
+    warm, cold = str(tmp_path / "warm.safetensors"), str(tmp_path / "cold.safetensors")
+    assert cli_main([*_argv(tmp_path, warm, params=still), "--init", first]) == 0
+    assert cli_main(_argv(tmp_path, cold, params=still)) == 0
+    (a, ha), (w, hw), (c, _) = (load_safetensors(f) for f in (first, warm, cold))
+    assert max(float((a[k] - w[k]).abs().max()) for k in a) < 1e-4
+    assert max(float((a[k] - c[k]).abs().max()) for k in a) > 1e-2
+    assert hw["normalisation"] == ha["normalisation"]
+    assert first in json.loads(open(warm + ".prov.json").read())["inputs"]
+    other = str(tmp_path / "other.safetensors")
+    capsys.readouterr()  # the trainings' lines
+    assert cli_main([*_argv(tmp_path, other, name="ConvGRU-SA-D"), "--init", first]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--init" in err[-1] and "first.safetensors" in err[-1]
+    assert not (tmp_path / "other.safetensors").exists()
+
+
 def test_train_pam_cli_plain_records_plain(tmp_path, monkeypatch) -> None:
     """DPM_IMPLEMENTATION=plain trains the plain model and says so; it loads plain."""
     monkeypatch.setenv("DPM_IMPLEMENTATION", "plain")

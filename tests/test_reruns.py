@@ -214,6 +214,23 @@ def test_a_second_training_scenario_simulates_and_branches_it_and_retrains_the_p
         Plan(config)
 
 
+def test_warm_start_retrains_each_round_from_the_last_ones_model(project):
+    """avoid.dagger.warm_start: round r's model reads round r-1's (--init), so the rounds'
+    trainings and what follows them rerun; round 0 and the branches before it do not."""
+    from dpm.workflow import Plan
+
+    config = tiny_config(project)
+    dagger = {**config["avoid"]["dagger"], "warm_start": True}
+    jobs = _plan(project, {"avoid": {"dagger": dagger}})
+    rounds = dagger["rounds"]
+    assert jobs["avoid_train_pam"] == rounds and jobs["avoid_keep"] == 1
+    assert not {"avoid_simulate", "avoid_branch", "avoid_tau"} & set(jobs)
+    config["avoid"]["dagger"] = dagger
+    plan = Plan(config)
+    assert plan.avoid_pam_inputs("plan-r1")["init"] == plan.avoid_round(0, "model")
+    assert "init" not in plan.avoid_pam_inputs("plan")
+
+
 def test_a_seventh_scenario_declared_in_an_overlay_gets_its_row(project, tmp_path):
     copy = tmp_path / "copy"
     shutil.copytree(project, copy, symlinks=True)

@@ -1,13 +1,13 @@
 """The closed loop's settings and episodes, without the simulator (dpm/workflow.py plans
 with these): which key a controller's validation run sweeps, the scenarios its PAMs train on,
-the bars' seed of an episode, the test episodes of a scenario, and a study overlay's minimum
-(avoid.study)."""
+whether a DAgger-style round continues from the last one's weights, the bars' seed of an
+episode, the test episodes of a scenario, and a study overlay's minimum (avoid.study)."""
 
 from __future__ import annotations
 
 from typing import Any
 
-from dpm.config import derive_seed, section_defaults
+from dpm.config import derive_seed, schema, section_defaults
 from dpm.errors import InputError
 
 LEARNED_ROLES = ("vision", "sa", "plan")
@@ -36,6 +36,13 @@ def stream_of(params: dict[str, Any]) -> str:
     """avoid.stream (how a learned controller's PAM reads the episode), its default from the
     schema."""
     return params.get("stream", section_defaults("avoid")["stream"])
+
+
+def warm_start_of(params: dict[str, Any]) -> bool:
+    """avoid.dagger.warm_start (a round's plan model continues from the last round's), its
+    default from the schema."""
+    props = schema()["properties"]["avoid"]["properties"]["dagger"]["properties"]
+    return bool(params.get("dagger", {}).get("warm_start", props["warm_start"]["default"]))
 
 
 def train_of(params: dict[str, Any]) -> list[str]:

@@ -1,7 +1,8 @@
 """`dpm train-pam`: train one Perceptual Anticipation Model configuration (thesis §3.2).
 
 Reads one split's episodes and DDM labels for training and one for model selection (training
-may add counterfactual branches, `--train-branches`: dpm/pam/branches.py), writes the
+may add counterfactual branches, `--train-branches`: dpm/pam/branches.py; it may continue from
+another model of the same configuration, `--init`: its weights and normalisation), writes the
 model (.safetensors, its hyperparameters, normalisation and numerics in the JSON header) and its
 provenance sidecar, which records the numerics too (implementation, native library, precision,
 threads: the fast and the plain path round differently).
@@ -18,7 +19,7 @@ import torch
 
 from dpm.config import derive_seed, parse_params
 from dpm.errors import InputError
-from dpm.io import load_npz, save_safetensors
+from dpm.io import load_npz, load_safetensors, save_safetensors
 from dpm.pam.branches import BranchSamples, Pooled, branch_shapes
 from dpm.pam.data import Samples, episode_shapes, normalisation
 from dpm.pam.model import PAMConfig, parse_name
@@ -77,6 +78,18 @@ def load_branches(
     return [load_split(path, labels, modality, shapes) for path, labels in pairs]
 
 
+def warm_start(path: str, cfg: PAMConfig) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
+    """The weights and normalisation of the model a training continues from (--init): it must
+    be a PAM of exactly this configuration, else one line naming the file."""
+    tensors, header = load_safetensors(path)
+    if header.get("kind") != "pam" or "config" not in header:
+        raise InputError(f"--init {path}: not a PAM model file")
+    if PAMConfig.from_dict(header["config"]) != cfg:
+        name = f"{cfg.cell}-{cfg.conditioning}-{cfg.modality}, plan_steps {cfg.plan_steps}"
+        raise InputError(f"--init {path}: a model of another configuration than {name}")
+    return tensors, header["normalisation"]
+
+
 def header_for(name: str, cfg: PAMConfig, p: dict[str, Any], norm: dict, record: dict) -> dict:
     """The model file's JSON header: everything load_model needs, and how it was trained."""
     return {
@@ -111,6 +124,8 @@ def main(args: argparse.Namespace) -> int:
     branch_labels = list(getattr(args, "train_branch_labels", None) or [])
     inputs = [*args.train_data, *args.train_labels, *branch_paths, *branch_labels]
     inputs += [*args.val_data, *args.val_labels]
+    init_path = getattr(args, "init", None)
+    inputs += [init_path] if init_path else []
     seeds = {"seed": args.seed, "train": seed}
     with Stage("train_pam", params, inputs=inputs, outputs=[args.out], seeds=seeds) as stage:
         train_data, train_labels = load_splits(args.train_data, args.train_labels, modality)
@@ -124,22 +139,23 @@ def main(args: argparse.Namespace) -> int:
                 raise InputError(
                     f"{args.val_data[0]}: {key} is {val_data[key].shape[-1]} px, train {res}"
                 )
-        norm = normalisation(train_data)
+        cfg = model_config(p, cell, cond, modality, res)
+        init, norm = warm_start(init_path, cfg) if init_path else (None, normalisation(train_data))
         j, k, m = p["window"], p["horizons"], p["plan_steps"]
         train_set: Samples | Pooled = Samples(train_data, train_labels, modality, j, k, norm, m)
         if branches:  # normalised as the episodes: their statistics stay the episodes' own
             parts = [BranchSamples(d, lab, modality, j, k, norm, m) for d, lab in branches]
             train_set = Pooled(train_set, parts)
         val_set = Samples(val_data, val_labels, modality, j, k, norm, m)
-        cfg = model_config(p, cell, cond, modality, res)
         print(
             f"{args.name}: {len(train_set)} train / {len(val_set)} val samples, "
             f"{res}x{res}, channels {cfg.channels}, mode {p['mode']}, precision {p['precision']}, "
             f"{p['implementation']} implementation requested, {args.threads} thread(s)"
-            + (f", plans of {p['plan_steps']} actions" if p["plan_steps"] > 1 else ""),
+            + (f", plans of {p['plan_steps']} actions" if p["plan_steps"] > 1 else "")
+            + (f", from {init_path}" if init_path else ""),
             file=sys.stderr,
         )
-        model, record = train(params, cfg, train_set, val_set, seed)
+        model, record = train(params, cfg, train_set, val_set, seed, init=init)
         stage.numerics = record["numerics"]
         header = header_for(args.name, cfg, p, norm, record)
         save_safetensors(args.out, model.state_dict(), header)

@@ -14,6 +14,10 @@ the next m actions (data.plan_sa; thesis ch. 5).
 
 Augmentation (`pam.augment`, augment.py): the training batches' frames only, never validation.
 
+Warm start (`init`, dpm train-pam --init): the model starts from another model's weights of the
+same configuration (a DAgger-style round continuing from the last one's) with a fresh Adam; its
+selection and early stopping run as from scratch.
+
 Determinism: torch and numpy seeded from `derive_seed(seed, "train_pam", name)`, deterministic
 algorithms on; same config and thread count -> same weights, byte for byte.
 """
@@ -85,9 +89,11 @@ def train(
     val_set: Samples,
     seed: int,
     log: Any = None,
+    init: dict[str, Tensor] | None = None,
 ) -> tuple[PAM, dict[str, Any]]:
     """Train and select on val loss; returns the best model (eval mode) and the training record
-    (its `numerics`: how the model computed, the precision chosen and why)."""
+    (its `numerics`: how the model computed, the precision chosen and why). `init`: the weights
+    to start from (a state dict of this configuration; None: a fresh initialisation)."""
     p = settings(params)
     for split in (train_set, val_set):
         if split.plan_steps != cfg.plan_steps:  # the encoder's width is fixed by the config
@@ -105,7 +111,10 @@ def train(
         f"{'warning: ' if chosen.slow else ''}precision {chosen.precision}: {chosen.reason}",
         file=log,
     )
-    model = PAM(cfg, p["implementation"]).to(dev)
+    model = PAM(cfg, p["implementation"])
+    if init is not None:
+        model.load_state_dict(init, strict=True)
+    model = model.to(dev)
     opt = adam(model, p["lr"])
     use_sa = cfg.conditioning == "SA"
     seq = p["mode"] == "sequence"

@@ -52,6 +52,12 @@ properties:
       rounds: {type: integer, minimum: 1, maximum: 5}
       episodes: {type: integer, minimum: 1, description: "closed-loop episodes that branch"}
       rate: {type: number, exclusiveMinimum: 0, maximum: 1, description: "branch points a step"}
+      warm_start:
+        type: boolean
+        default: false
+        description: >-
+          round r's plan model continues from round r-1's weights and normalisation (dpm
+          train-pam --init) instead of training from a fresh initialisation
   pam:
     type: object
     additionalProperties: false

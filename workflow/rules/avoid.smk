@@ -86,7 +86,7 @@ use rule label as avoid_label with:
 
 use rule train_pam as avoid_train_pam with:
     input:
-        unpack(lambda wildcards: PLAN.avoid_branches(wildcards.role)),
+        unpack(lambda wildcards: PLAN.avoid_pam_inputs(wildcards.role)),
         train_data=PLAN.avoid_training("train"),
         train_labels=PLAN.avoid_training("train", "labels"),
         val_data=PLAN.avoid_training("val"),
@@ -103,11 +103,7 @@ use rule train_pam as avoid_train_pam with:
         cfg=lambda wildcards: avoid_params("train_pam", role=wildcards.role),
         seed=config["seed"],
         name=lambda wildcards: AVOID["models"][round_base(wildcards.role)],
-        branches=lambda wildcards, input: (
-            f" --train-branches {input.branches} --train-branch-labels {input.branch_labels}"
-            if "branches" in input.keys()
-            else ""
-        ),
+        more=lambda wildcards, input: train_flags(input),
 
 
 use rule evaluate as avoid_evaluate with:

@@ -97,6 +97,18 @@ def curve_params(stage, point=None):
     return json.dumps(curve_stage_params(config, stage, point), sort_keys=True)
 
 
+def train_flags(input):
+    """A closed-loop PAM's flags beyond the bar experiment's train-pam: its branches, and a
+    warm-started DAgger-style round's --init (PLAN.avoid_pam_inputs)."""
+    keys = input.keys()
+    flags = (
+        f" --train-branches {input.branches} --train-branch-labels {input.branch_labels}"
+        if "branches" in keys
+        else ""
+    )
+    return flags + (f" --init {input.init}" if "init" in keys else "")
+
+
 def alternatives(names):
     """A wildcard constraint matching exactly these names (none: nothing)."""
     return "|".join(re.escape(n) for n in names) or "^$"

@@ -31,10 +31,11 @@ rule train_pam:
         cfg=params_of("train_pam"),
         seed=lambda wildcards: PLAN.replicate_seed(wildcards.replicate),
         name=lambda wildcards: wildcards.config,
-        branches="",  # avoid_train_pam: ' --train-branches PATH --train-branch-labels PATH'
+        # avoid_train_pam: ' --train-branches PATH --train-branch-labels PATH [--init PATH]'
+        more="",
         code=code_hash("train_pam"),
     shell:
         "dpm train-pam --params {params.cfg:q} --seed {params.seed} --name {params.name}"
-        " --train-data {input.train_data} --train-labels {input.train_labels}{params.branches}"
+        " --train-data {input.train_data} --train-labels {input.train_labels}{params.more}"
         " --val-data {input.val_data} --val-labels {input.val_labels}"
         " --out {output.model} --threads {threads} > {log} 2>&1"
