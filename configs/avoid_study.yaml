@@ -28,9 +28,11 @@ avoid:
   # training data each round; the test runs use the last round that improved validation
   # training continues from the last round's model (warm_start) rather than from scratch
   dagger: {rounds: 2, episodes: 24, rate: 0.1, warm_start: true}
-  # the plan model's training runs up to 24 epochs, stopping after 5 without improvement: on
-  # both directions' episodes its validation loss stays on a plateau (0.50) for the first
-  # four to six epochs before it uses what it sees (six epochs, the bar experiment's, end there)
+  # the plan model: grayscale frames (ConvLSTM-SA-F) and up to 24 epochs, stopping after 5
+  # without improvement. On both directions' episodes and branches the depth model's
+  # validation loss stays on a plateau (0.50, the state's share of the answer) for 9 epochs;
+  # the grayscale model leaves it after 4 (docs/results.md, The closed loop's study)
+  models: {plan: ConvLSTM-SA-F}
   pam: {plan: {plan_steps: 10, epochs: 24, patience: 5}}
   episodes: {val: 24, test: 16, test_of: {bar1_cw: 48}}
   study: {val: 24, test: 16, test_of: {bar1_cw: 40}}
