@@ -16,23 +16,12 @@
 # episodes come from their own seed namespace (avoid.test_seed), never used in development.
 results: results-avoid-study
 avoid:
-  # its PAMs train on both single-bar directions (thesis section 4.1.4: a model of clockwise
-  # bars alone cannot anticipate a first bar turning anti-clockwise); the two-bar scenarios
-  # stay unseen, and every choice is still made on 1-Bar Clockwise's validation episodes
-  train_scenarios: [bar1_cw, bar1_ccw]
   taus: [0.5, 0.8, 0.9, 0.95]            # swept on validation (each a run of 24 episodes)
   lambdas: [0.02, 0.05, 0.1, 0.2, 0.5]   # the cost-aware rule's (avoid.rule: cost_aware)
   test_seed: 1                           # the study's own test episodes
   # two DAgger-style rounds of the plan model (dpm avoid-branch --model, dpm avoid-keep): the
   # branches of 24 closed-loop episodes of the last round's plan controller added to its
   # training data each round; the test runs use the last round that improved validation
-  # training continues from the last round's model (warm_start) rather than from scratch
-  dagger: {rounds: 2, episodes: 24, rate: 0.1, warm_start: true}
-  # the plan model: grayscale frames (ConvLSTM-SA-F) and up to 24 epochs, stopping after 5
-  # without improvement. On both directions' episodes and branches the depth model's
-  # validation loss stays on a plateau (0.50, the state's share of the answer) for 9 epochs;
-  # the grayscale model leaves it after 4 (docs/results.md, The closed loop's study)
-  models: {plan: ConvLSTM-SA-F}
-  pam: {plan: {plan_steps: 10, epochs: 24, patience: 5}}
+  dagger: {rounds: 2, episodes: 24, rate: 0.1}
   episodes: {val: 24, test: 16, test_of: {bar1_cw: 48}}
   study: {val: 24, test: 16, test_of: {bar1_cw: 40}}
