@@ -162,7 +162,7 @@ hri:             # thesis §4.2: simulated subjects touch or feint the moving ar
 avoid:           # thesis ch. 5 (future work): the arm moves out of the way of what it anticipates
   # its PAMs train on varied episodes of this scenario, where every setting is chosen on
   # validation (avoid.train_scenarios, absent here: the scenarios its PAMs train on instead;
-  # configs/avoid_study.yaml trains on both single-bar directions)
+  # configs/avoid_both_directions.yaml trains on both single-bar directions)
   scenario: bar1_cw
   # the maneuvers of its varied training episodes (simulate.maneuvers' keys): twice the rate of
   # configs/varied.yaml, so that what a maneuver changes is seen often
