@@ -72,10 +72,10 @@ def stage(command: str, entry: str, help_: str, *arguments: Argument, **kw: Any)
     return StageSpec(command, entry, help_, arguments, **kw)
 
 
-PAM_KEYS = (  # plan_steps: optional, absent = 1, the thesis' params (and their hash) unchanged
+PAM_KEYS = (  # plan_steps, visual_norm: optional; absent, the thesis' params (and hash) unchanged
     *("window", "horizons", "pos_weight", "channels", "strides", "epochs", "batch_size", "lr"),
     *("dense", "sa_encoder", "sa_hidden", "patience", "mode", "sequence_length", "precision"),
-    *("implementation", "augment", "plan_steps"),
+    *("implementation", "augment", "plan_steps", "visual_norm"),
 )
 HRI_SESSION_KEYS = (
     *("subjects", "steps", "resolution", "feint_fraction", "divergence_steps", "state_noise"),

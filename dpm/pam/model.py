@@ -14,6 +14,13 @@ Plan conditioning (`plan_steps` m, thesis ch. 5: predictions conditioned on the 
 policy, not only its next action): each step's SA input is [s_t, a_t, ..., a_t+m-1], 28 + 7m
 values, Eq. 3.5 with a_t replaced by the plan. m = 1 is the thesis.
 
+Visual normalisation (`visual_norm` batch, beyond the thesis): the cell stack's flattened
+features standardised (BatchNorm1d, no affine: the dense head scales them) before the
+concatenation. At initialisation they vary about 90 times less across samples than the SA
+features (a static scene: only the arm's and the bar's pixels change, and each stacked cell
+shrinks the variation further), so the head fits the states and actions first and training can
+sit for many epochs on that plateau (docs/models.md). `none` is the thesis' fusion.
+
 `SA-only` (cell and modality `none`): the baseline with no frames, the SA encoder and the dense
 head alone, trained with the same loss (Eq. 3.8) and protocol: what the states and actions
 predict without vision.
@@ -44,6 +51,7 @@ STATE_DIM, ACTION_DIM = 28, 7  # thesis §4: P = 28, Q = 7
 MODALITY_CHANNELS = {"D": 1, "F": 1, "DF": 2, "none": 0}
 SA_ONLY = "SA-only"  # the no-frames baseline's name (cell and modality `none`)
 IMPLEMENTATIONS = ("fast", "plain")
+VISUAL_NORMS = ("none", "batch")
 
 
 def sa_dim(plan_steps: int) -> int:
@@ -97,10 +105,13 @@ class PAMConfig:
     sa_encoder: str = "gru"  # gru | lstm | dense
     sa_hidden: int = 64
     plan_steps: int = 1  # m: the SA input's actions a_t..a_t+m-1 (ch. 5); 1 = the thesis
+    visual_norm: str = "none"  # none (the thesis) | batch: the visual features standardised
 
     def __post_init__(self) -> None:
         if self.plan_steps < 1:
             raise InputError("config key 'pam.plan_steps': must be at least 1")
+        if self.visual_norm not in VISUAL_NORMS:
+            raise InputError(f"config key 'pam.visual_norm': '{self.visual_norm}': none or batch")
         if self.modality == "none":  # SA-only: no frames, so no cell stack
             if self.cell != "none" or self.conditioning != "SA":
                 raise InputError("PAM without frames needs cell 'none' and conditioning SA")
@@ -127,6 +138,8 @@ class PAMConfig:
         # reproductions and the workflow's hashes compare) is the one it was without the key.
         if self.plan_steps == 1:
             del d["plan_steps"]
+        if self.visual_norm == "none":  # likewise
+            del d["visual_norm"]
         return d
 
     @classmethod
@@ -180,6 +193,10 @@ class PAM(nn.Module):
         sa = cfg.conditioning == "SA"
         self.sa = (
             SAEncoder(cfg.sa_encoder, cfg.sa_hidden, cfg.window, cfg.plan_steps) if sa else None
+        )
+        # batch: running statistics at inference (eval mode), the batch's in training
+        self.visual_norm = (
+            nn.BatchNorm1d(feat, affine=False) if cfg.visual_norm == "batch" and feat else None
         )
         if self.sa is not None:
             feat += cfg.sa_hidden
@@ -326,7 +343,11 @@ class PAM(nn.Module):
         return self.sa(sa, all_steps=all_steps)[0]
 
     def fuse(self, visual: Tensor, sa_feat: Tensor | None) -> Tensor:
-        """Fusion before the dense head: concatenation [visual features, SA features]."""
+        """Fusion before the dense head: concatenation [visual features, SA features], the
+        visual ones standardised first where `visual_norm` is batch (in fp32, either precision)."""
+        if self.visual_norm is not None:
+            flat = visual.float().reshape(-1, visual.shape[-1])  # sequence mode: [B * T, F]
+            visual = self.visual_norm(flat).reshape(visual.shape).to(visual.dtype)
         x = visual if sa_feat is None else torch.cat([visual, sa_feat.to(visual.dtype)], dim=-1)
         return self.head(x).float()
 

@@ -9,6 +9,9 @@ Modes: `window` (default, the thesis' protocol): each sample re-runs its own j+1
 `sequence`: chunks of `pam.sequence_length` consecutive steps, one pass scores every
 step after j warm-up frames; the recurrent state then sees up to the whole chunk, not j+1 frames.
 
+Visual normalisation (`pam.visual_norm` batch, model.py): the features of the cell stack
+standardised over each batch in training, by their running statistics in every evaluation.
+
 Plan conditioning (`pam.plan_steps` m, absent = 1, the thesis): the SA encoder reads s_t and
 the next m actions (data.plan_sa; thesis ch. 5).
 
@@ -67,6 +70,7 @@ def model_config(p: dict[str, Any], cell: str, cond: str, modality: str, res: in
         sa_encoder=p["sa_encoder"],
         sa_hidden=p["sa_hidden"],
         plan_steps=p["plan_steps"],
+        visual_norm=p["visual_norm"],
     )
 
 
@@ -140,6 +144,8 @@ def train(
         )
         for i in bar:
             sel = units[order[i : i + per_batch]]
+            if len(sel) < 2 and model.visual_norm is not None:
+                continue  # a last batch of one: batch statistics need two samples
             if seq:
                 frames, sa, y, mask = train_set.chunk_batch(sel, length)
                 frames = augment(frames, p["augment"], cfg.modality, train_set.norm, augment_rng)

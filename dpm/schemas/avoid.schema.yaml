@@ -73,6 +73,7 @@ properties:
           lr: {type: number, exclusiveMinimum: 0}
           patience: {type: integer, minimum: 1}
           pos_weight: {type: number, exclusiveMinimum: 0}
+          visual_norm: {enum: [none, batch]}
       sa: *overlay
       plan: *overlay
   models:

@@ -69,6 +69,14 @@ properties:
       brightness: {type: number, minimum: 0, maximum: 1, description: grayscale gain and offset}
       depth_noise: {type: number, minimum: 0, description: "std on the depth's [0, 1] scale"}
   sa_hidden: {type: integer, minimum: 1, default: 64, description: width of the SA encoder's features}
+  visual_norm:
+    enum: [none, batch]
+    default: none
+    description: >-
+      batch: the cell stack's features standardised (BatchNorm1d, no affine) before they are
+      concatenated with the SA features (beyond the thesis: without it a model can sit on the
+      states' plateau for many epochs, docs/models.md); none (absent) = the thesis' fusion,
+      and the model header and params hash are those without the key
   plan_steps:
     type: integer
     minimum: 1
