@@ -10,7 +10,9 @@ Modes: `window` (default, the thesis' protocol): each sample re-runs its own j+1
 step after j warm-up frames; the recurrent state then sees up to the whole chunk, not j+1 frames.
 
 Visual normalisation (`pam.visual_norm` batch, model.py): the features of the cell stack
-standardised over each batch in training, by their running statistics in every evaluation.
+standardised over each batch in training; after each epoch their statistics are recomputed
+over a fixed draw of training windows under the epoch's weights (`recalibrate`), and every
+evaluation (validation, inference) reads those.
 
 Plan conditioning (`pam.plan_steps` m, absent = 1, the thesis): the SA encoder reads s_t and
 the next m actions (data.plan_sa; thesis ch. 5).
@@ -78,6 +80,30 @@ def _tensors(dev: torch.device, *arrays: np.ndarray | None) -> list[Tensor | Non
     return [
         None if a is None else torch.from_numpy(np.ascontiguousarray(a)).to(dev) for a in arrays
     ]
+
+
+STATS_WINDOWS = 4096  # training windows that set the visual statistics after each epoch
+
+
+def recalibrate(model: PAM, train_set: Samples | Pooled, run_as: str, seed: int) -> None:
+    """The visual normalisation's running statistics recomputed under the epoch's final weights
+    over a fixed draw of training windows (precise batch statistics, as torch.optim.swa_utils'
+    update_bn after weight averaging): the running average of the training batches lags
+    weights that moved during the epoch, and every evaluation reads it."""
+    norm = model.visual_norm
+    assert norm is not None
+    dev = next(model.parameters()).device
+    pick = np.sort(np.random.default_rng([seed, 2]).permutation(len(train_set))[:STATS_WINDOWS])
+    norm.reset_running_stats()
+    norm.momentum = None  # a cumulative average over the passes below
+    model.train()
+    with torch.no_grad(), precision(run_as, dev.type):
+        for i in range(0, len(pick), 256):
+            frames, sa, _ = train_set.batch(pick[i : i + 256])
+            frames, sa = _tensors(dev, frames, sa)
+            model(frames, sa if model.sa is not None else None)
+    norm.momentum = 0.1  # BatchNorm1d's default, for the next epoch's training batches
+    model.eval()
 
 
 def adam(model: PAM, lr: float) -> torch.optim.Adam:
@@ -167,6 +193,8 @@ def train(
             opt.step()
             losses.append(float(loss.detach()))
         busy += time.perf_counter() - t0
+        if model.visual_norm is not None:
+            recalibrate(model, train_set, p["precision"], seed)
         model.eval()
         v = val_loss(model, p, val_set)
         record["train_loss"].append(round(float(np.mean(losses)), 6))
