@@ -7,8 +7,11 @@
 # The thesis trains on 1-Bar Clockwise alone and finds that its models cannot anticipate a
 # first bar turning the other way (section 4.1.4); here the varied episodes and branches of
 # 1-Bar Anti-Clockwise join every PAM's training data, the two-bar scenarios stay unseen and
-# every setting is still chosen on 1-Bar Clockwise's validation episodes. Everything else is
-# the study's (its plan model, visual normalisation, epochs and rounds).
+# every setting is still chosen on 1-Bar Clockwise's validation episodes. The plan model's visual
+# features are standardised before the fusion (pam.visual_norm, as configs/avoid_visual_norm.yaml):
+# without it the depth plan model stays on the plateau of what the arm's state alone tells on
+# both directions' data. Everything else is the study's.
 results: results-avoid-both
 avoid:
   train_scenarios: [bar1_cw, bar1_ccw]
+  pam: {plan: {visual_norm: batch}}

@@ -23,8 +23,5 @@ avoid:
   # branches of 24 closed-loop episodes of the last round's plan controller added to its
   # training data each round; the test runs use the last round that improved validation
   dagger: {rounds: 2, episodes: 24, rate: 0.1}
-  # the plan model's visual features standardised before the fusion (pam.visual_norm): without
-  # it a training can sit on the plateau of what the arm's state alone tells (docs/models.md)
-  pam: {plan: {visual_norm: batch}}
   episodes: {val: 24, test: 16, test_of: {bar1_cw: 48}}
   study: {val: 24, test: 16, test_of: {bar1_cw: 40}}
