@@ -153,6 +153,11 @@ def test_training_is_deterministic_and_passes_over_a_batch_of_one() -> None:
     assert rec["epochs_run"] == 2 and np.isfinite(rec["val_loss"]).all()
     for key, value in a.state_dict().items():
         torch.testing.assert_close(value, b.state_dict()[key], rtol=0, atol=0, msg=key)
+    # the kept epoch's statistics are the recalibrated ones, not the training batches' average
+    kept = {k: v.clone() for k, v in a.visual_norm.state_dict().items()}
+    recalibrate(a, tr, "fp32", seed=0)
+    for key, value in a.visual_norm.state_dict().items():
+        torch.testing.assert_close(value, kept[key], msg=key)
 
 
 def test_a_bad_value_is_one_line_naming_the_key(tmp_path, capsys) -> None:

@@ -170,8 +170,8 @@ def train(
         )
         for i in bar:
             sel = units[order[i : i + per_batch]]
-            if len(sel) < 2 and model.visual_norm is not None:
-                continue  # a last batch of one: batch statistics need two samples
+            if not seq and len(sel) < 2 and model.visual_norm is not None:
+                continue  # a last batch of one window: batch statistics need two samples
             if seq:
                 frames, sa, y, mask = train_set.chunk_batch(sel, length)
                 frames = augment(frames, p["augment"], cfg.modality, train_set.norm, augment_rng)
